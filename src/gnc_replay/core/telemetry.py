@@ -1,0 +1,242 @@
+"""Telemetry samples as plain arrays: what every node turns its input messages into.
+
+Times are UTC POSIX integer nanoseconds (``stamp_ns``), as in ROS header stamps. Vectors
+are body frame unless the name says J2000/ICRF. Quaternions follow
+:mod:`gnc_replay.core.frames` (x, y, z, w; v_body = R(q) @ v_J2000).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import IntEnum
+
+import numpy as np
+from numpy.typing import NDArray
+
+from gnc_replay.errors import SampleRejected
+
+Array = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+#: A quaternion's norm may differ from 1 by this much and still be accepted (then
+#: renormalized); larger deviations mean a damaged sample.
+UNIT_NORM_TOLERANCE = 1e-6
+
+NS_PER_S = 1_000_000_000
+
+
+class SidState(IntEnum):
+    """Star-identification state of the SRU (values as gnc_msgs/SruFix)."""
+
+    TRACKING = 0
+    SUSPENDED = 1
+    REACQUIRED = 2
+
+
+class OnboardMode(IntEnum):
+    """Mode of the onboard attitude estimator (gnc_msgs/OnboardAttitude)."""
+
+    STAR_AIDED = 0
+    GYRO_ONLY = 1
+
+
+class ControlMode(IntEnum):
+    """AACS control mode (gnc_msgs/AacsMode)."""
+
+    RWA = 0
+    RCS = 1
+    MAIN_ENGINE = 2
+
+
+class Phase(IntEnum):
+    """Maneuver or event phase (gnc_msgs/AacsMode PHASE_*)."""
+
+    NONE = 0
+    DEADBAND_TIGHTENING = 1
+    ROLL_TURN = 2
+    YAW_TURN = 3
+    OFFSET_TURN = 4
+    BURN = 5
+    OFFSET_UNWIND = 6
+    YAW_UNWIND = 7
+    ROLL_UNWIND = 8
+    POST_BURN = 9
+    WHEEL_SPIN_DOWN = 10
+    WHEEL_BIAS = 11
+    SID_SUSPEND = 12
+
+
+def seconds(stamp_ns: int | IntArray) -> float | Array:
+    """UTC POSIX nanoseconds → seconds (float)."""
+    if isinstance(stamp_ns, int | np.integer):
+        return int(stamp_ns) / NS_PER_S
+    return np.asarray(stamp_ns, dtype=np.int64) / NS_PER_S
+
+
+def check_unit_quaternion(q: Array, where: str = "") -> Array:
+    """Validate a quaternion and return it renormalized.
+
+    Raises:
+        SampleRejected: when it is non-finite or its norm differs from 1 by more than
+            :data:`UNIT_NORM_TOLERANCE`.
+    """
+    q = np.asarray(q, dtype=np.float64)
+    if q.shape != (4,) or not np.all(np.isfinite(q)):
+        raise SampleRejected(f"quaternion {q.tolist()} is not 4 finite numbers", where)
+    norm = float(np.linalg.norm(q))
+    if abs(norm - 1.0) > UNIT_NORM_TOLERANCE:
+        raise SampleRejected(f"quaternion norm {norm:.9g} is not 1", where)
+    return q / norm
+
+
+@dataclass(frozen=True)
+class IruSamples:
+    """A run of consecutive IRU samples (one packet, or many concatenated).
+
+    Attributes:
+        stamp_ns: (N,) end of each sample interval, UTC POSIX ns.
+        rate: (N, 3) measured body rate, rad/s.
+        delta_angle: (N, 3) quantized integrated body angle over each interval, rad.
+        sample_interval: nominal interval, s.
+        unit_id: IRU unit (1 prime, 2 backup).
+        seq: packet sequence number (of the first packet when concatenated).
+    """
+
+    stamp_ns: IntArray
+    rate: Array
+    delta_angle: Array
+    sample_interval: float
+    unit_id: int = 1
+    seq: int = 0
+
+    def __len__(self) -> int:
+        return int(self.stamp_ns.shape[0])
+
+    def validate(self, where: str = "") -> None:
+        """Check shapes and consistency.
+
+        Raises:
+            SampleRejected: on mismatched lengths or a non-positive interval.
+        """
+        n = len(self)
+        if self.rate.shape != (n, 3) or self.delta_angle.shape != (n, 3):
+            raise SampleRejected(
+                f"IRU packet with {n} stamps has rate {self.rate.shape} and delta angle "
+                f"{self.delta_angle.shape}",
+                where,
+            )
+        if not self.sample_interval > 0.0:
+            raise SampleRejected(f"IRU sample interval {self.sample_interval} s", where)
+
+
+@dataclass(frozen=True)
+class SruFix:
+    """One SRU output.
+
+    Attributes:
+        stamp_ns: fix time, UTC POSIX ns.
+        state: star-ID state.
+        valid: False during a suspend (quaternion and sigma are then meaningless).
+        quaternion: (4,) J2000 → body.
+        sigma: (3,) 1σ per body axis, rad ([0] roll about the +X boresight).
+        stars: stars identified.
+        unit_id: SRU unit.
+        seq: sequence number.
+    """
+
+    stamp_ns: int
+    state: SidState
+    valid: bool
+    quaternion: Array
+    sigma: Array
+    stars: int = 0
+    unit_id: int = 1
+    seq: int = 0
+
+
+@dataclass(frozen=True)
+class OnboardAttitude:
+    """The spacecraft's telemetered attitude estimate.
+
+    Attributes:
+        stamp_ns: UTC POSIX ns.
+        quaternion: (4,) J2000 → body.
+        rate: (3,) filtered body rate, rad/s.
+        mode: star-aided or gyro-only.
+        seq: sequence number.
+    """
+
+    stamp_ns: int
+    quaternion: Array
+    rate: Array
+    mode: OnboardMode
+    seq: int = 0
+
+
+@dataclass(frozen=True)
+class ThrusterPulses:
+    """Thrusters fired in one control interval.
+
+    Attributes:
+        stamp_ns: start of the interval, UTC POSIX ns.
+        interval: control interval, s.
+        thruster_ids: (K,) ids fired.
+        on_time: (K,) pulse widths, s.
+        seq: sequence number.
+    """
+
+    stamp_ns: int
+    interval: float
+    thruster_ids: IntArray
+    on_time: Array
+    seq: int = 0
+
+
+@dataclass(frozen=True)
+class AccelCounts:
+    """Main-engine accelerometer output of one control interval (Roth eq. 2 inputs).
+
+    Attributes:
+        stamp_ns: end of the interval, UTC POSIX ns.
+        interval: time since the last reading Δt, s.
+        delta_v_dn: accelerometer data numbers.
+        gimbal_angle: (2,) ME gimbal angles about body X and Y, rad.
+        thrust_direction: (3,) unit thrust direction, body.
+        z_pre_aim: projection of the pre-aim thrust vector on the sensing axis.
+        delta_z: gimbal projection term Δz.
+        engine_on: main engine firing.
+        seq: sequence number.
+    """
+
+    stamp_ns: int
+    interval: float
+    delta_v_dn: int
+    gimbal_angle: Array
+    thrust_direction: Array
+    z_pre_aim: float
+    delta_z: float
+    engine_on: bool
+    seq: int = 0
+
+
+@dataclass(frozen=True)
+class AacsModeState:
+    """AACS control mode and maneuver phase.
+
+    Attributes:
+        stamp_ns: time the mode took effect, UTC POSIX ns.
+        control: control mode.
+        phase: event phase.
+        event_id: maneuver/event id ("" when none).
+        commanded_dv_icrf: (3,) commanded ΔV, m/s ICRF, or None.
+        gyro_calibration: onboard gyro calibration commanded.
+        seq: sequence number.
+    """
+
+    stamp_ns: int
+    control: ControlMode
+    phase: Phase
+    event_id: str = ""
+    commanded_dv_icrf: Array | None = field(default=None)
+    gyro_calibration: bool = False
+    seq: int = 0

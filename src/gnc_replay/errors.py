@@ -1,0 +1,47 @@
+"""The project's errors: every failure a user can cause has a class here.
+
+Each error says what went wrong and where (file, topic, position), so the CLI can print a
+one-line reason and choose its exit code without parsing messages.
+"""
+
+from __future__ import annotations
+
+
+class GncReplayError(Exception):
+    """Base of every error raised on purpose by gnc_replay."""
+
+
+class ConfigError(GncReplayError):
+    """A parameter file, scenario or command-line value is missing or out of range."""
+
+
+class InputError(GncReplayError):
+    """Input data is damaged or inconsistent (a sample, a row, a message).
+
+    Attributes:
+        where: file and position, topic and index, or similar locator ("" if unknown).
+    """
+
+    def __init__(self, message: str, where: str = "") -> None:
+        super().__init__(f"{where}: {message}" if where else message)
+        self.where = where
+
+
+class BagError(InputError):
+    """A bag cannot be read, or part of it cannot (truncated, corrupt, unknown type)."""
+
+
+class SampleRejected(InputError):
+    """One sample (rate, quaternion, stamp) failed validation and was left out."""
+
+
+class TimeJumpError(InputError):
+    """Time ran backwards where it must not (stamps out of order, a seek, a bag loop)."""
+
+
+class EstimationError(GncReplayError):
+    """An estimator cannot produce a result (singular system, not enough data)."""
+
+
+class OutputError(GncReplayError):
+    """A product cannot be written (unwritable directory, disk full)."""

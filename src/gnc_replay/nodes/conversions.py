@@ -1,0 +1,324 @@
+"""Every message ↔ array/dataclass conversion of the project, in one place.
+
+Nodes call these and nothing else to cross between ROS messages and the core. Each
+``*_from_msg`` validates what the core relies on and raises
+:class:`gnc_replay.errors.SampleRejected` (naming the topic and sequence number) on
+damaged input; each ``*_to_msg`` builds a fresh message.
+
+Sections below are owned by the node that needs them; add new conversions to the section
+of their node, or a new section at the end.
+"""
+
+from __future__ import annotations
+
+from array import array
+from typing import Any
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import Quaternion, Vector3
+from gnc_msgs.msg import AacsMode, AccelCounts, IruPacket, OnboardAttitude, SruFix, ThrusterPulses
+
+from gnc_replay.core import telemetry as tm
+from gnc_replay.errors import SampleRejected
+
+Array = tm.Array
+
+# --- common -------------------------------------------------------------------------
+
+
+def time_to_ns(stamp: Time) -> int:
+    """builtin_interfaces/Time → UTC POSIX nanoseconds."""
+    return int(stamp.sec) * tm.NS_PER_S + int(stamp.nanosec)
+
+
+def ns_to_time(stamp_ns: int) -> Time:
+    """UTC POSIX nanoseconds → builtin_interfaces/Time (floor division, as rclpy)."""
+    sec, nanosec = divmod(int(stamp_ns), tm.NS_PER_S)
+    return Time(sec=sec, nanosec=nanosec)
+
+
+def vector3_to_array(v: Vector3) -> Array:
+    """geometry_msgs/Vector3 → (3,) array."""
+    return np.array((v.x, v.y, v.z))
+
+
+def array_to_vector3(a: Any) -> Vector3:
+    """(3,) array → geometry_msgs/Vector3."""
+    return Vector3(x=float(a[0]), y=float(a[1]), z=float(a[2]))
+
+
+def quaternion_to_array(q: Quaternion) -> Array:
+    """geometry_msgs/Quaternion → (4,) array (x, y, z, w). No normalization."""
+    return np.array((q.x, q.y, q.z, q.w))
+
+
+def array_to_quaternion(a: Any) -> Quaternion:
+    """(4,) array (x, y, z, w) → geometry_msgs/Quaternion."""
+    return Quaternion(x=float(a[0]), y=float(a[1]), z=float(a[2]), w=float(a[3]))
+
+
+def _float_array(values: Any) -> Array:
+    if isinstance(values, array):
+        return np.frombuffer(values, dtype=np.float64).copy()
+    return np.asarray(values, dtype=np.float64)
+
+
+def _int_array(values: Any) -> tm.IntArray:
+    if isinstance(values, array):
+        return np.frombuffer(values, dtype=np.int64).copy()
+    return np.asarray(values, dtype=np.int64)
+
+
+def _where(topic: str, seq: int) -> str:
+    return f"{topic} seq {seq}"
+
+
+# --- sensors (IRU, SRU, onboard attitude) ------------------------------------------
+
+
+def iru_from_msg(msg: IruPacket, topic: str = "/iru/rates") -> tm.IruSamples:
+    """gnc_msgs/IruPacket → :class:`IruSamples`.
+
+    Raises:
+        SampleRejected: when the arrays' lengths do not agree (N stamps, 3N values).
+    """
+    stamps = _int_array(msg.stamp_ns)
+    rate = _float_array(msg.rate)
+    delta = _float_array(msg.delta_angle)
+    n = stamps.shape[0]
+    where = _where(topic, msg.seq)
+    if rate.shape[0] != 3 * n or delta.shape[0] != 3 * n:
+        raise SampleRejected(
+            f"packet has {n} stamps but {rate.shape[0]} rate and {delta.shape[0]} "
+            "delta-angle values (expected 3 per stamp)",
+            where,
+        )
+    samples = tm.IruSamples(
+        stamp_ns=stamps,
+        rate=rate.reshape(n, 3),
+        delta_angle=delta.reshape(n, 3),
+        sample_interval=float(msg.sample_interval),
+        unit_id=int(msg.unit_id),
+        seq=int(msg.seq),
+    )
+    samples.validate(where)
+    return samples
+
+
+def iru_to_msg(samples: tm.IruSamples, frame_id: str = "body") -> IruPacket:
+    """:class:`IruSamples` → gnc_msgs/IruPacket (header stamp = last sample)."""
+    msg = IruPacket()
+    msg.header.frame_id = frame_id
+    if len(samples):
+        msg.header.stamp = ns_to_time(int(samples.stamp_ns[-1]))
+    msg.seq = int(samples.seq)
+    msg.unit_id = int(samples.unit_id)
+    msg.sample_interval = float(samples.sample_interval)
+    msg.stamp_ns = array("q", np.ascontiguousarray(samples.stamp_ns, dtype=np.int64).tobytes())
+    msg.rate = array("d", np.ascontiguousarray(samples.rate, dtype=np.float64).tobytes())
+    msg.delta_angle = array(
+        "d", np.ascontiguousarray(samples.delta_angle, dtype=np.float64).tobytes()
+    )
+    return msg
+
+
+def sru_from_msg(msg: SruFix, topic: str = "/sru/attitude") -> tm.SruFix:
+    """gnc_msgs/SruFix → :class:`SruFix`.
+
+    A valid fix must carry a unit quaternion (within tolerance; renormalized) and positive
+    finite sigmas; a status message (valid = false) is passed on as is.
+
+    Raises:
+        SampleRejected: on an unknown star-ID state or a damaged valid fix.
+    """
+    where = _where(topic, msg.seq)
+    try:
+        state = tm.SidState(msg.sid_state)
+    except ValueError as exc:
+        raise SampleRejected(f"unknown star-ID state {msg.sid_state}", where) from exc
+    q = quaternion_to_array(msg.attitude)
+    sigma = np.asarray(msg.sigma, dtype=np.float64)
+    if msg.valid:
+        q = tm.check_unit_quaternion(q, where)
+        if not (np.all(np.isfinite(sigma)) and np.all(sigma > 0.0)):
+            raise SampleRejected(f"fix sigma {sigma.tolist()} rad is not positive", where)
+    return tm.SruFix(
+        stamp_ns=time_to_ns(msg.header.stamp),
+        state=state,
+        valid=bool(msg.valid),
+        quaternion=q,
+        sigma=sigma,
+        stars=int(msg.stars_identified),
+        unit_id=int(msg.unit_id),
+        seq=int(msg.seq),
+    )
+
+
+def sru_to_msg(fix: tm.SruFix, frame_id: str = "body") -> SruFix:
+    """:class:`SruFix` → gnc_msgs/SruFix."""
+    msg = SruFix()
+    msg.header.stamp = ns_to_time(fix.stamp_ns)
+    msg.header.frame_id = frame_id
+    msg.seq = int(fix.seq)
+    msg.unit_id = int(fix.unit_id)
+    msg.sid_state = int(fix.state)
+    msg.valid = bool(fix.valid)
+    msg.attitude = array_to_quaternion(fix.quaternion)
+    msg.sigma = np.asarray(fix.sigma, dtype=np.float64)
+    msg.stars_identified = int(fix.stars)
+    return msg
+
+
+def onboard_from_msg(msg: OnboardAttitude, topic: str = "/aacs/attitude") -> tm.OnboardAttitude:
+    """gnc_msgs/OnboardAttitude → :class:`OnboardAttitude`.
+
+    Raises:
+        SampleRejected: on a non-unit quaternion, non-finite rate or unknown mode.
+    """
+    where = _where(topic, msg.seq)
+    q = tm.check_unit_quaternion(quaternion_to_array(msg.attitude), where)
+    rate = vector3_to_array(msg.rate)
+    if not np.all(np.isfinite(rate)):
+        raise SampleRejected(f"rate {rate.tolist()} rad/s is not finite", where)
+    try:
+        mode = tm.OnboardMode(msg.mode)
+    except ValueError as exc:
+        raise SampleRejected(f"unknown onboard mode {msg.mode}", where) from exc
+    return tm.OnboardAttitude(
+        stamp_ns=time_to_ns(msg.header.stamp), quaternion=q, rate=rate, mode=mode, seq=msg.seq
+    )
+
+
+def onboard_to_msg(att: tm.OnboardAttitude, frame_id: str = "body") -> OnboardAttitude:
+    """:class:`OnboardAttitude` → gnc_msgs/OnboardAttitude."""
+    msg = OnboardAttitude()
+    msg.header.stamp = ns_to_time(att.stamp_ns)
+    msg.header.frame_id = frame_id
+    msg.seq = int(att.seq)
+    msg.attitude = array_to_quaternion(att.quaternion)
+    msg.rate = array_to_vector3(att.rate)
+    msg.mode = int(att.mode)
+    return msg
+
+
+# --- actuators and mode (RCS, accelerometer, AACS) ---------------------------------
+
+
+def pulses_from_msg(msg: ThrusterPulses, topic: str = "/thrusters/pulses") -> tm.ThrusterPulses:
+    """gnc_msgs/ThrusterPulses → :class:`ThrusterPulses`.
+
+    Only the structure is checked here; thruster ids and on-times are validated against
+    the configured geometry by the ΔV core.
+
+    Raises:
+        SampleRejected: when ids and on-times differ in length.
+    """
+    ids = np.asarray(list(msg.thruster_ids), dtype=np.int64)
+    on = _float_array(msg.on_time)
+    if ids.shape != on.shape:
+        raise SampleRejected(
+            f"{ids.shape[0]} thruster ids but {on.shape[0]} on-times", _where(topic, msg.seq)
+        )
+    return tm.ThrusterPulses(
+        stamp_ns=time_to_ns(msg.header.stamp),
+        interval=float(msg.interval),
+        thruster_ids=ids,
+        on_time=on,
+        seq=int(msg.seq),
+    )
+
+
+def pulses_to_msg(p: tm.ThrusterPulses, frame_id: str = "body") -> ThrusterPulses:
+    """:class:`ThrusterPulses` → gnc_msgs/ThrusterPulses."""
+    msg = ThrusterPulses()
+    msg.header.stamp = ns_to_time(p.stamp_ns)
+    msg.header.frame_id = frame_id
+    msg.seq = int(p.seq)
+    msg.interval = float(p.interval)
+    msg.thruster_ids = [int(i) for i in p.thruster_ids]
+    msg.on_time = array("d", np.ascontiguousarray(p.on_time, dtype=np.float64).tobytes())
+    return msg
+
+
+def accel_from_msg(msg: AccelCounts, topic: str = "/accel/counts") -> tm.AccelCounts:
+    """gnc_msgs/AccelCounts → :class:`AccelCounts`.
+
+    Raises:
+        SampleRejected: on a non-finite interval, projection or thrust direction.
+    """
+    direction = vector3_to_array(msg.thrust_direction)
+    gimbal = np.asarray(msg.gimbal_angle, dtype=np.float64)
+    values = np.concatenate((direction, gimbal, [msg.interval, msg.z_pre_aim, msg.delta_z]))
+    if not np.all(np.isfinite(values)):
+        raise SampleRejected("non-finite accelerometer field", _where(topic, msg.seq))
+    return tm.AccelCounts(
+        stamp_ns=time_to_ns(msg.header.stamp),
+        interval=float(msg.interval),
+        delta_v_dn=int(msg.delta_v_dn),
+        gimbal_angle=gimbal,
+        thrust_direction=direction,
+        z_pre_aim=float(msg.z_pre_aim),
+        delta_z=float(msg.delta_z),
+        engine_on=bool(msg.engine_on),
+        seq=int(msg.seq),
+    )
+
+
+def accel_to_msg(a: tm.AccelCounts, frame_id: str = "body") -> AccelCounts:
+    """:class:`AccelCounts` → gnc_msgs/AccelCounts."""
+    msg = AccelCounts()
+    msg.header.stamp = ns_to_time(a.stamp_ns)
+    msg.header.frame_id = frame_id
+    msg.seq = int(a.seq)
+    msg.interval = float(a.interval)
+    msg.delta_v_dn = int(a.delta_v_dn)
+    msg.gimbal_angle = np.asarray(a.gimbal_angle, dtype=np.float64)
+    msg.thrust_direction = array_to_vector3(a.thrust_direction)
+    msg.z_pre_aim = float(a.z_pre_aim)
+    msg.delta_z = float(a.delta_z)
+    msg.engine_on = bool(a.engine_on)
+    return msg
+
+
+def mode_from_msg(msg: AacsMode, topic: str = "/aacs/mode") -> tm.AacsModeState:
+    """gnc_msgs/AacsMode → :class:`AacsModeState`.
+
+    Raises:
+        SampleRejected: on an unknown control mode or phase, or a non-finite commanded ΔV.
+    """
+    where = _where(topic, msg.seq)
+    try:
+        control = tm.ControlMode(msg.control_mode)
+        phase = tm.Phase(msg.phase)
+    except ValueError as exc:
+        raise SampleRejected(str(exc), where) from exc
+    dv = None
+    if msg.commanded_dv_valid:
+        dv = vector3_to_array(msg.commanded_dv)
+        if not np.all(np.isfinite(dv)):
+            raise SampleRejected(f"commanded dV {dv.tolist()} is not finite", where)
+    return tm.AacsModeState(
+        stamp_ns=time_to_ns(msg.header.stamp),
+        control=control,
+        phase=phase,
+        event_id=str(msg.event_id),
+        commanded_dv_icrf=dv,
+        gyro_calibration=bool(msg.gyro_calibration),
+        seq=int(msg.seq),
+    )
+
+
+def mode_to_msg(m: tm.AacsModeState) -> AacsMode:
+    """:class:`AacsModeState` → gnc_msgs/AacsMode."""
+    msg = AacsMode()
+    msg.header.stamp = ns_to_time(m.stamp_ns)
+    msg.seq = int(m.seq)
+    msg.control_mode = int(m.control)
+    msg.phase = int(m.phase)
+    msg.event_id = m.event_id
+    if m.commanded_dv_icrf is not None:
+        msg.commanded_dv = array_to_vector3(m.commanded_dv_icrf)
+        msg.commanded_dv_valid = True
+    msg.gyro_calibration = bool(m.gyro_calibration)
+    return msg

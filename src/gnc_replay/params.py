@@ -1,0 +1,95 @@
+"""Node parameters: defaults from ``config/<node>.yaml``, declared with descriptors.
+
+Each node file holds ``<node>: ros__parameters: {...}`` (the ROS 2 params-file layout, so
+the same file also works with ``--ros-args --params-file``). Values given on the command
+line (``--ros-args -p name:=value``) or as ``parameter_overrides`` still win: rclpy applies
+them when the parameter is declared.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import yaml
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+)
+from rclpy.node import Node
+
+from gnc_replay.errors import ConfigError
+
+_REPO_CONFIG = Path(__file__).resolve().parents[2] / "config"
+
+
+def config_directory() -> Path:
+    """``$GNC_REPLAY_CONFIG`` or the repository's ``config/``."""
+    return Path(os.environ.get("GNC_REPLAY_CONFIG", _REPO_CONFIG))
+
+
+def load_yaml(name: str) -> dict[str, Any]:
+    """Load ``config/<name>`` (a YAML mapping).
+
+    Raises:
+        ConfigError: when it is missing or not a mapping.
+    """
+    path = config_directory() / name
+    try:
+        data = yaml.safe_load(path.read_text())
+    except (OSError, yaml.YAMLError) as exc:
+        raise ConfigError(f"cannot read {path}: {exc}") from exc
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path} is not a YAML mapping")
+    return data
+
+
+def node_defaults(node_name: str, file: str | None = None) -> dict[str, Any]:
+    """``ros__parameters`` of ``node_name`` in ``config/<file or node_name>.yaml``."""
+    data = load_yaml(file or f"{node_name}.yaml")
+    try:
+        params = data[node_name]["ros__parameters"]
+    except (KeyError, TypeError) as exc:
+        raise ConfigError(
+            f"config/{file or node_name + '.yaml'} has no '{node_name}: ros__parameters:' section"
+        ) from exc
+    return dict(params)
+
+
+def declare(
+    node: Node,
+    name: str,
+    default: Any,
+    description: str,
+    *,
+    low: float | None = None,
+    high: float | None = None,
+    read_only: bool = False,
+    additional_constraints: str = "",
+) -> Any:
+    """Declare one parameter with a descriptor (description, range) and return its value.
+
+    Raises:
+        ConfigError: when the effective value lies outside ``[low, high]``.
+    """
+    descriptor = ParameterDescriptor(
+        description=description,
+        read_only=read_only,
+        additional_constraints=additional_constraints,
+    )
+    if low is not None and high is not None:
+        if isinstance(default, bool):
+            pass
+        elif isinstance(default, int):
+            descriptor.integer_range = [IntegerRange(from_value=int(low), to_value=int(high))]
+        elif isinstance(default, float):
+            descriptor.floating_point_range = [
+                FloatingPointRange(from_value=float(low), to_value=float(high))
+            ]
+    value = node.declare_parameter(name, default, descriptor).value
+    numeric = isinstance(value, int | float) and not isinstance(value, bool)
+    if numeric and ((low is not None and value < low) or (high is not None and value > high)):
+        raise ConfigError(f"{node.get_name()}: parameter {name}={value} outside [{low}, {high}]")
+    return value

@@ -1,0 +1,95 @@
+"""Keep every rclpy process of the project on loopback, in a domain of its own.
+
+Fast DDS discovers peers by multicast on every interface unless told otherwise. Every entry
+point that starts rclpy calls :func:`configure` first; it sets
+``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and reserves a free ``ROS_DOMAIN_ID`` unless the
+user has asked for a real network (``GNC_REPLAY_NETWORK=1``, or ``--network`` on the CLI),
+in which case the user's own ``ROS_AUTOMATIC_DISCOVERY_RANGE`` / ``ROS_DOMAIN_ID`` apply.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+from dataclasses import dataclass
+
+from gnc_replay.errors import ConfigError
+
+#: Port range used to reserve domain ids, as ros-jazzy-domain-coordinator does (ephemeral
+#: range, no clash with DDS ports). A held socket on PORT_BASE + id marks the id as taken.
+PORT_BASE = 32768
+DOMAIN_RANGE = range(1, 101)
+
+_held: list[socket.socket] = []
+
+
+@dataclass(frozen=True)
+class RosEnvironment:
+    """What :func:`configure` decided.
+
+    Attributes:
+        domain_id: the ROS domain id in use.
+        discovery_range: value of ROS_AUTOMATIC_DISCOVERY_RANGE.
+        network: True when the user opted into a real network.
+    """
+
+    domain_id: int
+    discovery_range: str
+    network: bool
+
+
+def reserve_domain_id(start: int | None = None) -> int:
+    """Reserve a ROS domain id no other process of this machine holds, for this process.
+
+    The reservation lasts until the process exits (a bound socket is kept open).
+
+    Raises:
+        ConfigError: when every id in 1..100 is taken.
+    """
+    first = (os.getpid() % len(DOMAIN_RANGE)) if start is None else start - DOMAIN_RANGE.start
+    for k in range(len(DOMAIN_RANGE)):
+        candidate = DOMAIN_RANGE[(first + k) % len(DOMAIN_RANGE)]
+        sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        try:
+            sock.bind(("127.0.0.1", PORT_BASE + candidate))
+        except OSError:
+            sock.close()
+            continue
+        _held.append(sock)
+        return candidate
+    raise ConfigError("no free ROS domain id in 1..100 on this machine")
+
+
+def configure(network: bool | None = None, domain_id: int | None = None) -> RosEnvironment:
+    """Set the environment rclpy reads at ``rclpy.init``; call before any init.
+
+    Args:
+        network: True to keep the user's discovery settings (a real network). None reads
+            ``GNC_REPLAY_NETWORK`` (``1`` = network).
+        domain_id: explicit domain id; otherwise ``ROS_DOMAIN_ID`` when the user set it
+            together with ``network``, else a freshly reserved private id.
+
+    Returns:
+        The settings in force.
+    """
+    if network is None:
+        network = os.environ.get("GNC_REPLAY_NETWORK", "0") not in ("", "0", "false", "no")
+    if network:
+        rng = os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "SUBNET")
+        if domain_id is None:
+            try:
+                domain_id = int(os.environ.get("ROS_DOMAIN_ID", "0"))
+            except ValueError as exc:
+                raise ConfigError(f"ROS_DOMAIN_ID is not an integer: {exc}") from exc
+    else:
+        rng = "LOCALHOST"
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = rng
+        if domain_id is None:
+            existing = os.environ.get("GNC_REPLAY_DOMAIN_ID")
+            domain_id = int(existing) if existing else reserve_domain_id()
+    if not 0 <= domain_id <= 232:
+        raise ConfigError(f"ROS domain id {domain_id} out of range 0..232")
+    os.environ["ROS_DOMAIN_ID"] = str(domain_id)
+    # Child processes of a multi-process run share the parent's private domain.
+    os.environ["GNC_REPLAY_DOMAIN_ID"] = str(domain_id)
+    return RosEnvironment(domain_id=domain_id, discovery_range=rng, network=network)

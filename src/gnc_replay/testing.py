@@ -1,0 +1,227 @@
+"""Launch-free, in-process ROS harness for tests and benchmarks.
+
+A :class:`RosHarness` owns a fresh rclpy ``Context`` initialized on loopback in a domain id
+nobody else holds, one executor and a probe node. Everything waits on the executor with a
+deadline: nothing here sleeps blindly.
+
+Example::
+
+    with RosHarness.open() as ros:
+        node = ros.add(MyNode(context=ros.context))
+        pub = ros.probe.create_publisher(Foo, "/foo", 10)
+        got = ros.collect("/bar", Bar, n=3, publish=lambda: pub.publish(Foo()))
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from typing import Any, TypeVar
+
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import Executor, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from gnc_replay.rosenv import reserve_domain_id
+
+T = TypeVar("T")
+
+#: Reliable, keep-all QoS for probes: a probe must not be the one losing messages.
+PROBE_QOS = QoSProfile(
+    depth=1000,
+    history=HistoryPolicy.KEEP_ALL,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
+
+class DeadlineExceeded(AssertionError):
+    """A condition did not hold before its deadline."""
+
+
+@dataclass
+class RosHarness:
+    """A private ROS world: context, executor, probe node and the nodes under test."""
+
+    context: Context
+    executor: Executor
+    probe: Node
+    domain_id: int
+    nodes: list[Node] = field(default_factory=list)
+
+    @classmethod
+    @contextlib.contextmanager
+    def open(
+        cls, executor_factory: Callable[[Context], Executor] | None = None
+    ) -> Iterator[RosHarness]:
+        """Start a harness on loopback in a free domain; tear it down in order on exit."""
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+        domain_id = reserve_domain_id()
+        os.environ["ROS_DOMAIN_ID"] = str(domain_id)
+        context = Context()
+        rclpy.init(context=context, domain_id=domain_id)
+        executor = (
+            executor_factory(context)
+            if executor_factory
+            else SingleThreadedExecutor(context=context)
+        )
+        probe = Node("probe", context=context)
+        executor.add_node(probe)
+        harness = cls(context=context, executor=executor, probe=probe, domain_id=domain_id)
+        try:
+            yield harness
+        finally:
+            harness.close()
+
+    def add(self, node: Node) -> Node:
+        """Put a node under test on the harness executor (destroyed at teardown)."""
+        self.nodes.append(node)
+        self.executor.add_node(node)
+        return node
+
+    def close(self) -> None:
+        """Destroy nodes, then the executor, then the context."""
+        for node in reversed(self.nodes):
+            self.executor.remove_node(node)
+            node.destroy_node()
+        self.nodes.clear()
+        self.executor.remove_node(self.probe)
+        self.probe.destroy_node()
+        self.executor.shutdown()
+        if self.context.ok():
+            rclpy.shutdown(context=self.context)
+
+    def spin_until(
+        self, condition: Callable[[], bool], timeout: float = 10.0, what: str = "condition"
+    ) -> None:
+        """Spin the executor until ``condition()`` holds.
+
+        Raises:
+            DeadlineExceeded: when it does not hold within ``timeout`` seconds.
+        """
+        deadline = time.monotonic() + timeout
+        while not condition():
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                raise DeadlineExceeded(f"{what} not met within {timeout:.1f} s")
+            self.executor.spin_once(timeout_sec=min(0.05, remaining))
+
+    def spin_for(self, duration: float) -> None:
+        """Spin (handling callbacks) for ``duration`` seconds of wall time."""
+        deadline = time.monotonic() + duration
+        while (remaining := deadline - time.monotonic()) > 0:
+            self.executor.spin_once(timeout_sec=min(0.05, remaining))
+
+    def subscribe(self, topic: str, msg_type: type[T], qos: QoSProfile = PROBE_QOS) -> list[T]:
+        """Subscribe the probe to ``topic``; return the list that fills as messages arrive."""
+        received: list[T] = []
+        self.probe.create_subscription(msg_type, topic, received.append, qos)
+        return received
+
+    def wait_for_subscribers(self, publisher: Any, count: int = 1, timeout: float = 10.0) -> None:
+        """Spin until ``publisher`` has matched ``count`` subscriptions."""
+        self.spin_until(
+            lambda: publisher.get_subscription_count() >= count,
+            timeout,
+            f"{count} subscriber(s) on {publisher.topic_name}",
+        )
+
+    def wait_for_publishers(self, topic: str, count: int = 1, timeout: float = 10.0) -> None:
+        """Spin until ``topic`` has ``count`` publishers in the graph."""
+        self.spin_until(
+            lambda: self.probe.count_publishers(topic) >= count,
+            timeout,
+            f"{count} publisher(s) on {topic}",
+        )
+
+    def collect(
+        self,
+        topic: str,
+        msg_type: type[T],
+        n: int,
+        publish: Callable[[], None] | None = None,
+        timeout: float = 10.0,
+        qos: QoSProfile = PROBE_QOS,
+    ) -> list[T]:
+        """Subscribe, wait until a publisher is matched, run ``publish`` and collect ``n``."""
+        received = self.subscribe(topic, msg_type, qos)
+        if publish is not None:
+            self.wait_for_publishers(topic, 1, timeout)
+            publish()
+        self.spin_until(lambda: len(received) >= n, timeout, f"{n} message(s) on {topic}")
+        return received
+
+    def call(self, client: Any, request: Any, timeout: float = 10.0) -> Any:
+        """Call a service from the probe and spin until the response arrives."""
+        if not client.wait_for_service(timeout_sec=0.0):
+            self.spin_until(client.service_is_ready, timeout, f"service {client.srv_name}")
+        future = client.call_async(request)
+        self.spin_until(future.done, timeout, f"response of {client.srv_name}")
+        return future.result()
+
+
+def message_types() -> list[type]:
+    """Every gnc_msgs message class."""
+    import gnc_msgs.msg
+
+    from gnc_replay.io.bags import gnc_message_definitions
+
+    return [getattr(gnc_msgs.msg, name.rsplit("/", 1)[1]) for name in gnc_message_definitions()]
+
+
+def sample_message(msg_type: type[T], seed: int = 0) -> T:
+    """A message of ``msg_type`` with every field set to a non-default value.
+
+    Sequences get 1-3 elements; nested messages are filled recursively. Deterministic in
+    ``seed``, so two calls give equal messages.
+    """
+    import random
+
+    rng = random.Random(seed)
+    msg = msg_type()
+    for name, typ in msg.get_fields_and_field_types().items():  # type: ignore[attr-defined]
+        setattr(msg, name, _sample_value(typ, rng, seed))
+    return msg
+
+
+def _scalar(typ: str, rng: Any) -> Any:
+    if typ == "boolean":
+        return True
+    if typ in ("double", "float"):
+        return rng.uniform(-10, 10) if typ == "double" else float(rng.randint(-100, 100)) / 4
+    if typ == "string":
+        return f"s{rng.randint(0, 99)}"
+    if typ.startswith("uint") or typ in ("octet", "char"):
+        bits = {"uint8": 8, "octet": 8, "char": 8, "uint16": 16, "uint32": 32}.get(typ, 62)
+        return rng.randint(1, 2 ** min(bits, 62) - 1)
+    if typ.startswith("int"):
+        return rng.randint(-(2**30), 2**30)
+    return None
+
+
+def _sample_value(typ: str, rng: Any, seed: int) -> Any:
+    import importlib
+
+    import numpy as np
+
+    if typ.startswith("sequence<"):
+        inner = typ[len("sequence<") : -1].split(",", maxsplit=1)[0]
+        items = [_sample_value(inner, rng, seed) for _ in range(rng.randint(1, 3))]
+        if inner == "double":
+            return np.array(items, dtype=np.float64)
+        return items
+    if typ.endswith("]"):
+        inner, size = typ[:-1].split("[")
+        items = [_sample_value(inner, rng, seed) for _ in range(int(size))]
+        return np.array(items) if _scalar(inner, rng) is not None else items
+    scalar = _scalar(typ, rng)
+    if scalar is not None:
+        return scalar
+    pkg, name = typ.split("/")
+    cls = getattr(importlib.import_module(f"{pkg}.msg"), name)
+    return sample_message(cls, rng.randint(0, 2**31))

@@ -1,0 +1,50 @@
+"""The numerical core never imports rclpy or any message module."""
+
+from __future__ import annotations
+
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+CORE = Path(__file__).resolve().parents[1] / "src" / "gnc_replay" / "core"
+FORBIDDEN = (
+    "rclpy",
+    "gnc_msgs",
+    "std_msgs",
+    "geometry_msgs",
+    "builtin_interfaces",
+    "diagnostic_msgs",
+    "rosgraph_msgs",
+    "sensor_msgs",
+    "gnc_replay.nodes",
+    "gnc_replay.io",
+    "gnc_replay.sim",
+)
+
+
+def test_core_sources_name_no_ros_module() -> None:
+    offenders = []
+    for path in sorted(CORE.rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            names: list[str] = []
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.module:
+                names = [node.module]
+            offenders += [f"{path.name}: {n}" for n in names if n.startswith(FORBIDDEN)]
+    assert not offenders, offenders
+    assert len(list(CORE.glob("*.py"))) >= 3
+
+
+def test_importing_all_of_core_loads_no_ros_module() -> None:
+    modules = sorted(p.stem for p in CORE.glob("*.py") if p.stem != "__init__")
+    code = (
+        "import sys\n"
+        + "".join(f"import gnc_replay.core.{m}\n" for m in modules)
+        + "bad = sorted(m for m in sys.modules if m.split('.')[0] in "
+        + repr(tuple(f.split(".")[0] for f in FORBIDDEN if "." not in f))
+        + ")\nprint(','.join(bad))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "", out.stdout
