@@ -157,6 +157,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"gnc-replay: {exc}", file=sys.stderr)
         return EXIT_FAILED
     if verb is None:
+        if selected is None and args_list:
+            try:
+                parser.parse_args(args_list)
+            except SystemExit as exc:
+                return EXIT_OK if exc.code == 0 else EXIT_USAGE
         if selected is not None:
             print(f"gnc-replay: unknown verb '{selected}' (see gnc-replay --help)", file=sys.stderr)
             return EXIT_USAGE
