@@ -1,0 +1,977 @@
+"""Back-correction of a SID-suspend attitude history from the reacquisition error.
+
+Burk (2017, "High Fidelity Reconstructed Attitude Estimation Using Cassini Flight
+Telemetry", §IV eq. 3–8) corrected Cassini's gyro-only attitude through each star-ID
+(SID) suspend by hand: per-sample body error increments from scale-factor errors times
+the body rotation (eq. 4) are rotated into J2000 (eq. 5), accumulated together with an
+inertially fixed "random walk" drift rate (eq. 6–7), rotated back into the body frame at
+reacquisition (eq. 8) and compared with the reacquisition error θ_reacq; the parameters
+were iterated until both matched, and the correction quaternion grown from identity at
+the start to θ_reacq at the end was applied to the telemetry (eq. 3).
+
+This module does the same automatically, as a linear-Gaussian MAP problem.
+
+Model (all rad; body frame at sample k is ``R_k = R(q_k)``, J2000 → body):
+
+    θ_J2000(t_k) = A(t_k) p + τ_k w + β(t_k)         (eq. 5–7, accumulated in J2000)
+    θ_body(t_k) = R_k θ_J2000(t_k)                    (eq. 8)
+    θ_reacq     = θ_body(T) + v                        (the measurement)
+
+* ``p`` are the gyro error parameters: the three scale-factor errors ε (fractions,
+  measured = (1 + ε) · true, Burk eq. 2) and optionally the six misalignments
+  θ_xy … θ_zy (Burk eq. 2; off by default, as in Burk eq. 6). ``A(t_k) = Σ_{j<k}
+  R_j+½ᵀ E(Δφ_j)`` with Δφ_j the body rotation vector between samples j and j+1 and
+  ``E(Δφ) = diag(Δφ)`` for ε (Burk eq. 4: Δθ = Ω · ε · Δt).
+* ``w`` is Burk's inertially fixed drift rate (J2000, rad/s), τ the time since the start.
+* β is the gyro angle random walk (σ_arw² per second per axis); its value at the end,
+  ``b = β(T)``, is carried as a state so the residual the parameters do not explain is
+  split between random walk and measurement noise by their variances. Given b, β(t) is a
+  Brownian bridge: mean (τ/T) b, variance σ_arw² τ (T − τ)/T per axis.
+* ``v`` is the reacquisition measurement's own noise (covariance from the SRU fixes).
+
+Sign convention (the project's, see ``msg/ReacquisitionEvent.msg``): θ is the small body
+rotation with ``q_fix = q(θ) ⊗ q_gyro`` (:func:`gnc_replay.core.frames.attitude_error`);
+it equals the accumulated gyro error measured − true, so it is compared with Burk's
+θ_accum_end directly, and the corrected history is ``q(θ_body(t)) ⊗ q_gyro(t)`` (eq. 3).
+
+Quiescent suspends (total rotation below a threshold) are interpolated linearly in time,
+as Burk did for his Group C; :class:`Method` says which method ran.
+
+Everything is vectorized over samples; a 5-hour 8 Hz suspend (144k samples) is a few
+passes of numpy.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from enum import IntEnum
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from gnc_replay.core import frames
+from gnc_replay.errors import ConfigError, EstimationError, InputError
+
+Array = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+NS_PER_S = 1_000_000_000
+
+#: Order of the misalignment parameters (Burk eq. 2, row i column j: δω_i = θ_ij ω_j),
+#: as in ``gnc_msgs/AttitudeEstimate.misalignment``.
+MISALIGNMENT_AXES: tuple[tuple[int, int], ...] = ((0, 1), (0, 2), (1, 0), (1, 2), (2, 0), (2, 1))
+
+
+class Method(IntEnum):
+    """Which correction ran (values as ``gnc_msgs/ReacquisitionFit.METHOD_*``)."""
+
+    SCALE_FACTOR_DRIFT = 0
+    """MAP fit of the scale factors (and misalignments) plus a J2000 drift rate."""
+    LINEAR_INTERPOLATION = 1
+    """Quiescent suspend: correction linear in time (Burk §V, Group C)."""
+    JOINT = 2
+    """MAP fit over several suspends sharing one set of gyro parameters."""
+
+
+# --------------------------------------------------------------------------- inputs
+
+
+@dataclass(frozen=True)
+class ReacqConfig:
+    """Priors and settings of the fit (defaults are ``config/reacquisition.yaml``'s).
+
+    Attributes:
+        scale_factor_mean: (3,) prior mean of ε, fractions, body X Y Z. Burk Tables 2, 4,
+            5: Y 0.026 %, Z −0.03 % in nearly every fit; X −0.003 % in 7 of 10 fits.
+        scale_factor_sigma: (3,) prior 1σ of ε, fractions. X covers Burk's spread
+            −0.0356 … −0.003 % (0.02 %: −0.0356 % is 1.6σ from the mean).
+        drift_sigma: (3,) prior 1σ of each J2000 drift-rate component, rad/s, mean 0.
+            §V: quiescent drift magnitudes 4.7e-8–6.9e-8 rad/s; Tables 2, 4, 5 components
+            up to 1.0e-7 rad/s (2σ).
+        misalignment_sigma: prior 1σ of each misalignment (rad); 0 leaves them out of the
+            model, as Burk eq. 6 does.
+        angle_random_walk: gyro angle random walk σ_arw, rad/√s (HRG class, 2.4e-7).
+        quiescent_threshold: total rotation ∫|ω|dt (rad) below which the suspend is
+            interpolated linearly in time.
+        reacq_window: s of fixes after reacquisition used to estimate θ_reacq.
+        reacq_max_fixes: at most this many fixes (the earliest) enter the estimate.
+        field_magnitude_nt: background field for the magnetometer-equivalent error, nT
+            (§II: ~20,000 nT at Saturn; 0.5 mrad then gives 10 nT).
+    """
+
+    scale_factor_mean: Array = field(
+        default_factory=lambda: np.array([-0.003e-2, 0.026e-2, -0.03e-2])
+    )
+    scale_factor_sigma: Array = field(
+        default_factory=lambda: np.array([0.02e-2, 0.005e-2, 0.005e-2])
+    )
+    drift_sigma: Array = field(default_factory=lambda: np.full(3, 5.0e-8))
+    misalignment_sigma: float = 0.0
+    angle_random_walk: float = 2.4e-7
+    quiescent_threshold: float = 0.05
+    reacq_window: float = 300.0
+    reacq_max_fixes: int = 600
+    field_magnitude_nt: float = 20_000.0
+
+    def __post_init__(self) -> None:
+        for name in ("scale_factor_mean", "scale_factor_sigma", "drift_sigma"):
+            value = np.asarray(getattr(self, name), dtype=np.float64).reshape(-1)
+            if value.shape != (3,) or not np.all(np.isfinite(value)):
+                raise ConfigError(f"reacquisition: {name} must be 3 finite numbers")
+            object.__setattr__(self, name, value)
+        if np.any(self.scale_factor_sigma < 0) or np.any(self.drift_sigma < 0):
+            raise ConfigError("reacquisition: prior sigmas must be >= 0")
+        if not (
+            self.misalignment_sigma >= 0
+            and self.angle_random_walk >= 0
+            and self.quiescent_threshold >= 0
+            and self.reacq_window > 0
+            and self.reacq_max_fixes >= 1
+            and self.field_magnitude_nt > 0
+        ):
+            raise ConfigError("reacquisition: a setting is out of range (see ReacqConfig)")
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any]) -> ReacqConfig:
+        """Build from a parameter mapping (``config/reacquisition.yaml`` names).
+
+        Unknown keys are ignored (the node has more parameters than the core).
+        """
+        names = {f for f in cls.__dataclass_fields__}
+        kwargs: dict[str, Any] = {k: v for k, v in values.items() if k in names}
+        for key in ("scale_factor_mean", "scale_factor_sigma", "drift_sigma"):
+            if key in kwargs:
+                kwargs[key] = np.asarray(kwargs[key], dtype=np.float64)
+        for key in ("misalignment_sigma", "angle_random_walk", "quiescent_threshold"):
+            if key in kwargs:
+                kwargs[key] = float(kwargs[key])
+        return cls(**kwargs)
+
+    @property
+    def n_gyro(self) -> int:
+        """Number of gyro error parameters p: 3 scale factors (+ 6 misalignments)."""
+        return 9 if self.misalignment_sigma > 0 else 3
+
+
+@dataclass(frozen=True)
+class SuspendHistory:
+    """The gyro-only attitude history of one SID suspend.
+
+    Attributes:
+        suspend_id: e.g. "rev273".
+        stamp_ns: (N,) sample times, UTC POSIX ns, strictly increasing; the first is the
+            suspend start, the last the reacquisition time when ``ended``.
+        attitude: (N, 4) gyro-only attitude (x, y, z, w), J2000 → body.
+        ended: False when the history was flushed before stars returned.
+    """
+
+    suspend_id: str
+    stamp_ns: IntArray
+    attitude: Array
+    ended: bool = True
+
+    def __post_init__(self) -> None:
+        t = np.asarray(self.stamp_ns, dtype=np.int64).reshape(-1)
+        q = frames.as_quat(self.attitude).reshape(-1, 4)
+        if t.shape[0] != q.shape[0]:
+            raise InputError(f"{t.shape[0]} stamps but {q.shape[0]} attitudes", self.suspend_id)
+        if t.shape[0] < 2:
+            raise InputError("a suspend history needs at least 2 samples", self.suspend_id)
+        if np.any(np.diff(t) <= 0):
+            raise InputError("stamps must be strictly increasing", self.suspend_id)
+        if not np.all(np.isfinite(q)):
+            raise InputError("non-finite attitude", self.suspend_id)
+        object.__setattr__(self, "stamp_ns", t)
+        object.__setattr__(self, "attitude", frames.normalize(q))
+
+    @property
+    def duration(self) -> float:
+        """s, last − first stamp."""
+        return float(self.stamp_ns[-1] - self.stamp_ns[0]) / NS_PER_S
+
+    def __len__(self) -> int:
+        return int(self.stamp_ns.shape[0])
+
+
+@dataclass(frozen=True)
+class ReacqMeasurement:
+    """The reacquisition error θ_reacq at the end of a suspend history.
+
+    Attributes:
+        stamp_ns: time θ refers to (the history's last sample), UTC POSIX ns.
+        theta: (3,) body rad, ``q_fix = q(θ) ⊗ q_gyro``.
+        covariance: (3, 3) body rad², the measurement's own noise (fix noise and the gyro
+            noise of the back-propagation), not the gyro-only covariance.
+        n_fixes: fixes that went into θ (1: the first fix alone).
+        window: s between the first and last fix used.
+    """
+
+    stamp_ns: int
+    theta: Array
+    covariance: Array
+    n_fixes: int = 1
+    window: float = 0.0
+
+    def __post_init__(self) -> None:
+        theta = np.asarray(self.theta, dtype=np.float64).reshape(3)
+        cov = np.asarray(self.covariance, dtype=np.float64).reshape(3, 3)
+        if not (np.all(np.isfinite(theta)) and np.all(np.isfinite(cov))):
+            raise InputError("non-finite reacquisition error or covariance")
+        cov = 0.5 * (cov + cov.T)
+        if np.min(np.linalg.eigvalsh(cov)) < 0:
+            raise InputError("reacquisition covariance is not positive semi-definite")
+        object.__setattr__(self, "theta", theta)
+        object.__setattr__(self, "covariance", cov)
+
+
+# -------------------------------------------------------------------------- results
+
+
+@dataclass(frozen=True)
+class SuspendFit:
+    """Result of the fit of one suspend (Burk Tables 2–5, plus the posterior).
+
+    The state is ``z = [p (n_gyro), w (3), b (3)]``: gyro parameters (ε first, then the
+    misalignments if modelled), the J2000 drift rate (rad/s) and the random-walk angle at
+    the end (J2000 rad).
+
+    Attributes:
+        suspend_id: as the history.
+        method: which correction ran.
+        suspend_ended: False when no reacquisition was available (prior only).
+        start_ns, end_ns: first and last sample, UTC POSIX ns.
+        duration: s.
+        total_rotation: ∫|ω|dt over the suspend, rad.
+        n_gyro: number of gyro parameters (3 or 9).
+        state: (n_gyro + 6,) posterior mean of z.
+        state_covariance: (n_gyro + 6, n_gyro + 6) posterior covariance of z.
+        reacq: the measurement used (None when the suspend did not end).
+        accum_error_end_body: (3,) rad, model at the end without the random-walk angle:
+            ``R_T (A_T p + T w)`` (Burk eq. 8, θ_accum_error_end).
+        accum_error_end_no_drift_body: (3,) rad, the same with w = 0.
+    """
+
+    suspend_id: str
+    method: Method
+    suspend_ended: bool
+    start_ns: int
+    end_ns: int
+    duration: float
+    total_rotation: float
+    n_gyro: int
+    state: Array
+    state_covariance: Array
+    reacq: ReacqMeasurement | None
+    accum_error_end_body: Array
+    accum_error_end_no_drift_body: Array
+
+    @property
+    def scale_factors(self) -> Array:
+        """(3,) fitted ε, fractions, body X Y Z."""
+        return self.state[:3].copy()
+
+    @property
+    def misalignments(self) -> Array:
+        """(6,) fitted misalignments (rad), zeros when not modelled."""
+        if self.n_gyro == 9:
+            return self.state[3:9].copy()
+        return np.zeros(6)
+
+    @property
+    def drift_rate_j2000(self) -> Array:
+        """(3,) fitted drift rate, rad/s, J2000."""
+        return self.state[self.n_gyro : self.n_gyro + 3].copy()
+
+    @property
+    def random_walk_end_j2000(self) -> Array:
+        """(3,) estimated random-walk angle at the end, rad, J2000."""
+        return self.state[self.n_gyro + 3 :].copy()
+
+    @property
+    def covariance(self) -> Array:
+        """(6, 6) posterior covariance over [ε_x ε_y ε_z w_x w_y w_z] (message layout)."""
+        idx = np.r_[0:3, self.n_gyro : self.n_gyro + 3]
+        out: Array = self.state_covariance[np.ix_(idx, idx)].copy()
+        return out
+
+    @property
+    def reacq_magnitude(self) -> float:
+        """|θ_reacq|, rad (Burk Tables 3–5), NaN when the suspend did not end."""
+        return float(np.linalg.norm(self.reacq.theta)) if self.reacq is not None else np.nan
+
+    @property
+    def fit_residual(self) -> float:
+        """Burk's fit accuracy |θ_accum_end − θ_reacq|, rad (NaN when not ended)."""
+        if self.reacq is None:
+            return np.nan
+        return float(np.linalg.norm(self.accum_error_end_body - self.reacq.theta))
+
+    @property
+    def random_walk_contribution(self) -> float:
+        """Burk's |accumulated error without the drift| − |with it|, rad (Table 3)."""
+        return float(
+            np.linalg.norm(self.accum_error_end_no_drift_body)
+            - np.linalg.norm(self.accum_error_end_body)
+        )
+
+    @property
+    def sigma(self) -> Array:
+        """(n_gyro + 6,) posterior 1σ of the state."""
+        return np.sqrt(np.clip(np.diag(self.state_covariance), 0.0, None))
+
+
+@dataclass(frozen=True)
+class CorrectedHistory:
+    """Back-corrected attitude of one suspend (Burk eq. 3) with its 1σ band.
+
+    Attributes:
+        suspend_id: as the history.
+        stamp_ns: (N,) UTC POSIX ns.
+        attitude: (N, 4) corrected attitude (x, y, z, w), J2000 → body.
+        correction: (N, 3) body rad, θ_corr with ``q_corrected = q(θ_corr) ⊗ q_gyro``.
+        sigma: (N, 3) body rad, 1σ of the corrected attitude's error per body axis.
+        method: which correction ran.
+    """
+
+    suspend_id: str
+    stamp_ns: IntArray
+    attitude: Array
+    correction: Array
+    sigma: Array
+    method: Method
+
+
+@dataclass(frozen=True)
+class SuspendReport:
+    """Burk Tables 3–5 for one suspend, plus what Burk could not give (all SI).
+
+    Attributes:
+        suspend_id, method, suspend_ended, duration (s), total_rotation (rad).
+        reacq_error_body: (3,) θ_reacq, rad (NaN when not ended).
+        reacq_sigma_body: (3,) its 1σ, rad.
+        reacq_n_fixes: fixes used for θ_reacq.
+        reacq_magnitude, fit_residual, random_walk_contribution: rad (Tables 3–5).
+        accum_error_end_body: (3,) rad.
+        scale_factors, scale_factor_sigma: (3,) fractions.
+        drift_rate_j2000, drift_rate_sigma: (3,) rad/s.
+        misalignments: (6,) rad (zeros when not modelled).
+        covariance: (6, 6) over [ε, w].
+        max_correction: max over the suspend of |θ_corr|, rad.
+        max_sigma: max over the suspend of the 1σ error magnitude √(σx²+σy²+σz²), rad.
+        rms_sigma: RMS over the suspend of the same, rad.
+        field_magnitude_nt: field used for the equivalent errors, nT.
+        mag_uncorrected_nt: |B| · max|θ_corr|: what the uncorrected history costs, nT.
+        mag_corrected_1sigma_nt: |B| · max_sigma: the corrected history's 1σ, nT.
+    """
+
+    suspend_id: str
+    method: Method
+    suspend_ended: bool
+    duration: float
+    total_rotation: float
+    reacq_error_body: Array
+    reacq_sigma_body: Array
+    reacq_n_fixes: int
+    reacq_magnitude: float
+    fit_residual: float
+    random_walk_contribution: float
+    accum_error_end_body: Array
+    scale_factors: Array
+    scale_factor_sigma: Array
+    drift_rate_j2000: Array
+    drift_rate_sigma: Array
+    misalignments: Array
+    covariance: Array
+    max_correction: float
+    max_sigma: float
+    rms_sigma: float
+    field_magnitude_nt: float
+    mag_uncorrected_nt: float
+    mag_corrected_1sigma_nt: float
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready mapping (arrays as lists, NaN as None, method by name)."""
+        out: dict[str, Any] = {}
+        for name in self.__dataclass_fields__:
+            value = getattr(self, name)
+            if isinstance(value, Method):
+                out[name] = value.name.lower()
+            elif isinstance(value, np.ndarray):
+                out[name] = [None if not np.isfinite(v) else float(v) for v in value.ravel()]
+                if value.ndim == 2:
+                    n = value.shape[1]
+                    flat = out[name]
+                    out[name] = [flat[i : i + n] for i in range(0, len(flat), n)]
+            elif isinstance(value, float):
+                out[name] = value if np.isfinite(value) else None
+            else:
+                out[name] = value
+        return out
+
+
+# ---------------------------------------------------------------------- sensitivity
+
+
+@dataclass(frozen=True)
+class SuspendModel:
+    """Per-sample sensitivities of the accumulated error to the parameters.
+
+    Attributes:
+        history: the history this was built from.
+        tau: (N,) s since the first sample.
+        matrix: (N, 3, 3) attitude matrices R_k (J2000 → body).
+        sensitivity: (N, 3, n_gyro) A(t_k): J2000 accumulated error per unit gyro param.
+        total_rotation: ∫|ω|dt, rad.
+        n_gyro: 3 or 9.
+    """
+
+    history: SuspendHistory
+    tau: Array
+    matrix: Array
+    sensitivity: Array
+    total_rotation: float
+    n_gyro: int
+
+    @property
+    def duration(self) -> float:
+        """s."""
+        return float(self.tau[-1])
+
+    def end_design(self) -> Array:
+        """(3, n_gyro + 6) body-frame map from z = [p, w, b] to θ_body(T)."""
+        r_end = self.matrix[-1]
+        cols = np.concatenate((self.sensitivity[-1], self.duration * np.eye(3), np.eye(3)), axis=1)
+        return np.asarray(r_end @ cols, dtype=np.float64)
+
+
+def body_increments(attitude: ArrayLike) -> Array:
+    """Body rotation vectors Δφ_k between consecutive attitudes, rad, (N−1, 3).
+
+    Inverse of :func:`gnc_replay.core.frames.integrate`: ``q_{k+1} = q(−Δφ_k) ⊗ q_k``.
+    """
+    q = frames.as_quat(attitude)
+    return -frames.to_rotvec(frames.multiply(q[1:], frames.conjugate(q[:-1])))
+
+
+def build_model(
+    history: SuspendHistory, n_gyro: int = 3, eps_ref: ArrayLike | None = None
+) -> SuspendModel:
+    """Sensitivities of Burk eq. 4–8 for one history (vectorized, O(N)).
+
+    Burk eq. 4 multiplies ε by the *true* rotation; the history holds the measured one,
+    (1 + ε) times larger. Dividing by (1 + ε_ref) with ε_ref the prior mean leaves an
+    error of (ε − ε_ref) ε θ_slew (~1 µrad for a 5-hour roll) instead of ε² θ_slew.
+
+    Args:
+        history: the gyro-only history.
+        n_gyro: 3 (scale factors) or 9 (scale factors and misalignments).
+        eps_ref: (3,) scale factors assumed to turn measured into true rotation
+            (:func:`reconstruct` passes the prior mean); zeros when None.
+
+    Returns:
+        The :class:`SuspendModel`.
+    """
+    if n_gyro not in (3, 9):
+        raise ValueError("n_gyro must be 3 or 9")
+    q = history.attitude
+    n = q.shape[0]
+    tau = (history.stamp_ns - history.stamp_ns[0]).astype(np.float64) / NS_PER_S
+    r = frames.to_matrix(q)
+    dphi = body_increments(q)
+    total = float(np.sum(np.linalg.norm(dphi, axis=1)))
+    if eps_ref is not None:
+        dphi = dphi / (1.0 + np.asarray(eps_ref, dtype=np.float64).reshape(1, 3))
+    # Rows of R at the interval midpoint (trapezoid): row i of R is R^T's column i, the
+    # body axis i expressed in J2000.
+    r_mid = 0.5 * (r[1:] + r[:-1])
+    inc = np.empty((n - 1, 3, n_gyro))
+    # Scale factors: body error along axis i is ε_i Δφ_i → J2000: R[i, :] Δφ_i.
+    np.multiply(r_mid.transpose(0, 2, 1), dphi[:, None, :], out=inc[:, :, :3])
+    if n_gyro == 9:
+        for col, (i, j) in enumerate(MISALIGNMENT_AXES, start=3):
+            inc[:, :, col] = r_mid[:, i, :] * dphi[:, j : j + 1]
+    sens = np.empty((n, 3, n_gyro))
+    sens[0] = 0.0
+    np.cumsum(inc, axis=0, out=sens[1:])
+    return SuspendModel(
+        history=history, tau=tau, matrix=r, sensitivity=sens, total_rotation=total, n_gyro=n_gyro
+    )
+
+
+# ---------------------------------------------------------------------------- prior
+
+
+def _prior(config: ReacqConfig, duration: float, n_gyro: int) -> tuple[Array, Array]:
+    """Prior mean and 1σ of z = [p, w, b] for a suspend of the given duration."""
+    mean = np.zeros(n_gyro + 6)
+    mean[:3] = config.scale_factor_mean
+    sig = np.empty(n_gyro + 6)
+    sig[:3] = config.scale_factor_sigma
+    sig[3:n_gyro] = config.misalignment_sigma
+    sig[n_gyro : n_gyro + 3] = config.drift_sigma
+    sig[n_gyro + 3 :] = config.angle_random_walk * np.sqrt(max(duration, 0.0))
+    return mean, sig
+
+
+def _gaussian_update(
+    mean: Array, sig: Array, design: Array, y: Array, noise: Array
+) -> tuple[Array, Array]:
+    """Posterior of z ~ N(mean, diag(sig²)) given y = design @ z + v, v ~ N(0, noise).
+
+    Solved in prior-whitened coordinates (z = mean + sig ∘ u, u ~ N(0, I)) so parameters
+    of very different scales (1e-4, 1e-8 rad/s, 1e-5 rad) stay well conditioned.
+    """
+    hs = design * sig[None, :]
+    s = hs @ hs.T + noise
+    s = 0.5 * (s + s.T)
+    try:
+        chol = np.linalg.cholesky(s)
+    except np.linalg.LinAlgError as exc:
+        raise EstimationError("innovation covariance is singular (no noise, no prior)") from exc
+    # K_u = hsᵀ S⁻¹
+    k_u = np.linalg.solve(chol.T, np.linalg.solve(chol, hs)).T
+    innov = y - design @ mean
+    u = k_u @ innov
+    # Joseph form in whitened coordinates: (I − K H) (I − K H)ᵀ + K N Kᵀ
+    i_kh = np.eye(sig.shape[0]) - k_u @ hs
+    p_u = i_kh @ i_kh.T + k_u @ noise @ k_u.T
+    p_u = 0.5 * (p_u + p_u.T)
+    post_mean = mean + sig * u
+    post_cov = p_u * np.outer(sig, sig)
+    return post_mean, post_cov
+
+
+def _accum_end(model: SuspendModel, state: Array) -> tuple[Array, Array]:
+    """Burk eq. 8 at the end: R_T (A_T p + T w), and the same with w = 0."""
+    p = state[: model.n_gyro]
+    w = state[model.n_gyro : model.n_gyro + 3]
+    r_end = model.matrix[-1]
+    no_drift = r_end @ (model.sensitivity[-1] @ p)
+    with_drift = no_drift + r_end @ (model.duration * w)
+    return np.asarray(with_drift), np.asarray(no_drift)
+
+
+# ----------------------------------------------------------------------------- fits
+
+
+def _check_reacq(model: SuspendModel, reacq: ReacqMeasurement) -> None:
+    end = int(model.history.stamp_ns[-1])
+    if abs(int(reacq.stamp_ns) - end) > NS_PER_S:
+        raise InputError(
+            f"reacquisition at {reacq.stamp_ns} ns is more than 1 s from the history's "
+            f"end {end} ns",
+            model.history.suspend_id,
+        )
+
+
+def _linear_fit(model: SuspendModel, reacq: ReacqMeasurement) -> tuple[Array, Array]:
+    """Quiescent suspend: state and covariance of the linear-in-time interpolation.
+
+    θ_J2000(τ) = (τ/T) R_Tᵀ θ_reacq, i.e. a drift w = R_Tᵀ θ_reacq / T that absorbs the
+    random walk; no gyro parameters (ε is reported as 0 with zero covariance: unused).
+    Its error is then the Brownian bridge plus (τ/T)² times the measurement noise.
+    """
+    n_g = model.n_gyro
+    t_end = model.duration
+    r_end = model.matrix[-1]
+    state = np.zeros(n_g + 6)
+    state[n_g : n_g + 3] = r_end.T @ reacq.theta / t_end
+    cov = np.zeros((n_g + 6, n_g + 6))
+    cov[n_g : n_g + 3, n_g : n_g + 3] = r_end.T @ reacq.covariance @ r_end / t_end**2
+    return state, cov
+
+
+def fit_suspend(
+    model: SuspendModel,
+    reacq: ReacqMeasurement | None,
+    config: ReacqConfig,
+    *,
+    force_method: Method | None = None,
+) -> SuspendFit:
+    """Fit one suspend (Burk eq. 4–8 as MAP, or linear interpolation when quiescent).
+
+    Args:
+        model: from :func:`build_model`.
+        reacq: the reacquisition error at the history's end; None when the suspend did
+            not end (the result is then the prior, and the report says so).
+        config: priors and settings.
+        force_method: run this method regardless of the total rotation (tests, studies).
+
+    Returns:
+        The :class:`SuspendFit`.
+
+    Raises:
+        InputError: when the reacquisition time is not the history's end.
+        EstimationError: when the problem is degenerate (zero noise and zero prior).
+    """
+    hist = model.history
+    n_g = model.n_gyro
+    mean, sig = _prior(config, model.duration, n_g)
+    if reacq is None:
+        state, cov = mean, np.diag(sig**2)
+        method = Method.SCALE_FACTOR_DRIFT
+    else:
+        _check_reacq(model, reacq)
+        method = force_method or (
+            Method.LINEAR_INTERPOLATION
+            if model.total_rotation < config.quiescent_threshold
+            else Method.SCALE_FACTOR_DRIFT
+        )
+        if method is Method.LINEAR_INTERPOLATION:
+            state, cov = _linear_fit(model, reacq)
+        else:
+            state, cov = _gaussian_update(
+                mean, sig, model.end_design(), reacq.theta, reacq.covariance
+            )
+    if method is Method.LINEAR_INTERPOLATION and reacq is not None:
+        with_drift = reacq.theta.copy()
+        no_drift = np.zeros(3)
+    else:
+        with_drift, no_drift = _accum_end(model, state)
+    return SuspendFit(
+        suspend_id=hist.suspend_id,
+        method=method,
+        suspend_ended=reacq is not None and hist.ended,
+        start_ns=int(hist.stamp_ns[0]),
+        end_ns=int(hist.stamp_ns[-1]),
+        duration=model.duration,
+        total_rotation=model.total_rotation,
+        n_gyro=n_g,
+        state=state,
+        state_covariance=cov,
+        reacq=reacq,
+        accum_error_end_body=with_drift,
+        accum_error_end_no_drift_body=no_drift,
+    )
+
+
+def fit_joint(
+    models: Sequence[SuspendModel],
+    reacqs: Sequence[ReacqMeasurement],
+    config: ReacqConfig,
+) -> tuple[SuspendFit, ...]:
+    """Joint MAP fit of several suspends sharing one set of gyro parameters.
+
+    Burk §III: the scale factors were stable for years, so one set serves every suspend,
+    with a drift rate and a random-walk angle per suspend. Quiescent suspends carry no
+    scale-factor information and are interpolated linearly instead (their fits say so).
+
+    Args:
+        models: one per suspend (same ``n_gyro``).
+        reacqs: the reacquisition error of each.
+        config: priors and settings.
+
+    Returns:
+        One :class:`SuspendFit` per suspend, in order; slewing ones have method JOINT and
+        the marginal posterior of [p, w_m, b_m].
+    """
+    if len(models) != len(reacqs):
+        raise ValueError("one reacquisition per model")
+    if not models:
+        return ()
+    n_g = models[0].n_gyro
+    if any(m.n_gyro != n_g for m in models):
+        raise ValueError("all models need the same n_gyro")
+    slewing = [i for i, m in enumerate(models) if m.total_rotation >= config.quiescent_threshold]
+    out: list[SuspendFit | None] = [None] * len(models)
+    for i, (m, r) in enumerate(zip(models, reacqs, strict=True)):
+        if i not in slewing:
+            out[i] = fit_suspend(m, r, config)
+    if slewing:
+        k = len(slewing)
+        dim = n_g + 6 * k
+        mean = np.zeros(dim)
+        sig = np.zeros(dim)
+        design = np.zeros((3 * k, dim))
+        y = np.zeros(3 * k)
+        noise = np.zeros((3 * k, 3 * k))
+        for slot, i in enumerate(slewing):
+            m, r = models[i], reacqs[i]
+            _check_reacq(m, r)
+            mu_i, sig_i = _prior(config, m.duration, n_g)
+            mean[:n_g], sig[:n_g] = mu_i[:n_g], sig_i[:n_g]
+            own = slice(n_g + 6 * slot, n_g + 6 * slot + 6)
+            mean[own], sig[own] = mu_i[n_g:], sig_i[n_g:]
+            h = m.end_design()
+            rows = slice(3 * slot, 3 * slot + 3)
+            design[rows, :n_g] = h[:, :n_g]
+            design[rows, own] = h[:, n_g:]
+            y[rows] = r.theta
+            noise[rows, rows] = r.covariance
+        post, cov = _gaussian_update(mean, sig, design, y, noise)
+        for slot, i in enumerate(slewing):
+            idx = np.r_[0:n_g, n_g + 6 * slot : n_g + 6 * slot + 6]
+            state = post[idx]
+            sub = cov[np.ix_(idx, idx)]
+            m = models[i]
+            with_drift, no_drift = _accum_end(m, state)
+            out[i] = SuspendFit(
+                suspend_id=m.history.suspend_id,
+                method=Method.JOINT,
+                suspend_ended=True,
+                start_ns=int(m.history.stamp_ns[0]),
+                end_ns=int(m.history.stamp_ns[-1]),
+                duration=m.duration,
+                total_rotation=m.total_rotation,
+                n_gyro=n_g,
+                state=state,
+                state_covariance=sub,
+                reacq=reacqs[i],
+                accum_error_end_body=with_drift,
+                accum_error_end_no_drift_body=no_drift,
+            )
+    return tuple(f for f in out if f is not None)
+
+
+# ------------------------------------------------------------------------ correction
+
+
+def correct(model: SuspendModel, fit: SuspendFit, config: ReacqConfig) -> CorrectedHistory:
+    """Corrected history (Burk eq. 3) and its 1σ band.
+
+    θ_J2000(τ) = A(τ) p + τ (w + b/T) is the conditional mean of the accumulated error
+    given the fit; its covariance is ``G P Gᵀ`` with ``G = [A(τ), τ I, (τ/T) I]`` plus the
+    Brownian bridge σ_arw² τ (T − τ)/T per axis. When the suspend did not end, b is the
+    prior random walk and the same formula gives σ_arw² τ (plain random walk).
+
+    Args:
+        model: from :func:`build_model`, the history the fit used.
+        fit: from :func:`fit_suspend` or :func:`fit_joint`.
+        config: settings (σ_arw).
+
+    Returns:
+        The :class:`CorrectedHistory`.
+    """
+    n_g = model.n_gyro
+    t_end = model.duration
+    tau = model.tau
+    # Collapse w and b into one rate u = w + b/T: z6 = L z, with G6 = [A, τ I].
+    lmap = np.zeros((n_g + 3, n_g + 6))
+    lmap[:n_g, :n_g] = np.eye(n_g)
+    lmap[n_g:, n_g : n_g + 3] = np.eye(3)
+    lmap[n_g:, n_g + 3 :] = np.eye(3) / t_end if t_end > 0 else 0.0
+    x = lmap @ fit.state
+    p = lmap @ fit.state_covariance @ lmap.T
+    r = model.matrix
+    # Body-frame design H = R [A, τ I]: (N, 3, n_g + 3).
+    h = np.empty((tau.shape[0], 3, n_g + 3))
+    if fit.method is Method.LINEAR_INTERPOLATION:
+        h[:, :, :n_g] = 0.0
+    else:
+        np.matmul(r, model.sensitivity, out=h[:, :, :n_g])
+    np.multiply(r, tau[:, None, None], out=h[:, :, n_g:])
+    theta = h @ x
+    var = np.einsum("nij,jk,nik->ni", h, p, h, optimize=True)
+    var += (config.angle_random_walk**2 * tau * (t_end - tau) / max(t_end, 1e-300))[:, None]
+    sigma = np.sqrt(np.clip(var, 0.0, None))
+    q_corr = frames.from_rotvec(theta)
+    attitude = frames.normalize(frames.multiply(q_corr, model.history.attitude))
+    return CorrectedHistory(
+        suspend_id=model.history.suspend_id,
+        stamp_ns=model.history.stamp_ns,
+        attitude=attitude,
+        correction=theta,
+        sigma=sigma,
+        method=fit.method,
+    )
+
+
+def reconstruct(
+    history: SuspendHistory,
+    reacq: ReacqMeasurement | None,
+    config: ReacqConfig,
+) -> tuple[SuspendFit, CorrectedHistory]:
+    """Fit and correct one suspend: :func:`build_model`, :func:`fit_suspend`, :func:`correct`."""
+    model = build_model(history, config.n_gyro, config.scale_factor_mean)
+    fit = fit_suspend(model, reacq, config)
+    return fit, correct(model, fit, config)
+
+
+def summarize(fit: SuspendFit, corrected: CorrectedHistory, config: ReacqConfig) -> SuspendReport:
+    """Burk's Table 3–5 quantities plus posterior uncertainty and magnetometer nT.
+
+    The magnetometer-equivalent error of an attitude error δθ in a field of magnitude |B|
+    is at most |B| · |δθ| (§II: 0.5 mrad at 20,000 nT ≈ 10 nT).
+    """
+    sig_mag = np.sqrt(np.sum(corrected.sigma**2, axis=1))
+    max_corr = float(np.max(np.linalg.norm(corrected.correction, axis=1)))
+    std = np.sqrt(np.clip(np.diag(fit.covariance), 0.0, None))
+    nan3 = np.full(3, np.nan)
+    reacq = fit.reacq
+    return SuspendReport(
+        suspend_id=fit.suspend_id,
+        method=fit.method,
+        suspend_ended=fit.suspend_ended,
+        duration=fit.duration,
+        total_rotation=fit.total_rotation,
+        reacq_error_body=reacq.theta.copy() if reacq is not None else nan3,
+        reacq_sigma_body=np.sqrt(np.diag(reacq.covariance)) if reacq is not None else nan3,
+        reacq_n_fixes=reacq.n_fixes if reacq is not None else 0,
+        reacq_magnitude=fit.reacq_magnitude,
+        fit_residual=fit.fit_residual,
+        random_walk_contribution=fit.random_walk_contribution,
+        accum_error_end_body=fit.accum_error_end_body.copy(),
+        scale_factors=fit.scale_factors,
+        scale_factor_sigma=std[:3],
+        drift_rate_j2000=fit.drift_rate_j2000,
+        drift_rate_sigma=std[3:],
+        misalignments=fit.misalignments,
+        covariance=fit.covariance,
+        max_correction=max_corr,
+        max_sigma=float(np.max(sig_mag)),
+        rms_sigma=float(np.sqrt(np.mean(sig_mag**2))),
+        field_magnitude_nt=config.field_magnitude_nt,
+        mag_uncorrected_nt=config.field_magnitude_nt * max_corr,
+        mag_corrected_1sigma_nt=config.field_magnitude_nt * float(np.max(sig_mag)),
+    )
+
+
+def magnetometer_equivalent_nt(angle_rad: ArrayLike, field_nt: float = 20_000.0) -> Array:
+    """Vector-field error (nT) of an attitude error (rad) in a field |B| (nT): |B|·θ.
+
+    Burk §II: 0.5 mrad at 20,000 nT contributes up to 10 nT.
+    """
+    return np.asarray(angle_rad, dtype=np.float64) * float(field_nt)
+
+
+# ------------------------------------------------------- θ_reacq from several fixes
+
+
+def estimate_reacquisition(
+    ref_stamp_ns: int,
+    ref_attitude: ArrayLike,
+    fix_stamp_ns: ArrayLike,
+    fix_attitude: ArrayLike,
+    fix_covariance: ArrayLike,
+    iru_stamp_ns: ArrayLike,
+    iru_delta_angle: ArrayLike,
+    config: ReacqConfig,
+    *,
+    bias: ArrayLike | None = None,
+) -> ReacqMeasurement:
+    """θ_reacq at ``ref_stamp_ns`` from the fixes of the first minutes after reacquisition.
+
+    Each fix k is propagated back to the reference time with the gyro
+    (``R_k→ref = D_kᵀ R_fix,k``, D_k the gyro rotation from ref to t_k) and compared
+    with the gyro-only attitude at the reference; the per-fix errors are combined by a
+    backward information filter that treats the gyro noise between fixes as a random
+    walk (σ_arw² Δt, plus the prior scale-factor uncertainty times the rotation in
+    between), so near fixes weigh more than far ones. With one fix this is
+    ``attitude_error(q_fix, q_gyro)`` with the fix's covariance.
+
+    Args:
+        ref_stamp_ns: UTC POSIX ns of the gyro-only reference (the history's end).
+        ref_attitude: (4,) gyro-only attitude at the reference, J2000 → body.
+        fix_stamp_ns: (M,) fix times, UTC POSIX ns, ≥ the reference, increasing.
+        fix_attitude: (M, 4) fixes, J2000 → body.
+        fix_covariance: (M, 3, 3) or (M, 3) (1σ per body axis) fix noise, body rad.
+        iru_stamp_ns: (K,) end of each IRU interval, UTC POSIX ns, increasing; must span
+            the reference to the last fix used when more than one fix is used.
+        iru_delta_angle: (K, 3) body delta angle over each interval, rad.
+        config: settings (window, max fixes, σ_arw, scale-factor prior).
+        bias: (3,) body rate bias to remove from the delta angles, rad/s.
+
+    Returns:
+        The :class:`ReacqMeasurement` at the reference time.
+
+    Raises:
+        InputError: when there is no fix at or after the reference.
+    """
+    t_fix = np.asarray(fix_stamp_ns, dtype=np.int64).reshape(-1)
+    q_fix = frames.normalize(np.asarray(fix_attitude, dtype=np.float64).reshape(-1, 4))
+    c_fix = np.asarray(fix_covariance, dtype=np.float64)
+    if c_fix.ndim == 2:
+        c_fix = np.einsum("ni,ij->nij", c_fix**2, np.eye(3))
+    c_fix = c_fix.reshape(-1, 3, 3)
+    keep = (t_fix >= ref_stamp_ns) & (t_fix <= ref_stamp_ns + int(config.reacq_window * NS_PER_S))
+    idx = np.flatnonzero(keep)[: config.reacq_max_fixes]
+    if idx.size == 0:
+        raise InputError("no reacquisition fix at or after the end of the suspend")
+    t_fix, q_fix, c_fix = t_fix[idx], q_fix[idx], c_fix[idx]
+    q_ref = frames.normalize(ref_attitude)
+    # Gyro rotation from the reference to each fix time: D_k = Q(t_k) Q(t_ref)ᵀ.
+    t_iru = np.asarray(iru_stamp_ns, dtype=np.int64).reshape(-1)
+    dphi = np.asarray(iru_delta_angle, dtype=np.float64).reshape(-1, 3)
+    # Fixes after the reference need gyro coverage from the reference to the fix.
+    covered = t_iru.size >= 2 and t_iru[0] <= ref_stamp_ns
+    usable = (t_fix == t_fix[0]) | (covered & (t_fix <= (t_iru[-1] if t_iru.size else 0)))
+    t_fix, q_fix, c_fix = t_fix[usable], q_fix[usable], c_fix[usable]
+    need = bool(covered and t_fix[-1] > ref_stamp_ns)
+    if need:
+        if bias is not None:
+            interval = np.diff(t_iru, prepend=t_iru[0]).astype(np.float64) / NS_PER_S
+            dphi = dphi - np.asarray(bias, dtype=np.float64)[None, :] * interval[:, None]
+        # Attitude of a frame carried by the gyro from identity at the first IRU stamp.
+        cum = frames.integrate(frames.identity(), dphi[1:])
+        abs_rot = np.vstack((np.zeros(3), np.cumsum(np.abs(dphi[1:]), axis=0)))
+        q_at_fix = _interp_quat(t_iru, cum, t_fix)
+        q_at_ref = _interp_quat(t_iru, cum, np.array([ref_stamp_ns]))[0]
+        rot_fix = _interp_rows(t_iru, abs_rot, t_fix)
+        rot_ref = _interp_rows(t_iru, abs_rot, np.array([ref_stamp_ns]))[0]
+        d = frames.multiply(q_at_fix, frames.conjugate(q_at_ref))  # ref → t_k
+        back = frames.multiply(frames.conjugate(d), q_fix)  # fix propagated to ref
+        dmat = frames.to_matrix(d)
+        # Fix noise mapped to the reference body frame: Dᵀ C D.
+        c_ref = np.einsum("nji,njk,nkl->nil", dmat, c_fix, dmat)
+        swept = np.abs(rot_fix - rot_ref)
+    else:
+        back = q_fix
+        c_ref = c_fix
+        swept = np.zeros((t_fix.size, 3))
+    z = frames.attitude_error(back, np.broadcast_to(q_ref, back.shape))
+    dt = (t_fix - ref_stamp_ns).astype(np.float64) / NS_PER_S
+    theta, cov = _backward_smooth(z, c_ref, dt, swept, config)
+    return ReacqMeasurement(
+        stamp_ns=int(ref_stamp_ns),
+        theta=theta,
+        covariance=cov,
+        n_fixes=int(t_fix.size),
+        window=float(dt[-1] - dt[0]),
+    )
+
+
+def _interp_quat(t: IntArray, q: Array, at: IntArray) -> Array:
+    """Slerp the attitude history (t, q) at times ``at`` (clamped to the ends)."""
+    at = np.clip(at, t[0], t[-1])
+    hi = np.clip(np.searchsorted(t, at, side="left"), 1, t.size - 1)
+    lo = hi - 1
+    frac = (at - t[lo]).astype(np.float64) / (t[hi] - t[lo]).astype(np.float64)
+    return frames.slerp(q[lo], q[hi], frac)
+
+
+def _interp_rows(t: IntArray, v: Array, at: IntArray) -> Array:
+    """Linear interpolation of rows of v (K, 3) at times ``at``."""
+    tf = (t - t[0]).astype(np.float64)
+    af = (np.clip(at, t[0], t[-1]) - t[0]).astype(np.float64)
+    return np.stack([np.interp(af, tf, v[:, i]) for i in range(v.shape[1])], axis=1)
+
+
+def _backward_smooth(
+    z: Array, c: Array, dt: Array, swept: Array, config: ReacqConfig
+) -> tuple[Array, Array]:
+    """Estimate s(0) from z_k = s(dt_k) + v_k, s a random walk (backward Kalman filter)."""
+    n = z.shape[0]
+    mean = z[-1].copy()
+    cov = c[-1].copy()
+    for k in range(n - 2, -1, -1):
+        step_t = dt[k + 1] - dt[k]
+        q = config.angle_random_walk**2 * step_t * np.eye(3) + np.diag(
+            (config.scale_factor_sigma * (swept[k + 1] - swept[k])) ** 2
+        )
+        cov = cov + q
+        s = cov + c[k]
+        gain = np.linalg.solve(s.T, cov.T).T
+        mean = mean + gain @ (z[k] - mean)
+        cov = cov - gain @ cov
+        cov = 0.5 * (cov + cov.T)
+    # From the earliest fix back to the reference time itself.
+    lead = dt[0]
+    if lead > 0:
+        cov = (
+            cov
+            + config.angle_random_walk**2 * lead * np.eye(3)
+            + np.diag((config.scale_factor_sigma * swept[0]) ** 2)
+        )
+    return mean, cov

@@ -1,0 +1,551 @@
+"""Back-correction of SID-suspend attitude from the reacquisition error (Burk 2017 eq. 3–8)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from numpy.testing import assert_allclose
+
+from gnc_replay.core import frames
+from gnc_replay.core import reacq as rq
+from gnc_replay.errors import InputError
+
+DT = 0.125  # s, AACS control interval (8 Hz)
+T0_NS = 1_500_000_000 * 10**9  # 2017-07-14, UTC POSIX ns
+
+
+@dataclass(frozen=True)
+class Truth:
+    """A synthetic suspend: true and gyro-only attitude, and the true reacquisition error."""
+
+    stamp_ns: np.ndarray
+    q_true: np.ndarray
+    q_gyro: np.ndarray
+    theta_reacq: np.ndarray
+
+
+def simulate(
+    rates: np.ndarray,
+    *,
+    eps: np.ndarray,
+    drift: np.ndarray | None = None,
+    arw: float = 0.0,
+    misalignment: np.ndarray | None = None,
+    q0: np.ndarray | None = None,
+    seed: int = 0,
+) -> Truth:
+    """Integrate true rates, and a gyro with Burk eq. 2's errors, exactly (frames.integrate).
+
+    Args:
+        rates: (N-1, 3) true body rates per 8 Hz interval, rad/s.
+        eps: scale-factor errors (measured = (1 + eps) true).
+        drift: inertially fixed drift rate, J2000 rad/s (Burk eq. 7).
+        arw: angle random walk, rad/√s.
+        misalignment: (3, 3) off-diagonal misalignment matrix (Burk eq. 2).
+        q0: initial attitude.
+        seed: noise seed.
+    """
+    rng = np.random.default_rng(seed)
+    n = rates.shape[0] + 1
+    stamp = T0_NS + np.arange(n, dtype=np.int64) * 125_000_000
+    q0 = frames.normalize([0.2, -0.3, 0.1, 0.9]) if q0 is None else q0
+    dphi = rates * DT
+    q_true = frames.integrate(q0, dphi)
+    meas = dphi * (1.0 + eps)
+    if misalignment is not None:
+        meas = meas + dphi @ misalignment.T
+    if drift is not None:
+        r_mid = frames.to_matrix(frames.slerp(q_true[:-1], q_true[1:], 0.5))
+        meas = meas + np.einsum("nij,j->ni", r_mid, drift) * DT
+    if arw > 0:
+        meas = meas + rng.normal(0.0, arw * np.sqrt(DT), meas.shape)
+    q_gyro = frames.integrate(q0, meas)
+    theta = frames.attitude_error(q_true[-1], q_gyro[-1])
+    return Truth(stamp, q_true, q_gyro, theta)
+
+
+def profile(segments: list[tuple[float, tuple[float, float, float]]]) -> np.ndarray:
+    """Piecewise-constant body-rate profile: (duration s, rate rad/s) segments at 8 Hz."""
+    parts = [np.tile(np.asarray(w, dtype=float), (round(d / DT), 1)) for d, w in segments]
+    return np.vstack(parts)
+
+
+def rms(err: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(np.sum(err**2, axis=1))))
+
+
+def measurement(truth: Truth, sigma: np.ndarray, seed: int = 1) -> rq.ReacqMeasurement:
+    rng = np.random.default_rng(seed)
+    cov = np.diag(np.asarray(sigma, dtype=float) ** 2)
+    theta = truth.theta_reacq + rng.normal(0.0, sigma)
+    return rq.ReacqMeasurement(int(truth.stamp_ns[-1]), theta, cov)
+
+
+SRU_SIGMA = np.array([54e-6, 18e-6, 18e-6])  # roll about +X boresight 3x cross-boresight
+
+
+# ----------------------------------------------------------------- analytic cases
+
+
+def test_pure_z_roll_reacquisition_error_is_eps_times_slew_angle() -> None:
+    """Burk §IV: ε_z ≈ θ_reacq / θ_slew; a pure Z roll gives exactly θ = ε θ_slew ẑ."""
+    eps = np.array([0.0, 0.0, 2.15e-4])  # the 2016 calibration's Z magnitude
+    rates = profile([(3600.0, (0.0, 0.0, 3.9e-3))])
+    truth = simulate(rates, eps=eps)
+    slew = 3.9e-3 * 3600.0
+    assert_allclose(truth.theta_reacq, [0.0, 0.0, eps[2] * slew], rtol=0, atol=1e-12)
+    # Positive ε on a positive rotation gives positive θ (measured − true).
+    assert truth.theta_reacq[2] > 0
+    # The model's own forward prediction (Burk eq. 4–8) at the end is the same vector.
+    hist = rq.SuspendHistory("z", truth.stamp_ns, truth.q_gyro)
+    model = rq.build_model(hist, eps_ref=eps)
+    z = np.concatenate((eps, np.zeros(6)))
+    assert_allclose(model.end_design() @ z, truth.theta_reacq, atol=1e-12)
+    # Without the measured → true rescaling the model is off by ε² θ_slew.
+    naive = rq.build_model(hist).end_design() @ z
+    assert naive[2] - truth.theta_reacq[2] == pytest.approx(eps[2] ** 2 * slew, rel=1e-3)
+    assert model.total_rotation == pytest.approx(slew * (1 + eps[2]), rel=1e-9)
+
+
+def test_pure_z_roll_fit_recovers_eps_and_corrects_every_sample() -> None:
+    eps = np.array([-3e-5, 2.6e-4, -2.8e-4])
+    rates = profile([(3600.0, (0.0, 0.0, -3.9e-3))])
+    truth = simulate(rates, eps=eps)
+    # Tiny drift prior and tiny noise: the Z error must all be scale factor.
+    cfg = rq.ReacqConfig(drift_sigma=np.full(3, 1e-12), angle_random_walk=1e-12)
+    meas = rq.ReacqMeasurement(int(truth.stamp_ns[-1]), truth.theta_reacq, np.eye(3) * 1e-16)
+    fit, cor = rq.reconstruct(rq.SuspendHistory("z", truth.stamp_ns, truth.q_gyro), meas, cfg)
+    assert fit.method is rq.Method.SCALE_FACTOR_DRIFT
+    slew = -3.9e-3 * 3600.0
+    # Exact up to the measured → true rescaling by the prior (1 + ε_ref): relative
+    # error ε_ref − ε = 2e-5 (see build_model).
+    assert fit.scale_factors[2] == pytest.approx(truth.theta_reacq[2] / slew, rel=3e-5)
+    assert fit.scale_factors[2] == pytest.approx(eps[2], rel=3e-5)
+    # X, Y scale factors are unobservable in a Z roll: they stay at the prior.
+    assert_allclose(fit.scale_factors[:2], cfg.scale_factor_mean[:2], rtol=1e-6)
+    assert fit.fit_residual < 1e-8
+    # Correction grows linearly with roll angle; corrected history equals truth.
+    err = frames.attitude_error(truth.q_true, cor.attitude)
+    assert np.max(np.linalg.norm(err, axis=1)) < 1e-8
+    assert_allclose(
+        cor.correction[:, 2], eps[2] * np.arange(len(truth.stamp_ns)) * DT * -3.9e-3, atol=1e-9
+    )
+    assert_allclose(cor.correction[0], 0.0, atol=0)
+    assert_allclose(cor.attitude[0], frames.normalize(truth.q_gyro[0]), atol=1e-15)
+
+
+def test_quiescent_suspend_is_interpolated_linearly_in_time() -> None:
+    """Burk Group C: no slew, drift 4.7e-8–6.9e-8 rad/s; linear in time, method says so."""
+    drift = np.array([3.0e-8, -4.0e-8, 2.0e-8])  # |w| = 5.4e-8 rad/s
+    duration = 3 * 3600.0 + 4 * 60 + 32
+    rates = np.zeros((round(duration / DT), 3))
+    truth = simulate(rates, eps=np.zeros(3), drift=drift)
+    magnitude = np.linalg.norm(truth.theta_reacq)
+    assert magnitude == pytest.approx(np.linalg.norm(drift) * duration, rel=1e-6)
+    assert 0.5e-3 < magnitude < 0.85e-3  # Table 1 Group C range
+    cfg = rq.ReacqConfig()
+    cov = np.diag(SRU_SIGMA**2)
+    meas = rq.ReacqMeasurement(int(truth.stamp_ns[-1]), truth.theta_reacq, cov)
+    fit, cor = rq.reconstruct(rq.SuspendHistory("q", truth.stamp_ns, truth.q_gyro), meas, cfg)
+    assert fit.method is rq.Method.LINEAR_INTERPOLATION
+    assert fit.total_rotation < cfg.quiescent_threshold
+    assert fit.fit_residual == 0.0
+    err = frames.attitude_error(truth.q_true, cor.attitude)
+    assert np.max(np.linalg.norm(err, axis=1)) < 1e-9
+    frac = (truth.stamp_ns - truth.stamp_ns[0]) / (truth.stamp_ns[-1] - truth.stamp_ns[0])
+    assert_allclose(cor.correction, frac[:, None] * truth.theta_reacq[None, :], atol=1e-9)
+    # Band: 0 at the start, the measurement's σ at the end, bridge + (τ/T)² C in between.
+    assert_allclose(cor.sigma[0], 0.0, atol=1e-15)
+    assert_allclose(cor.sigma[-1], SRU_SIGMA, rtol=1e-6)
+    mid = len(frac) // 2
+    f = frac[mid]
+    bridge = cfg.angle_random_walk**2 * duration * f * (1 - f)
+    assert_allclose(cor.sigma[mid], np.sqrt(bridge + (f * SRU_SIGMA) ** 2), rtol=1e-3)
+    # The drift that absorbs everything is the reported J2000 rate.
+    assert_allclose(fit.drift_rate_j2000, drift, rtol=1e-5)
+
+
+def test_slewing_suspend_can_be_forced_to_linear_and_rotation_threshold_is_configurable() -> None:
+    rates = profile([(600.0, (0.0, 1e-4, 0.0))])  # 0.06 rad
+    truth = simulate(rates, eps=np.array([0, 2.6e-4, 0]))
+    meas = measurement(truth, SRU_SIGMA)
+    hist = rq.SuspendHistory("s", truth.stamp_ns, truth.q_gyro)
+    assert rq.reconstruct(hist, meas, rq.ReacqConfig())[0].method is rq.Method.SCALE_FACTOR_DRIFT
+    loose = rq.ReacqConfig(quiescent_threshold=0.1)
+    assert rq.reconstruct(hist, meas, loose)[0].method is rq.Method.LINEAR_INTERPOLATION
+
+
+# ------------------------------------------------------- synthetic multi-axis cases
+
+GROUP_D_LIKE = [  # three-axis slews, ~2 h, ~5 rad in all (Burk Group D, Rev 283-like)
+    (900.0, (0.0, 0.0, 0.0)),
+    (1200.0, (1.5e-3, 0.0, 0.0)),
+    (600.0, (0.0, -2.0e-3, 0.0)),
+    (900.0, (0.0, 0.0, 1.8e-3)),
+    (1200.0, (-1.0e-3, 1.0e-3, 0.5e-3)),
+    (1800.0, (0.0, 0.0, 0.0)),
+]
+GROUP_A_LIKE = [  # Z turn then multi-revolution X spin at 4.5 mrad/s (Rev 272-like)
+    (600.0, (0.0, 0.0, 2.0e-3)),
+    (7800.0, (4.5e-3, 0.0, 0.0)),
+    (800.0, (0.0, 0.0, 0.0)),
+]
+GROUP_B_LIKE = [(17_880.0, (0.0, 0.0, -3.9e-3))]  # 5 h roll about Z (Rev 273-like)
+
+
+@pytest.mark.parametrize(
+    ("rev", "eps", "drift", "limit"),
+    [
+        # Burk Table 5's fits as truth. 279's scale factors are the prior's typical values
+        # but its drift is 2σ; one reacquisition still leaves ~8 % of the error.
+        ("279", [-3.0e-5, 2.6e-4, -3.0e-4], [1.0e-7, -1.0e-8, 0.0], 0.12),
+        # 283's X scale factor (−0.0356 %) is 1.6σ from the prior mean; one 3-vector
+        # cannot separate it from the drift, so only part of the error is removed.
+        ("283", [-3.56e-4, 2.6e-4, -3.0e-4], [0.0, 1.2e-8, 0.0], 0.40),
+    ],
+)
+def test_multi_axis_suspend_correction_beats_uncorrected(
+    rev: str, eps: list[float], drift: list[float], limit: float
+) -> None:
+    """Group D-like slews; truth adds ARW and misalignment that the fit does not model."""
+    mis = np.zeros((3, 3))
+    mis[0, 1], mis[1, 2], mis[2, 0] = 5e-6, -4e-6, 3e-6
+    truth = simulate(
+        profile(GROUP_D_LIKE),
+        eps=np.array(eps),
+        drift=np.array(drift),
+        arw=2.4e-7,
+        misalignment=mis,
+    )
+    meas = measurement(truth, SRU_SIGMA)
+    cfg = rq.ReacqConfig()
+    fit, cor = rq.reconstruct(rq.SuspendHistory(rev, truth.stamp_ns, truth.q_gyro), meas, cfg)
+    before = frames.attitude_error(truth.q_true, truth.q_gyro)
+    after = frames.attitude_error(truth.q_true, cor.attitude)
+    assert rms(before) > 0.3e-3
+    assert rms(after) < limit * rms(before)
+    assert fit.fit_residual < 3 * np.linalg.norm(SRU_SIGMA)
+    # Even when the split is wrong the band says so: the error stays inside 4σ.
+    assert np.all(np.abs(after[1:]) < 4 * cor.sigma[1:])
+    # Posterior is tighter than the prior, most of all where the slews look.
+    prior_var = np.r_[cfg.scale_factor_sigma, cfg.drift_sigma] ** 2
+    assert np.all(np.diag(fit.covariance) <= prior_var * (1 + 1e-9))
+    assert np.diag(fit.covariance)[0] < 0.7 * prior_var[0]
+
+
+def test_joint_fit_recovers_shared_scale_factors_and_beats_single_fits() -> None:
+    """Rev 283's X scale factor shared by an A-, B-, D-like and a Y-spin suspend.
+
+    Alone, the D-like suspend cannot tell ε_x from drift (see the test above); the X spin
+    of the A-like one pins ε_x, and the joint fit hands that to the D-like suspend.
+    """
+    eps = np.array([-3.56e-4, 2.6e-4, -2.9e-4])
+    cfg = rq.ReacqConfig()
+    drifts = [
+        np.array([-6e-8, 0, -4e-8]),
+        np.array([8.5e-9, 6.6e-8, -5e-9]),
+        np.array([0, 1.2e-8, 0]),
+        np.array([2e-8, 8e-8, 1e-8]),
+    ]
+    profiles = [
+        GROUP_A_LIKE,
+        GROUP_B_LIKE,
+        GROUP_D_LIKE,
+        [(4000.0, (0.0, 3.0e-3, 0.0)), (1000.0, (0.0, 0.0, 0.0))],
+    ]
+    q0s = [None, frames.normalize([0.5, 0.1, -0.2, 0.8]), frames.normalize([0, 0.7, 0, 0.7]), None]
+    truths = [
+        simulate(profile(p), eps=eps, drift=d, arw=2.4e-7, q0=q, seed=i)
+        for i, (p, d, q) in enumerate(zip(profiles, drifts, q0s, strict=True))
+    ]
+    models = [
+        rq.build_model(rq.SuspendHistory(f"s{i}", t.stamp_ns, t.q_gyro))
+        for i, t in enumerate(truths)
+    ]
+    meas = [measurement(t, SRU_SIGMA, seed=10 + i) for i, t in enumerate(truths)]
+    joint = rq.fit_joint(models, meas, cfg)
+    single = [rq.fit_suspend(m, r, cfg) for m, r in zip(models, meas, strict=True)]
+    assert all(f.method is rq.Method.JOINT for f in joint)
+    # One set of scale factors, recovered within the posterior's own 3σ; that σ is set by
+    # the drift a single roll cannot tell from a scale factor (σ_w T / θ_slew ≈ 1e-5).
+    for f in joint:
+        assert_allclose(f.scale_factors, joint[0].scale_factors, atol=0)
+    sig = np.sqrt(np.diag(joint[0].covariance))[:3]
+    assert np.all(np.abs(joint[0].scale_factors - eps) < 3 * sig), (joint[0].scale_factors, sig)
+    assert np.all(sig < 0.5 * cfg.scale_factor_sigma), sig
+    assert abs(joint[0].scale_factors[0] - eps[0]) < 0.1 * cfg.scale_factor_sigma[0]
+    # Sharing information: tighter posterior than any single fit, and better attitude.
+    for f_j, f_s in zip(joint, single, strict=True):
+        assert np.all(np.diag(f_j.covariance)[:3] <= np.diag(f_s.covariance)[:3] * (1 + 1e-9))
+    err_joint, err_single = [], []
+    for m, t, f_j, f_s in zip(models, truths, joint, single, strict=True):
+        err_joint.append(rms(frames.attitude_error(t.q_true, rq.correct(m, f_j, cfg).attitude)))
+        err_single.append(rms(frames.attitude_error(t.q_true, rq.correct(m, f_s, cfg).attitude)))
+    # Never (materially) worse anywhere, and far better for the D-like suspend.
+    assert np.all(np.array(err_joint) < 1.05 * np.array(err_single)), (err_joint, err_single)
+    assert err_joint[2] < 0.5 * err_single[2], (err_joint, err_single)
+
+
+def test_band_is_honest_over_many_noise_realizations() -> None:
+    """Truth drawn from the prior: ±1σ holds ~68 % per axis and the z-score variance ~1."""
+    cfg = rq.ReacqConfig()
+    rng = np.random.default_rng(7)
+    segments = [
+        (300.0, (0.0, 0.0, 0.0)),
+        (600.0, (1.5e-3, 0.0, 0.0)),
+        (300.0, (0.0, -2.0e-3, 0.0)),
+        (450.0, (0.0, 0.0, 1.8e-3)),
+        (600.0, (-1.0e-3, 1.0e-3, 0.5e-3)),
+        (600.0, (0.0, 0.0, 0.0)),
+    ]
+    rates = profile(segments)
+    inside, zvar = [], []
+    for trial in range(120):
+        eps = cfg.scale_factor_mean + rng.normal(0, cfg.scale_factor_sigma)
+        drift = rng.normal(0, cfg.drift_sigma)
+        truth = simulate(rates, eps=eps, drift=drift, arw=cfg.angle_random_walk, seed=trial)
+        meas = measurement(truth, SRU_SIGMA, seed=1000 + trial)
+        _, cor = rq.reconstruct(rq.SuspendHistory("e", truth.stamp_ns, truth.q_gyro), meas, cfg)
+        err = frames.attitude_error(truth.q_true, cor.attitude)[1::50]
+        sig = cor.sigma[1::50]
+        inside.append(np.mean(np.abs(err) <= sig, axis=0))
+        zvar.append(np.mean((err / sig) ** 2, axis=0))
+    frac = np.mean(inside, axis=0)
+    assert np.all((frac > 0.62) & (frac < 0.75)), frac
+    assert np.all((np.mean(zvar, axis=0) > 0.8) & (np.mean(zvar, axis=0) < 1.2)), zvar
+
+
+# ------------------------------------------------------------- unended, reports
+
+
+def test_suspend_that_never_ended_is_flushed_with_prior_and_said_so() -> None:
+    rates = profile([(1800.0, (0.0, 0.0, 3.9e-3))])
+    truth = simulate(rates, eps=np.array([0, 0, -3e-4]))
+    hist = rq.SuspendHistory("cut", truth.stamp_ns, truth.q_gyro, ended=False)
+    cfg = rq.ReacqConfig()
+    fit, cor = rq.reconstruct(hist, None, cfg)
+    assert not fit.suspend_ended
+    assert fit.reacq is None
+    assert_allclose(fit.scale_factors, cfg.scale_factor_mean)
+    assert np.isnan(fit.fit_residual) and np.isnan(fit.reacq_magnitude)
+    # No end constraint: the band grows monotonically (random walk + prior), never shrinks.
+    mag = np.linalg.norm(cor.sigma, axis=1)
+    assert np.all(np.diff(mag) >= -1e-15)
+    assert mag[-1] > 3 * cfg.angle_random_walk * np.sqrt(1800.0)
+    report = rq.summarize(fit, cor, cfg).to_dict()
+    assert report["suspend_ended"] is False
+    assert report["fit_residual"] is None
+    assert report["reacq_error_body"] == [None, None, None]
+
+
+def test_report_has_burk_table_quantities_and_magnetometer_nt() -> None:
+    rates = profile(GROUP_A_LIKE)
+    truth = simulate(
+        rates,
+        eps=np.array([-6.5e-5, 2.6e-4, -3e-4]),
+        drift=np.array([2e-8, 8e-8, 1e-8]),
+        arw=2.4e-7,
+    )
+    meas = measurement(truth, SRU_SIGMA)
+    cfg = rq.ReacqConfig()
+    fit, cor = rq.reconstruct(rq.SuspendHistory("rev285", truth.stamp_ns, truth.q_gyro), meas, cfg)
+    rep = rq.summarize(fit, cor, cfg)
+    assert rep.reacq_magnitude == pytest.approx(np.linalg.norm(meas.theta))
+    assert rep.fit_residual == pytest.approx(np.linalg.norm(fit.accum_error_end_body - meas.theta))
+    assert rep.random_walk_contribution == pytest.approx(
+        np.linalg.norm(fit.accum_error_end_no_drift_body) - np.linalg.norm(fit.accum_error_end_body)
+    )
+    # Burk eq. 8 with and without drift, by hand from the state.
+    model = rq.build_model(
+        rq.SuspendHistory("rev285", truth.stamp_ns, truth.q_gyro), 3, cfg.scale_factor_mean
+    )
+    r_end = model.matrix[-1]
+    no_drift = r_end @ model.sensitivity[-1] @ fit.scale_factors
+    assert_allclose(fit.accum_error_end_no_drift_body, no_drift, atol=1e-15)
+    assert_allclose(
+        fit.accum_error_end_body,
+        no_drift + r_end @ fit.drift_rate_j2000 * model.duration,
+        atol=1e-15,
+    )
+    # §II: 0.5 mrad at 20,000 nT ≈ 10 nT.
+    assert rq.magnetometer_equivalent_nt(0.5e-3) == pytest.approx(10.0)
+    assert rep.mag_corrected_1sigma_nt == pytest.approx(20_000 * rep.max_sigma)
+    assert rep.mag_uncorrected_nt > 10 * rep.mag_corrected_1sigma_nt
+    d = rep.to_dict()
+    assert d["method"] == "scale_factor_drift"
+    assert len(d["covariance"]) == 6 and len(d["covariance"][0]) == 6
+
+
+def test_misalignment_option_extends_the_state() -> None:
+    cfg = rq.ReacqConfig(misalignment_sigma=2e-5)
+    assert cfg.n_gyro == 9
+    mis = np.zeros((3, 3))
+    mis[1, 0] = 3e-5
+    truth = simulate(
+        profile(GROUP_A_LIKE), eps=np.array([-7.6e-5, 2.6e-4, -2.9e-4]), misalignment=mis
+    )
+    meas = measurement(truth, SRU_SIGMA)
+    fit, _cor = rq.reconstruct(rq.SuspendHistory("m", truth.stamp_ns, truth.q_gyro), meas, cfg)
+    assert fit.state.shape == (15,)
+    assert fit.covariance.shape == (6, 6)
+    assert fit.misalignments.shape == (6,)
+    # The model's forward prediction with the true misalignment matches the truth.
+    model = rq.build_model(
+        rq.SuspendHistory("m", truth.stamp_ns, truth.q_gyro), 9, [-7.6e-5, 2.6e-4, -2.9e-4]
+    )
+    z = np.zeros(15)
+    z[:3] = [-7.6e-5, 2.6e-4, -2.9e-4]
+    z[3 + rq.MISALIGNMENT_AXES.index((1, 0))] = 3e-5
+    with_mis = np.linalg.norm(model.end_design() @ z - truth.theta_reacq)
+    z[3:9] = 0.0
+    without = np.linalg.norm(model.end_design() @ z - truth.theta_reacq)
+    assert with_mis < 1e-6  # second-order terms of a 2.7 mrad error
+    assert with_mis < 0.02 * without, (with_mis, without)
+
+
+def test_bad_inputs_are_rejected() -> None:
+    t = T0_NS + np.array([0, 2, 1], dtype=np.int64)
+    with pytest.raises(InputError):
+        rq.SuspendHistory("bad", t, np.tile([0, 0, 0, 1.0], (3, 1)))
+    with pytest.raises(InputError):
+        rq.SuspendHistory("short", t[:1], np.array([[0, 0, 0, 1.0]]))
+    hist = rq.SuspendHistory("ok", T0_NS + np.arange(5) * 10**9, np.tile([0, 0, 0, 1.0], (5, 1)))
+    far = rq.ReacqMeasurement(T0_NS + 60 * 10**9, np.zeros(3), np.eye(3) * 1e-10)
+    with pytest.raises(InputError):
+        rq.reconstruct(hist, far, rq.ReacqConfig())
+    with pytest.raises(InputError):
+        rq.ReacqMeasurement(T0_NS, np.zeros(3), -np.eye(3))
+
+
+# --------------------------------------------------- θ_reacq from several fixes
+
+
+def _post_reacq(seed: int, n_fix: int, rate: tuple[float, float, float]):
+    """Truth after reacquisition: a slow slew, fixes every 2 s, IRU at 8 Hz."""
+    rng = np.random.default_rng(seed)
+    n = int(320 / DT)
+    stamp = T0_NS + np.arange(n + 1, dtype=np.int64) * 125_000_000
+    q_true = frames.integrate(
+        frames.normalize([0.3, 0.1, -0.4, 0.8]), np.tile(np.array(rate) * DT, (n, 1))
+    )
+    arw = 2.4e-7
+    dphi = np.tile(np.array(rate) * DT, (n, 1)) + rng.normal(0, arw * np.sqrt(DT), (n, 3))
+    theta_true = np.array([0.8e-3, -1.1e-3, 0.3e-3])
+    q_gyro_ref = frames.multiply(frames.conjugate(frames.from_rotvec(theta_true)), q_true[0])
+    idx = np.arange(0, 16 * n_fix, 16)
+    noise = rng.normal(0, SRU_SIGMA, (idx.size, 3))
+    fixes = frames.multiply(frames.from_rotvec(noise), q_true[idx])
+    iru_delta = np.vstack((np.zeros(3), dphi))
+    return stamp, q_gyro_ref, stamp[idx], fixes, iru_delta, theta_true
+
+
+def test_single_fix_estimate_is_the_attitude_error() -> None:
+    stamp, q_ref, t_fix, fixes, dphi, _ = _post_reacq(0, 1, (0, 0, 0))
+    m = rq.estimate_reacquisition(
+        int(stamp[0]),
+        q_ref,
+        t_fix,
+        fixes,
+        np.tile(SRU_SIGMA, (1, 1)),
+        stamp,
+        dphi,
+        rq.ReacqConfig(),
+    )
+    assert m.n_fixes == 1
+    assert_allclose(m.theta, frames.attitude_error(fixes[0], q_ref), atol=1e-15)
+    assert_allclose(np.sqrt(np.diag(m.covariance)), SRU_SIGMA, rtol=1e-12)
+
+
+def test_several_minutes_of_fixes_beat_one_fix_and_covariance_is_honest() -> None:
+    cfg = rq.ReacqConfig(reacq_window=300.0)
+    err_one, err_many, nees = [], [], []
+    for seed in range(60):
+        stamp, q_ref, t_fix, fixes, dphi, theta = _post_reacq(seed, 150, (0.0, 2e-4, 1e-4))
+        one = rq.estimate_reacquisition(
+            int(stamp[0]), q_ref, t_fix[:1], fixes[:1], np.tile(SRU_SIGMA, (1, 1)), stamp, dphi, cfg
+        )
+        many = rq.estimate_reacquisition(
+            int(stamp[0]),
+            q_ref,
+            t_fix,
+            fixes,
+            np.tile(SRU_SIGMA, (t_fix.size, 1)),
+            stamp,
+            dphi,
+            cfg,
+        )
+        assert many.n_fixes == 150
+        err_one.append(one.theta - theta)
+        err_many.append(many.theta - theta)
+        e = many.theta - theta
+        nees.append(e @ np.linalg.solve(many.covariance, e))
+    e1 = np.sqrt(np.mean(np.square(err_one), axis=0))
+    em = np.sqrt(np.mean(np.square(err_many), axis=0))
+    assert np.all(em < 0.4 * e1), (e1, em)
+    # NEES of a 3-vector averages 3; 60 trials: 95 % band of the mean ≈ [2.4, 3.7].
+    assert 2.0 < float(np.mean(nees)) < 4.2
+
+
+# ------------------------------------------------------------------- properties
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    eps=st.tuples(*[st.floats(-5e-4, 5e-4)] * 3),
+    drift=st.tuples(*[st.floats(-1e-7, 1e-7)] * 3),
+    rate=st.tuples(*[st.floats(-5e-3, 5e-3)] * 3),
+    minutes=st.integers(2, 30),
+    fix_sigma=st.floats(1e-7, 1e-3),
+    arw=st.floats(0.0, 1e-6),
+    seed=st.integers(0, 1000),
+)
+def test_posterior_is_psd_and_band_is_sane(
+    eps: tuple[float, float, float],
+    drift: tuple[float, float, float],
+    rate: tuple[float, float, float],
+    minutes: int,
+    fix_sigma: float,
+    arw: float,
+    seed: int,
+) -> None:
+    rates = profile([(minutes * 30.0, rate), (minutes * 30.0, (rate[2], -rate[0], rate[1]))])
+    truth = simulate(rates, eps=np.array(eps), drift=np.array(drift), arw=arw, seed=seed)
+    cfg = rq.ReacqConfig(angle_random_walk=arw)
+    meas = measurement(truth, np.full(3, fix_sigma), seed=seed)
+    fit, cor = rq.reconstruct(rq.SuspendHistory("h", truth.stamp_ns, truth.q_gyro), meas, cfg)
+    for cov in (fit.state_covariance, fit.covariance):
+        assert_allclose(cov, cov.T, rtol=0, atol=1e-12 * np.max(np.abs(cov)))
+        scale = np.sqrt(np.clip(np.diag(cov), 1e-300, None))
+        corr = cov / np.outer(scale, scale)
+        assert np.min(np.linalg.eigvalsh(corr)) > -1e-9
+    _prior_mean, prior_sig = rq._prior(cfg, fit.duration, 3)
+    assert fit.method is rq.Method.LINEAR_INTERPOLATION or np.all(
+        np.diag(fit.state_covariance) <= prior_sig**2 * (1 + 1e-9) + 1e-30
+    )
+    assert np.all(np.isfinite(cor.sigma)) and np.all(cor.sigma >= 0)
+    assert_allclose(np.linalg.norm(cor.attitude, axis=1), 1.0, atol=1e-12)
+    assert_allclose(cor.correction[0], 0.0, atol=1e-18)
+    # Never worse than the measurement at the end by more than the noise allows.
+    end_err = np.linalg.norm(frames.attitude_error(truth.q_true[-1], cor.attitude[-1]))
+    assert end_err < 6 * fix_sigma * np.sqrt(3) + 1e-9
+
+
+@settings(max_examples=20, deadline=None)
+@given(theta=st.tuples(*[st.floats(-1e-2, 1e-2)] * 3), sigma=st.floats(1e-7, 1e-3))
+def test_fit_is_linear_in_the_measurement(theta: tuple[float, float, float], sigma: float) -> None:
+    """The MAP mean is affine in θ_reacq, and the posterior covariance does not depend on it."""
+    rates = profile([(600.0, (1e-3, -2e-3, 3e-3))])
+    truth = simulate(rates, eps=np.zeros(3))
+    model = rq.build_model(rq.SuspendHistory("l", truth.stamp_ns, truth.q_gyro))
+    cfg = rq.ReacqConfig()
+    cov = np.eye(3) * sigma**2
+    end = int(truth.stamp_ns[-1])
+    f0 = rq.fit_suspend(model, rq.ReacqMeasurement(end, np.zeros(3), cov), cfg)
+    f1 = rq.fit_suspend(model, rq.ReacqMeasurement(end, np.array(theta), cov), cfg)
+    f2 = rq.fit_suspend(model, rq.ReacqMeasurement(end, 2 * np.array(theta), cov), cfg)
+    assert_allclose(f2.state - f1.state, f1.state - f0.state, rtol=1e-6, atol=1e-18)
+    assert_allclose(f1.state_covariance, f0.state_covariance, rtol=1e-9, atol=1e-30)
