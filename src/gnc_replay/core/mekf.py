@@ -37,6 +37,7 @@ the bias.
 from __future__ import annotations
 
 import bisect
+import itertools
 import math
 from dataclasses import dataclass, field, replace
 from enum import IntEnum
@@ -78,6 +79,8 @@ class MekfConfig:
         rrw: rate random walk, rad/s^1.5 (bias drift density).
         scale_factor_sigma: 1σ unmodelled scale-factor error in the 6-state filter.
         misalignment_sigma: 1σ unmodelled misalignment in the 6-state filter, rad.
+        drift_sigma: 1σ unmodelled constant rate error (Burk eq. 6–7 "random walk" term),
+            rad/s: attitude variance grows as (σ t)² with t since the last fix.
         calibration: start in calibration (15-state) mode.
         calibration_process_noise: random walk of the calibration states, 1/√s.
         gate_probability: chi-square gate; fixes beyond this quantile (3 dof) are rejected.
@@ -100,6 +103,7 @@ class MekfConfig:
     rrw: float = 1.0e-9
     scale_factor_sigma: float = 6.0e-4
     misalignment_sigma: float = 1.0e-4
+    drift_sigma: float = 0.0
     calibration: bool = False
     calibration_process_noise: float = 0.0
     gate_probability: float = 0.99999
@@ -129,6 +133,7 @@ class MekfConfig:
             "rrw",
             "scale_factor_sigma",
             "misalignment_sigma",
+            "drift_sigma",
             "calibration_process_noise",
             "merge_latency_s",
             "max_fix_lead_s",
@@ -368,6 +373,7 @@ class Mekf:
         self.P = np.zeros((6, 6))
         self._p_bias = np.eye(3) * cfg.initial_bias_sigma**2
         self._accum = np.zeros(3)  # |φ| per axis since the last fix (6-state SF noise)
+        self._since = 0.0  # s of propagation since the last fix (drift noise)
         self._t_proc: int | None = None  # last processed IRU stamp
         self._last_iru: int | None = None  # newest accepted IRU stamp
         self._last_sru: int | None = None  # newest SRU message stamp
@@ -611,9 +617,7 @@ class Mekf:
         while self._events:
             stamp = self._events[0][0]
             if not final and (self._last_iru is None or self._last_iru < stamp):
-                # wait for the IRU sample at/after the event unless it is long overdue
-                if self._last_iru is None or stamp > self._last_iru - cfg.merge_latency_s * NS:
-                    break
+                break  # wait for the IRU sample at or after the event
             self._process_until(out, stamp)
             _, kind, _, payload = self._events.pop(0)
             if kind == _EV_MODE:
@@ -645,7 +649,7 @@ class Mekf:
         )
         prev = self._t_proc if self._t_proc is not None else int(t[0]) - int(self._interval * NS)
         dt_ns = np.diff(np.concatenate(([prev], t)))
-        nominal_ns = int(round(self._interval * NS))
+        nominal_ns = round(self._interval * NS)
         cuts = set()
         # gaps: bridge with the mean rate of the samples on either side
         gap_idx = np.flatnonzero(dt_ns > 1.5 * nominal_ns)
@@ -692,7 +696,7 @@ class Mekf:
         ends = sorted({int(i) + 1 for i in np.flatnonzero(emit)} | {n})
         starts = sorted(cuts)
         bounds = sorted(set(ends) | set(starts) | {0})
-        for a, b in zip(bounds[:-1], bounds[1:], strict=True):
+        for a, b in itertools.pairwise(bounds):
             if a in lost_at:
                 self._lost = True
                 self.initialized = False
@@ -762,6 +766,12 @@ class Mekf:
                 var = sf2 * (a2 - p2) + mis2 * ((a2 - p2).sum(axis=1, keepdims=True) - (a2 - p2))
                 qtt += np.einsum("kij,kj,klj->il", m, var, m)
                 self._accum = acc[-1]
+        d2 = cfg.drift_sigma**2
+        if d2 > 0.0:
+            tk = self._since + np.cumsum(dt)
+            inc = d2 * (tk**2 - np.concatenate(([self._since], tk[:-1])) ** 2)
+            qtt += np.eye(3) * float(inc.sum())
+            self._since = float(tk[-1])
         if bvar.any():
             qtt += np.einsum("k,kij,klj->il", bvar, m, m)
         q_mat[0:3, 0:3] = qtt
@@ -814,8 +824,11 @@ class Mekf:
             if self._consecutive_rejections >= self.config.max_consecutive_rejections:
                 self._initialize(fix, r, keep_bias=True)
                 out.resets.append(
-                    Reset(stamp, f"{self._consecutive_rejections} fixes gated in a row: "
-                          "attitude re-initialized from the fix")
+                    Reset(
+                        stamp,
+                        f"{self._consecutive_rejections} fixes gated in a row: "
+                        "attitude re-initialized from the fix",
+                    )
                 )
                 self.reset_count += 1
                 self._consecutive_rejections = 0
@@ -837,6 +850,7 @@ class Mekf:
             self.misalignment = self.misalignment + x[9:15]
             self._update_cal()
         self._accum = np.zeros(3)
+        self._since = 0.0
         self._last_fix = stamp
         self.counters["updates"] = self.counters.get("updates", 0) + 1
         out.updates.append(FixUpdate(stamp, z, d2, True, "update"))
@@ -844,7 +858,7 @@ class Mekf:
     def _update_cal(self) -> None:
         self._cal_applied = bool(self.scale_factor.any() or self.misalignment.any())
         c = calibration_matrix(self.scale_factor, self.misalignment)
-        self._cinv = np.linalg.inv(c)
+        self._cinv = np.asarray(np.linalg.inv(c), dtype=np.float64)
 
     def _initialize(self, fix: tm.SruFix, r: Array, keep_bias: bool = False) -> None:
         """Attitude from the fix with the fix's covariance; bias (and its P) kept."""
@@ -870,6 +884,7 @@ class Mekf:
             self.q = _qunit(_qmul(_qrotvec(frac * phi), self.q))
         self.initialized = True
         self._accum = np.zeros(3)
+        self._since = 0.0
         self._last_fix = int(fix.stamp_ns)
         if self._t_proc is None:
             self._t_proc = int(fix.stamp_ns)
@@ -968,10 +983,7 @@ def _qrotvec(v: Array) -> Array:
     """q(θ) of one rotation vector (rad)."""
     x, y, z = float(v[0]), float(v[1]), float(v[2])
     angle = math.sqrt(x * x + y * y + z * z)
-    if angle < 1e-8:
-        s = 0.5 - angle * angle / 48.0
-    else:
-        s = math.sin(0.5 * angle) / angle
+    s = 0.5 - angle * angle / 48.0 if angle < 1e-8 else math.sin(0.5 * angle) / angle
     return np.array((x * s, y * s, z * s, math.cos(0.5 * angle)))
 
 
@@ -983,10 +995,7 @@ def _qerror(q_ref: Array, q_est: Array) -> Array:
         d = -d
     s = math.sqrt(float(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]))
     w = float(d[3])
-    if s < 1e-8:
-        scale = 2.0 / w * (1.0 - s * s / (3.0 * w * w))
-    else:
-        scale = 2.0 * math.atan2(s, w) / s
+    scale = 2.0 / w * (1.0 - s * s / (3.0 * w * w)) if s < 1e-8 else 2.0 * math.atan2(s, w) / s
     out: Array = d[:3] * scale
     return out
 

@@ -322,3 +322,118 @@ def mode_to_msg(m: tm.AacsModeState) -> AacsMode:
         msg.commanded_dv_valid = True
     msg.gyro_calibration = bool(m.gyro_calibration)
     return msg
+
+
+# --- ekf ----------------------------------------------------------------------------
+
+
+def estimate_to_msg(est: Any, seq: int = 0, frame_id: str = "body") -> Any:
+    """:class:`gnc_replay.core.mekf.Estimate` → gnc_msgs/AttitudeEstimate."""
+    from gnc_msgs.msg import AttitudeEstimate
+
+    msg = AttitudeEstimate()
+    msg.header.stamp = ns_to_time(est.stamp_ns)
+    msg.header.frame_id = frame_id
+    msg.seq = int(seq)
+    msg.attitude = array_to_quaternion(est.quaternion)
+    msg.rate = array_to_vector3(est.rate)
+    msg.gyro_bias = array_to_vector3(est.bias)
+    msg.scale_factor = np.asarray(est.scale_factor, dtype=np.float64)
+    msg.misalignment = np.asarray(est.misalignment, dtype=np.float64)
+    msg.n_states = int(est.n_states)
+    msg.covariance = array("d", np.ascontiguousarray(est.covariance, dtype=np.float64).tobytes())
+    msg.mode = int(est.mode)
+    since = float(est.time_since_fix)
+    msg.time_since_fix = since if np.isfinite(since) else -1.0
+    return msg
+
+
+def estimate_from_msg(msg: Any, topic: str = "/attitude/estimate") -> Any:
+    """gnc_msgs/AttitudeEstimate → :class:`gnc_replay.core.mekf.Estimate`.
+
+    ``time_since_fix`` < 0 (no fix yet) becomes inf.
+
+    Raises:
+        SampleRejected: on a non-unit quaternion, a covariance not n × n or an unknown mode.
+    """
+    from gnc_replay.core import mekf
+
+    where = _where(topic, msg.seq)
+    q = tm.check_unit_quaternion(quaternion_to_array(msg.attitude), where)
+    n = int(msg.n_states)
+    cov = _float_array(msg.covariance)
+    if cov.shape[0] != n * n:
+        raise SampleRejected(f"covariance has {cov.shape[0]} values for {n} states", where)
+    try:
+        mode = mekf.FilterMode(msg.mode)
+    except ValueError as exc:
+        raise SampleRejected(f"unknown estimator mode {msg.mode}", where) from exc
+    since = float(msg.time_since_fix)
+    return mekf.Estimate(
+        stamp_ns=time_to_ns(msg.header.stamp),
+        quaternion=q,
+        rate=vector3_to_array(msg.rate),
+        bias=vector3_to_array(msg.gyro_bias),
+        scale_factor=np.asarray(msg.scale_factor, dtype=np.float64),
+        misalignment=np.asarray(msg.misalignment, dtype=np.float64),
+        n_states=n,
+        covariance=cov.reshape(n, n),
+        mode=mode,
+        time_since_fix=since if since >= 0.0 else float("inf"),
+    )
+
+
+def reacquisition_to_msg(r: Any, seq: int = 0) -> Any:
+    """:class:`gnc_replay.core.mekf.Reacquisition` → gnc_msgs/ReacquisitionEvent."""
+    from gnc_msgs.msg import ReacquisitionEvent
+
+    msg = ReacquisitionEvent()
+    msg.header.stamp = ns_to_time(r.suspend_end_ns)
+    msg.header.frame_id = "body"
+    msg.seq = int(seq)
+    msg.suspend_id = str(r.suspend_id)
+    msg.suspend_start = ns_to_time(r.suspend_start_ns)
+    msg.suspend_end = ns_to_time(r.suspend_end_ns)
+    msg.duration = float(r.duration_s)
+    msg.error_body = array_to_vector3(r.error_body)
+    msg.covariance = np.asarray(r.covariance, dtype=np.float64).reshape(9)
+    msg.gyro_only_attitude = array_to_quaternion(r.gyro_only_quaternion)
+    msg.fix_attitude = array_to_quaternion(r.fix_quaternion)
+    return msg
+
+
+def reacquisition_from_msg(msg: Any, topic: str = "/attitude/reacquisition") -> Any:
+    """gnc_msgs/ReacquisitionEvent → :class:`gnc_replay.core.mekf.Reacquisition`.
+
+    The message carries only the combined covariance; ``gyro_covariance`` and ``bias``
+    come back as zeros.
+
+    Raises:
+        SampleRejected: on a non-finite θ or covariance, or a non-unit quaternion.
+    """
+    from gnc_replay.core import mekf
+
+    where = _where(topic, msg.seq)
+    theta = vector3_to_array(msg.error_body)
+    cov = np.asarray(msg.covariance, dtype=np.float64).reshape(3, 3)
+    if not (np.all(np.isfinite(theta)) and np.all(np.isfinite(cov))):
+        raise SampleRejected("non-finite reacquisition error or covariance", where)
+    return mekf.Reacquisition(
+        suspend_id=str(msg.suspend_id),
+        suspend_start_ns=time_to_ns(msg.suspend_start),
+        suspend_end_ns=time_to_ns(msg.suspend_end),
+        duration_s=float(msg.duration),
+        error_body=theta,
+        covariance=cov,
+        gyro_covariance=np.zeros((3, 3)),
+        gyro_only_quaternion=tm.check_unit_quaternion(
+            quaternion_to_array(msg.gyro_only_attitude), where
+        ),
+        fix_quaternion=tm.check_unit_quaternion(quaternion_to_array(msg.fix_attitude), where),
+        bias=np.zeros(3),
+    )
+
+
+def dashboard_clock(msg: Any) -> int:
+    """rosgraph_msgs/Clock → sim time, UTC POSIX nanoseconds."""
+    return time_to_ns(msg.clock)

@@ -1,0 +1,86 @@
+# Parameters of the ground EKF node `ekf` (gnc_replay.nodes.ekf, core gnc_replay.core.mekf).
+#
+# ROS 2 params-file layout: also usable as `--ros-args --params-file config/ekf.yaml`.
+# Every value names its source:
+#   [Burk17]   T. A. Burk, "High Fidelity Reconstructed Attitude Estimation Using Cassini
+#              Flight Telemetry", 2017 (shared/seeds/000_*), section / equation / table.
+#   [Sensors]  config/cassini_sensors.yaml, the simulator's sensor model (itself sourced).
+#   [Issue5]   the project's issue 5 (this node's requirements).
+#   ASSUMPTION not in the seeds; the value is ours and says why.
+# SI units: rad, s, rad/s. Body frame +X SRU boresight, +Y magnetometer boom, -Z HGA.
+
+ekf:
+  ros__parameters:
+    # [Issue5] runs on /clock from the player (bag time). Set false to run on wall time.
+    use_sim_time: true
+
+    # --- gyro noise model (Burk17 eq. 1-2) ---------------------------------------------
+    # Angle random walk, rad/sqrt(s). [Sensors] iru.angle_random_walk_rad_rts (HRG class).
+    arw: 2.4e-7
+    # Rate (bias) random walk, rad/s^1.5. [Sensors] iru.rate_random_walk_rad_s15 is 1e-11;
+    # ASSUMPTION: 1e-10 here so the bias estimate keeps tracking over a multi-week replay.
+    rrw: 1.0e-10
+    # Unmodelled scale-factor error (6-state filter), 1-sigma. [Burk17 sec. III] final
+    # calibration [2.2e-3, -5.5e-2, 2.15e-2] % -> largest 5.5e-4; 6e-4 covers every axis.
+    scale_factor_sigma: 6.0e-4
+    # Unmodelled misalignment (6-state filter), rad, 1-sigma. [Burk17 sec. IV]: no
+    # systematic X/Y accumulation over long Z rolls; ASSUMPTION 5e-5 (above [Sensors] 5-20 urad).
+    misalignment_sigma: 5.0e-5
+    # Unmodelled constant rate error, rad/s, 1-sigma: Burk's J2000 "random walk" rate
+    # [Burk17 eq. 6-7; sec. V Group C 4.7e-8 - 6.9e-8 rad/s]; 7e-8 covers the largest.
+    drift_sigma: 7.0e-8
+
+    # --- calibration (15 states) ----------------------------------------------------------
+    # "off", "on", or "auto" = follow gyro_calibration on /aacs/mode, as the flight team
+    # switched the onboard filter by a single command [Burk17 sec. III].
+    calibration: auto
+    # Prior 1-sigma of the scale-factor states; ASSUMPTION 1e-3 (twice the largest error
+    # [Burk17 sec. III]).
+    initial_scale_factor_sigma: 1.0e-3
+    # Prior 1-sigma of the misalignment states, rad; ASSUMPTION 1e-3 (uninformative).
+    initial_misalignment_sigma: 1.0e-3
+    # Random walk of the calibration states, 1/sqrt(s). ASSUMPTION 0: constants over a
+    # calibration (Burk17 Fig. 2: stable for years).
+    calibration_process_noise: 0.0
+
+    # --- initialization -------------------------------------------------------------------
+    # Initial rate-bias 1-sigma, rad/s. ASSUMPTION: 1e-6 (0.2 deg/h), well above the
+    # [Sensors] bias of ~2e-7 rad/s. The attitude starts from the first fix with its sigma.
+    initial_bias_sigma: 1.0e-6
+
+    # --- SRU updates ----------------------------------------------------------------------
+    # Chi-square gate (3 dof) probability; fixes beyond are rejected and counted [Issue5].
+    # ASSUMPTION 0.99999 (d^2 = 25.9): one false rejection per 1e5 good fixes.
+    gate_probability: 0.99999
+    # After this many gated fixes in a row the attitude is re-initialized from the fix
+    # (the filter, not the SRU, has diverged). ASSUMPTION: 20 (20 s at 1 Hz [Sensors]).
+    max_consecutive_rejections: 20
+    # A gap in valid fixes this long counts as a suspend even without SID status messages,
+    # s. ASSUMPTION: 300 s; [Burk17 sec. II] suspends last 1-5 h.
+    suspend_gap_s: 300.0
+    # Mode is gyro-only when no fix was accepted for this long, s. ASSUMPTION: 10 fix
+    # periods at the [Sensors] 1 Hz.
+    fix_timeout_s: 10.0
+
+    # --- merge buffer and bad input -------------------------------------------------------
+    # IRU samples wait this long (s, bag time) for fixes stamped before them [Issue5:
+    # stamp-ordered merge]. ASSUMPTION: 2 s (two [Sensors] SRU periods).
+    merge_latency_s: 2.0
+    # A fix stamped more than this ahead of the newest IRU sample (or /clock) is "future"
+    # and rejected, s. ASSUMPTION 2 s.
+    max_fix_lead_s: 2.0
+    # IRU gaps longer than this many samples are reported [Issue5: "longer than N"]; N =
+    # [Sensors] timing.samples_per_packet.
+    max_gap_samples: 8
+    # IRU gaps longer than this are not bridged: the attitude is lost until the next fix,
+    # s. ASSUMPTION: 60 s.
+    max_bridge_s: 60.0
+    # Stamps (or /clock) this far behind the newest are a time jump (bag loop, seek): the
+    # filter resets and says so [Issue5], s. ASSUMPTION: 1 s.
+    time_jump_s: 1.0
+
+    # --- output ---------------------------------------------------------------------------
+    # /attitude/estimate rate in bag time, Hz. ASSUMPTION: 1 Hz, the [Sensors] SRU rate.
+    publish_rate_hz: 1.0
+    # /diagnostics period, s (node clock). ASSUMPTION: 1 s (ROS diagnostics convention).
+    diagnostics_period_s: 1.0

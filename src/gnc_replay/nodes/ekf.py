@@ -1,0 +1,369 @@
+"""The ``ekf`` node: the ground multiplicative EKF on the replayed IRU and SRU streams.
+
+Subscribes ``/iru/rates`` (gnc_msgs/IruPacket, a whole packet per callback),
+``/sru/attitude`` (gnc_msgs/SruFix) and ``/aacs/mode`` (gnc_msgs/AacsMode, for the
+calibration command). Publishes ``/attitude/estimate`` (gnc_msgs/AttitudeEstimate,
+decimated to ``publish_rate_hz`` of bag time), ``/attitude/reacquisition``
+(gnc_msgs/ReacquisitionEvent, transient local) and ``/diagnostics``
+(diagnostic_msgs/DiagnosticArray). Runs on ``/clock`` (``use_sim_time``); a backwards jump
+of the clock or of the data stamps resets the filter and says so. All maths is in
+:mod:`gnc_replay.core.mekf`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from gnc_msgs.msg import AacsMode, AttitudeEstimate, IruPacket, ReacquisitionEvent, SruFix
+from rclpy.clock import JumpThreshold, TimeJump
+from rclpy.duration import Duration
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from gnc_replay import params
+from gnc_replay.core import mekf
+from gnc_replay.core import telemetry as tm
+from gnc_replay.errors import ConfigError, SampleRejected
+from gnc_replay.nodes import conversions as cv
+
+#: Sensor streams: reliable and deep enough for a burst of packets between spins.
+SENSOR_QOS = QoSProfile(
+    depth=200,
+    history=HistoryPolicy.KEEP_LAST,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+#: Reacquisition events are rare and matter: late joiners get the last few.
+EVENT_QOS = QoSProfile(
+    depth=50,
+    history=HistoryPolicy.KEEP_LAST,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+
+_CALIBRATION_CHOICES = ("off", "on", "auto")
+_INT_PARAMETERS = ("max_consecutive_rejections", "max_gap_samples")
+
+# name, description, low, high (None: no range)
+_PARAMETERS: tuple[tuple[str, str, float | None, float | None], ...] = (
+    ("arw", "angle random walk, rad/sqrt(s)", 0.0, 1.0),
+    ("rrw", "rate (bias) random walk, rad/s^1.5", 0.0, 1.0),
+    ("scale_factor_sigma", "unmodelled scale-factor error 1-sigma (6 states)", 0.0, 1.0),
+    ("misalignment_sigma", "unmodelled misalignment 1-sigma (6 states), rad", 0.0, 1.0),
+    ("drift_sigma", "unmodelled constant rate error 1-sigma, rad/s", 0.0, 1.0),
+    ("calibration", "15-state gyro calibration: off, on, or auto (/aacs/mode)", None, None),
+    ("initial_scale_factor_sigma", "prior 1-sigma of scale-factor states", 1e-12, 1.0),
+    ("initial_misalignment_sigma", "prior 1-sigma of misalignment states, rad", 0.0, 1.0),
+    ("calibration_process_noise", "random walk of calibration states, 1/sqrt(s)", 0.0, 1.0),
+    ("initial_bias_sigma", "initial rate-bias 1-sigma, rad/s", 1e-15, 1.0),
+    ("gate_probability", "chi-square (3 dof) gate probability for SRU fixes", 0.5, 0.999999999),
+    ("max_consecutive_rejections", "gated fixes in a row before re-initializing", 1, 100000),
+    ("suspend_gap_s", "gap in valid fixes treated as a suspend, s", 1.0, 1e7),
+    ("fix_timeout_s", "no accepted fix for this long means gyro-only, s", 0.0, 1e7),
+    ("merge_latency_s", "IRU samples wait this long for earlier fixes, s (bag time)", 0.0, 3600.0),
+    ("max_fix_lead_s", "fixes further ahead of IRU / clock are rejected, s", 0.0, 3600.0),
+    ("max_gap_samples", "IRU gaps longer than this many samples are reported", 1, 1000000),
+    ("max_bridge_s", "IRU gaps longer than this are not bridged, s", 0.0, 1e7),
+    ("time_jump_s", "backwards time jump that resets the filter, s", 0.0, 1e7),
+    ("publish_rate_hz", "/attitude/estimate rate in bag time, Hz (<= 0: every sample)", -1.0, 1e3),
+    ("diagnostics_period_s", "/diagnostics period, s (node clock)", 0.01, 3600.0),
+)
+
+
+class EkfNode(Node):
+    """ROS adapter of :class:`gnc_replay.core.mekf.Mekf`."""
+
+    def __init__(self, node_name: str = "ekf", **kwargs: Any) -> None:
+        super().__init__(node_name, **kwargs)
+        defaults = params.node_defaults("ekf")
+        self._apply_use_sim_time(defaults, kwargs)
+        values: dict[str, Any] = {}
+        for name, description, low, high in _PARAMETERS:
+            if name not in defaults:
+                raise ConfigError(f"config/ekf.yaml has no value for {name}")
+            default = defaults[name]
+            if name in _INT_PARAMETERS:
+                default = int(default)
+            elif name != "calibration":
+                default = float(default)
+            else:
+                default = str(default)
+            values[name] = params.declare(self, name, default, description, low=low, high=high)
+        calibration = str(values["calibration"]).lower()
+        if calibration not in _CALIBRATION_CHOICES:
+            raise ConfigError(f"ekf: calibration must be one of {_CALIBRATION_CHOICES}")
+        self._calibration = calibration
+        rate = float(values["publish_rate_hz"])
+        self.config = mekf.MekfConfig(
+            arw=float(values["arw"]),
+            rrw=float(values["rrw"]),
+            scale_factor_sigma=float(values["scale_factor_sigma"]),
+            misalignment_sigma=float(values["misalignment_sigma"]),
+            drift_sigma=float(values["drift_sigma"]),
+            calibration=calibration == "on",
+            calibration_process_noise=float(values["calibration_process_noise"]),
+            gate_probability=float(values["gate_probability"]),
+            initial_bias_sigma=float(values["initial_bias_sigma"]),
+            initial_scale_factor_sigma=float(values["initial_scale_factor_sigma"]),
+            initial_misalignment_sigma=float(values["initial_misalignment_sigma"]),
+            output_interval_s=1.0 / rate if rate > 0.0 else 0.0,
+            fix_timeout_s=float(values["fix_timeout_s"]),
+            suspend_gap_s=float(values["suspend_gap_s"]),
+            merge_latency_s=float(values["merge_latency_s"]),
+            max_fix_lead_s=float(values["max_fix_lead_s"]),
+            max_gap_samples=int(values["max_gap_samples"]),
+            max_bridge_s=float(values["max_bridge_s"]),
+            time_jump_s=float(values["time_jump_s"]),
+            max_consecutive_rejections=int(values["max_consecutive_rejections"]),
+        )
+        self.filter = mekf.Mekf(self.config)
+
+        self._est_seq = 0
+        self._reacq_seq = 0
+        self.bad_counts: dict[str, int] = {}
+        self._last_bad: mekf.BadInput | None = None
+        self._last_reset: mekf.Reset | None = None
+        self._iru_samples = 0
+        self._fixes = 0
+        self._window_updates = 0
+        self._window_start_ns: int | None = None
+        self._update_rate_hz = 0.0
+        self._last_clock_ns: int | None = None
+        self.reacquisitions: list[mekf.Reacquisition] = []
+
+        self.pub_estimate = self.create_publisher(AttitudeEstimate, "/attitude/estimate", 100)
+        self.pub_reacq = self.create_publisher(
+            ReacquisitionEvent, "/attitude/reacquisition", EVENT_QOS
+        )
+        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_subscription(IruPacket, "/iru/rates", self._on_iru, SENSOR_QOS)
+        self.create_subscription(SruFix, "/sru/attitude", self._on_sru, SENSOR_QOS)
+        self.create_subscription(AacsMode, "/aacs/mode", self._on_mode, SENSOR_QOS)
+        self._diag_timer = self.create_timer(
+            float(values["diagnostics_period_s"]), self.publish_diagnostics
+        )
+        threshold = JumpThreshold(
+            min_forward=None,
+            min_backward=Duration(nanoseconds=-max(1, int(self.config.time_jump_s * 1e9))),
+            on_clock_change=False,
+        )
+        self._jump_handle = self.get_clock().create_jump_callback(
+            threshold, post_callback=self._on_clock_jump
+        )
+        self.get_logger().info(
+            f"ekf: {self.filter.n_states} states, calibration {calibration}, gate "
+            f"p={self.config.gate_probability}, estimates at {rate:g} Hz"
+        )
+
+    # ------------------------------------------------------------------ setup helpers
+    def _apply_use_sim_time(self, defaults: dict[str, Any], kwargs: dict[str, Any]) -> None:
+        """Take ``use_sim_time`` from the config unless the caller or CLI set it."""
+        if "use_sim_time" not in defaults:
+            return
+        given = {p.name for p in kwargs.get("parameter_overrides", []) or []}
+        given |= set(getattr(self, "_parameter_overrides", {}) or {})
+        if "use_sim_time" in given:
+            return
+        self.set_parameters([Parameter("use_sim_time", value=bool(defaults["use_sim_time"]))])
+
+    # ------------------------------------------------------------------ callbacks
+    def _on_iru(self, msg: IruPacket) -> None:
+        try:
+            samples = cv.iru_from_msg(msg)
+        except SampleRejected as exc:
+            self._bad(mekf.BadInput(cv.time_to_ns(msg.header.stamp), "iru_malformed", str(exc)))
+            return
+        self._iru_samples += len(samples)
+        self._emit(self.filter.add_iru(samples))
+
+    def _on_sru(self, msg: SruFix) -> None:
+        stamp = cv.time_to_ns(msg.header.stamp)
+        try:
+            fix = cv.sru_from_msg(msg)
+        except SampleRejected as exc:
+            self._bad(mekf.BadInput(stamp, "fix_rejected", str(exc)))
+            return
+        now = self._clock_ns()
+        if (
+            fix.valid
+            and now is not None
+            and fix.stamp_ns > now + self.config.max_fix_lead_s * tm.NS_PER_S
+        ):
+            ahead = (fix.stamp_ns - now) / tm.NS_PER_S
+            self._bad(mekf.BadInput(stamp, "fix_future", f"fix {ahead:.3f} s ahead of /clock"))
+            return
+        self._fixes += 1
+        self._emit(self.filter.add_fix(fix))
+
+    def _on_mode(self, msg: AacsMode) -> None:
+        try:
+            mode = cv.mode_from_msg(msg)
+        except SampleRejected as exc:
+            self._bad(mekf.BadInput(cv.time_to_ns(msg.header.stamp), "mode_rejected", str(exc)))
+            return
+        if self._calibration != "auto" or mode.gyro_calibration == self.filter.calibration:
+            return
+        self.get_logger().info(
+            f"ekf: gyro calibration {'on' if mode.gyro_calibration else 'off'} by /aacs/mode "
+            f"at {mode.stamp_ns / tm.NS_PER_S:.3f} s"
+        )
+        self._emit(self.filter.set_calibration(mode.gyro_calibration, mode.stamp_ns))
+
+    def _on_clock_jump(self, jump: TimeJump) -> None:
+        delta = jump.delta.nanoseconds / 1e9
+        self.reset(f"clock jumped backwards by {-delta:.3f} s")
+
+    def _clock_ns(self) -> int | None:
+        now = self.get_clock().now().nanoseconds
+        return int(now) if now > 0 else None
+
+    # ------------------------------------------------------------------ outputs
+    def reset(self, reason: str) -> None:
+        """Reset the filter (attitude, bias, buffers) and say so."""
+        now = self._clock_ns() or 0
+        self._emit(self.filter.reset(now, reason))
+
+    def _bad(self, bad: mekf.BadInput) -> None:
+        self.bad_counts[bad.kind] = self.bad_counts.get(bad.kind, 0) + bad.count
+        self._last_bad = bad
+        self.get_logger().warning(
+            f"ekf: {bad.kind} at {bad.stamp_ns / tm.NS_PER_S:.3f} s: {bad.detail}",
+            throttle_duration_sec=5.0,
+        )
+
+    def _emit(self, result: mekf.StepResult) -> None:
+        for est in result.estimates:
+            self._est_seq += 1
+            self.pub_estimate.publish(cv.estimate_to_msg(est, self._est_seq))
+        for r in result.reacquisitions:
+            self._reacq_seq += 1
+            self.reacquisitions.append(r)
+            self.pub_reacq.publish(cv.reacquisition_to_msg(r, self._reacq_seq))
+            theta = np.asarray(r.error_body) * 1e3
+            self.get_logger().info(
+                f"ekf: reacquisition {r.suspend_id} after {r.duration_s:.1f} s: theta = "
+                f"[{theta[0]:.4f}, {theta[1]:.4f}, {theta[2]:.4f}] mrad (body)"
+            )
+        for u in result.updates:
+            if u.accepted and u.kind == "update":
+                self._window_updates += 1
+        for bad in result.bad_inputs:
+            self._bad(bad)
+        for reset in result.resets:
+            self._last_reset = reset
+            self.get_logger().warning(f"ekf: reset: {reset.reason}")
+        if result.bad_inputs or result.resets:
+            self.publish_diagnostics()
+
+    def diagnostics(self) -> DiagnosticStatus:
+        """Current diagnostic status (what /diagnostics carries)."""
+        f = self.filter
+        t = f.time_ns
+        if t is not None:
+            if self._window_start_ns is None or t < self._window_start_ns:
+                self._window_start_ns = t
+                self._window_updates = 0
+            elif t - self._window_start_ns >= tm.NS_PER_S:
+                span = (t - self._window_start_ns) / tm.NS_PER_S
+                self._update_rate_hz = self._window_updates / span
+                self._window_start_ns = t
+                self._window_updates = 0
+        since = math.inf
+        if t is not None and f.last_fix_ns is not None:
+            since = (t - f.last_fix_ns) / tm.NS_PER_S
+        mode = "uninitialized" if not f.initialized else f.mode.name.lower()
+        trace = float(np.trace(f.P)) if f.initialized else 0.0
+        att_trace = float(np.trace(f.P[:3, :3])) if f.initialized else 0.0
+        counts = dict(self.bad_counts)
+        values = {
+            "mode": mode,
+            "n_states": str(f.n_states),
+            "time_since_fix_s": f"{since:.3f}",
+            "gate_rejections": str(f.counters.get("gate_rejections", 0)),
+            "covariance_trace": f"{trace:.6e}",
+            "attitude_covariance_trace_rad2": f"{att_trace:.6e}",
+            "update_rate_hz": f"{self._update_rate_hz:.3f}",
+            "updates": str(f.counters.get("updates", 0)),
+            "iru_samples": str(self._iru_samples),
+            "sru_messages": str(self._fixes),
+            "reacquisitions": str(self._reacq_seq),
+            "resets": str(f.reset_count),
+            "pending": str(f.pending),
+            "bad_input_total": str(sum(counts.values())),
+        }
+        for kind in sorted(counts):
+            values[f"bad.{kind}"] = str(counts[kind])
+        if self._last_bad is not None:
+            b = self._last_bad
+            values["last_bad_input"] = f"{b.kind} at {b.stamp_ns / tm.NS_PER_S:.3f} s: {b.detail}"
+        if self._last_reset is not None:
+            r = self._last_reset
+            values["last_reset"] = f"at {r.stamp_ns / tm.NS_PER_S:.3f} s: {r.reason}"
+        level = DiagnosticStatus.OK
+        message = mode
+        if mode != "star_aided":
+            level = DiagnosticStatus.WARN
+        if self._last_reset is not None:
+            message += f"; last reset: {self._last_reset.reason}"
+        if counts:
+            message += f"; {sum(counts.values())} bad input(s)"
+        return DiagnosticStatus(
+            level=level,
+            name=f"{self.get_name()}: attitude EKF",
+            message=message,
+            hardware_id="gnc_replay",
+            values=[KeyValue(key=k, value=v) for k, v in values.items()],
+        )
+
+    def publish_diagnostics(self) -> None:
+        """Publish /diagnostics now."""
+        now = self._clock_ns()
+        last = self._last_clock_ns
+        if now is not None and last is not None and now < last - self.config.time_jump_s * 1e9:
+            self._last_clock_ns = now
+            self.reset(f"clock jumped backwards by {(last - now) / tm.NS_PER_S:.3f} s")
+        self._last_clock_ns = now
+        msg = DiagnosticArray()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.status = [self.diagnostics()]
+        self.pub_diag.publish(msg)
+
+    def flush(self) -> None:
+        """Process everything buffered (end of a replay)."""
+        self._emit(self.filter.flush())
+
+
+def main(args: Sequence[str] | None = None) -> None:
+    """Run the node alone (``gnc-replay node ekf`` or ``python -m gnc_replay.nodes.ekf``)."""
+    from gnc_replay.rosenv import configure
+
+    configure()
+    rclpy.init(args=list(args) if args is not None else None)
+    node = EkfNode()
+    try:
+        from rclpy.experimental import EventsExecutor  # type: ignore[attr-defined]
+
+        executor: Any = EventsExecutor()
+    except ImportError:  # pragma: no cover - older rclpy
+        executor = rclpy.executors.SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        executor.spin()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        node.flush()
+        executor.remove_node(node)
+        node.destroy_node()
+        if rclpy.ok():  # type: ignore[attr-defined]
+            rclpy.shutdown()
+
+
+if __name__ == "__main__":
+    main()
