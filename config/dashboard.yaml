@@ -1,0 +1,36 @@
+# Ops dashboard (nodes/dashboard.py) and Foxglove bridge (nodes/foxglove_bridge.py).
+# Both serve on 127.0.0.1 only unless `host` is changed on purpose.
+dashboard:
+  ros__parameters:
+    host: "127.0.0.1"            # loopback: nothing is reachable from another machine
+    port: 8780                   # TCP port of the page; 0 = pick a free port (logged)
+    player_node: "/player"       # services <player_node>/pause, /resume, /set_rate, /seek
+    playback_state_topic: "/player/state"   # gnc_msgs/PlaybackState, latched
+    update_period_s: 0.25        # wall-clock s between batched page updates (<= 4 Hz)
+    plot_period_s: 1.0           # sim-time s between plotted estimate points (latest always shown)
+    history_points: 50000        # points kept per plotted series (5 h at 1 s = 18,000)
+    truth_history_limit: 400000  # truth samples kept (5 h at 8 Hz = 144,000)
+    corrected_points_per_chunk: 400
+    truth_tolerance_s: 1.0       # largest truth gap interpolated over (s)
+    truth_wait_s: 2.0            # wall s an estimate waits for truth at its stamp
+    # Thresholds (limit lines and alarm colours):
+    knowledge_limit_rad: 0.0005  # 0.5 mrad attitude knowledge limit (Burk 2017, section II)
+    warn_fraction: 0.8           # amber above 80 % of a limit (assumption)
+    time_since_fix_limit_s: 21600.0   # 6 h without a fix (assumption: Grand Finale suspends last <= 5 h, Burk Table 1)
+    fit_residual_limit_rad: 0.0001    # 0.1 mrad fit residual (assumption, a fifth of the knowledge limit)
+    dv_sigma_limit_m_s: 0.01          # 1-sigma |dV| (assumption; Roth 2008 RCS events are mm/s-level)
+    field_magnitude_nT: 20000.0       # field for the magnetometer equivalent: 0.5 mrad at 20,000 nT = 10 nT (Burk section II)
+    service_timeout_s: 5.0
+    queue_depth: 100
+
+foxglove_bridge:
+  ros__parameters:
+    host: "127.0.0.1"            # loopback only by default
+    port: 8765                   # the Foxglove app's default; 0 = pick a free port (logged)
+    player_node: "/player"
+    playback_state_topic: "/player/state"
+    topics: ["/sru/attitude", "/aacs/mode", "/attitude/estimate", "/attitude/reacquisition",
+             "/attitude/reacquisition/fit", "/attitude/corrected", "/dv/event", "/dv/increment",
+             "/diagnostics", "/truth/attitude", "/aacs/attitude"]
+    discover_period_s: 1.0       # s between looks for the topics' publishers (types)
+    queue_depth: 100
