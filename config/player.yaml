@@ -1,0 +1,36 @@
+# The player (gnc-replay play / node "player"): defaults of every parameter.
+# Command-line options and --ros-args -p name:=value override these.
+player:
+  ros__parameters:
+    bags: []                    # bag directories or bare .mcap/.db3 files
+    rate: 1.0                   # playback rate (1 = real time)
+    clock_hz: 0.0               # publish /clock at this wall rate, Hz (0 = off; --clock = 40)
+    loop: false                 # play again from the start at the end
+    start_offset: 0.0           # s after the bag start
+    playback_duration: 0.0      # s of bag time to play (0 = all)
+    playback_until_ns: 0        # stop after this bag time, POSIX ns (0 = no limit)
+    start_paused: false         # start paused (~/resume, ~/play_next, ~/burst)
+    delay: 0.0                  # s to wait before playing
+    topics: []                  # play only these topics (empty = all)
+    exclude_topics: []          # skip these topics
+    regex: ""                   # play only topics matching this regular expression
+    exclude_regex: ""           # skip topics matching this regular expression
+    remap: []                   # "from:=to" topic remaps (ROS -r remapping works too)
+    qos_overrides_path: ""      # YAML of per-topic QoS (see config/qos_overrides.example.yaml)
+    qos_depth: 100              # publisher history depth (keep last)
+    merge: false                # several bags: merge in time order (default: one after another)
+    max: false                  # as fast as downstream acks allow, without loss
+    max_in_flight: 64           # --max: unacknowledged messages per topic and acker
+    ackers: 1                   # --max: ackers to wait for before playing
+    ack_topic: "~/ack"          # gnc_msgs/Ack flow-control acks (/player/ack)
+    ack_wait_timeout: 10.0      # s to wait for the ackers, then play anyway (warning)
+    wait_for_subscribers: 0     # wait until every topic has this many subscribers
+    subscriber_wait_timeout: 10.0
+    read_ahead_batches: 64      # read-ahead queue, batches
+    read_ahead_batch: 256       # messages per read-ahead batch
+    progress: true              # progress line on stderr
+    progress_period: 1.0        # s between progress lines
+    state_period: 1.0           # s between ~/state republications (also on every change)
+    control_timeout: 5.0        # s a play_next/burst/seek call waits for playback
+    drain_timeout: 5.0          # s to wait at the end for reliable delivery
+    check_header_stamps: true   # report header stamps running backwards (per topic)
