@@ -217,6 +217,7 @@ class DashboardModel:
         self._p_corr: list[Any] = []
         self._p_misc: list[tuple[str, Any]] = []
         self._held: list[tuple[int, Any]] = []  # estimates waiting for truth: (flush no., item)
+        self._held_corr: list[tuple[int, Any]] = []  # corrected chunks waiting for truth
         self._flushes = 0
         self._last_lane: dict[str, Any] = {}
         self._last_plot_ns: int | None = None
@@ -316,7 +317,7 @@ class DashboardModel:
             corr, self._p_corr = self._p_corr, []
             misc, self._p_misc = self._p_misc, []
         self._flushes += 1
-        if not (est or truth or corr or misc or self._held):
+        if not (est or truth or corr or misc or self._held or self._held_corr):
             return False
         batch: dict[str, Any] = {
             "est": [],
@@ -333,8 +334,19 @@ class DashboardModel:
         for kind, item in misc:
             self._misc(kind, item, batch)
         self._estimates(est, batch)
-        for item in corr:
-            self._corrected(item, batch)
+        corr = self._held_corr + [(self._flushes, item) for item in corr]
+        self._held_corr = []
+        for first, item in corr:
+            stamps = item[1]
+            if (
+                self._truth.last_ns is not None
+                and stamps.shape[0]
+                and int(stamps[-1]) > self._truth.last_ns
+                and self._flushes - first < self._wait_flushes()
+            ):
+                self._held_corr.append((first, item))  # truth for it still on its way
+            else:
+                self._corrected(item, batch)
         if self._clock_ns is not None:
             self._sim_ns = self._clock_ns
         self.state["sim_time_s"] = None if self._sim_ns is None else self._sim_ns / NS
@@ -430,6 +442,11 @@ class DashboardModel:
         elif kind == "control":
             self.state["last_control"] = item
 
+    def _wait_flushes(self) -> int:
+        """Flushes an item may wait for truth at its stamp."""
+        cfg = self.config
+        return max(1, round(float(cfg["truth_wait_s"]) / float(cfg["update_period_s"])))
+
     def _estimates(self, est: list[Any], batch: dict[str, Any]) -> None:
         """Match estimates against truth, decimate them for the plot, update the state."""
         cfg = self.config
@@ -441,7 +458,7 @@ class DashboardModel:
         if not items:
             return
         if self._truth.last_ns is not None:
-            wait_flushes = max(1, round(float(cfg["truth_wait_s"]) / float(cfg["update_period_s"])))
+            wait_flushes = self._wait_flushes()
             ready = []
             for it, first in zip(items, firsts, strict=True):
                 if it[0] <= self._truth.last_ns or self._flushes - first >= wait_flushes:
