@@ -69,6 +69,10 @@ ekf:
     # A fix stamped more than this ahead of the newest IRU sample (or /clock) is "future"
     # and rejected, s. ASSUMPTION 2 s.
     max_fix_lead_s: 2.0
+    # IRU samples whose rate (or delta angle / interval) exceeds this, rad/s, are dropped as
+    # implausible and bridged. ASSUMPTION: 0.5 rad/s, far above Cassini's fastest turns
+    # (3.9 mrad/s in RWA [Burk17 Table 1]; RCS a few times that).
+    max_rate: 0.5
     # IRU gaps longer than this many samples are reported [Issue5: "longer than N"]; N =
     # [Sensors] timing.samples_per_packet.
     max_gap_samples: 8

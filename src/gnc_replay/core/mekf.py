@@ -93,17 +93,19 @@ class MekfConfig:
         suspend_gap_s: a gap in valid fixes this long is treated as a suspend.
         merge_latency_s: how long IRU samples wait for fixes stamped before them.
         max_fix_lead_s: a fix stamped this far beyond the newest IRU sample is "future".
+        max_rate: rates (or delta angle / interval) above this, rad/s, are implausible:
+            the sample is dropped and bridged.
         max_gap_samples: IRU gaps longer than this many samples are reported.
         max_bridge_s: IRU gaps longer than this are not bridged: attitude is lost.
         time_jump_s: stamps this far behind the newest are a time jump: reset.
         max_consecutive_rejections: after this many gated fixes in a row, re-initialize.
     """
 
-    arw: float = 1.0e-6
-    rrw: float = 1.0e-9
+    arw: float = 2.4e-7
+    rrw: float = 1.0e-10
     scale_factor_sigma: float = 6.0e-4
-    misalignment_sigma: float = 1.0e-4
-    drift_sigma: float = 0.0
+    misalignment_sigma: float = 5.0e-5
+    drift_sigma: float = 7.0e-8
     calibration: bool = False
     calibration_process_noise: float = 0.0
     gate_probability: float = 0.99999
@@ -116,6 +118,7 @@ class MekfConfig:
     suspend_gap_s: float = 300.0
     merge_latency_s: float = 2.0
     max_fix_lead_s: float = 2.0
+    max_rate: float = 0.5
     max_gap_samples: int = 8
     max_bridge_s: float = 60.0
     time_jump_s: float = 1.0
@@ -147,6 +150,8 @@ class MekfConfig:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
                 raise ConfigError(f"mekf: {name} must be finite and >= 0, got {value}")
+        if not self.max_rate > 0.0:
+            raise ConfigError(f"mekf: max_rate must be > 0, got {self.max_rate}")
         if not 0.0 < self.gate_probability < 1.0:
             raise ConfigError(f"mekf: gate_probability {self.gate_probability} not in (0, 1)")
         if self.max_gap_samples < 1 or self.max_consecutive_rejections < 1:
@@ -391,7 +396,7 @@ class Mekf:
         self._suspend_start: int | None = None
         self._lost = False
         self._consecutive_rejections = 0
-        self._next_out: int | None = None
+        self._held = False
 
     @property
     def calibration(self) -> bool:
@@ -506,6 +511,21 @@ class Mekf:
                 bad,
             )
             t, rate, phi = t[good], rate[good], phi[good]
+        limit = self.config.max_rate
+        with np.errstate(over="ignore", invalid="ignore"):
+            fast = (np.abs(rate) > limit).any(axis=1) | (
+                np.abs(phi) > limit * 2.0 * self._interval
+            ).any(axis=1)
+        if fast.any():
+            bad = int(fast.sum())
+            self._count(
+                out,
+                "iru_implausible",
+                int(t[fast][0]),
+                f"{bad} IRU sample(s) beyond {limit} rad/s dropped (gap bridged)",
+                bad,
+            )
+            t, rate, phi = t[~fast], rate[~fast], phi[~fast]
         floor = self._last_iru if self._last_iru is not None else np.iinfo(np.int64).min
         running = np.maximum.accumulate(np.concatenate(([floor], t[:-1]))) if len(t) else t
         order_ok = t > running
@@ -563,7 +583,8 @@ class Mekf:
         sigma = np.asarray(fix.sigma, dtype=np.float64)
         if fix.valid:
             try:
-                q = tm.check_unit_quaternion(q, f"fix at {stamp}")
+                with np.errstate(over="ignore", invalid="ignore"):
+                    q = tm.check_unit_quaternion(q, f"fix at {stamp}")
             except SampleRejected as exc:
                 self._count(out, "fix_quaternion", stamp, str(exc))
                 return
@@ -577,7 +598,7 @@ class Mekf:
     def set_calibration(self, on: bool, stamp_ns: int | None = None) -> StepResult:
         """Switch calibration (15-state) mode at ``stamp_ns`` (now when None)."""
         out = _Out()
-        if stamp_ns is None or self._t_proc is None or stamp_ns <= self._t_proc:
+        if stamp_ns is None or (self._t_proc is not None and stamp_ns <= self._t_proc):
             self.calibration = on
         else:
             self._push_event(int(stamp_ns), _EV_MODE, bool(on))
@@ -618,12 +639,17 @@ class Mekf:
             stamp = self._events[0][0]
             if not final and (self._last_iru is None or self._last_iru < stamp):
                 break  # wait for the IRU sample at or after the event
-            self._process_until(out, stamp)
+            self._process_until(out, stamp, hold=True)
             _, kind, _, payload = self._events.pop(0)
             if kind == _EV_MODE:
                 self.calibration = bool(payload)
             else:
                 self._apply_fix(out, payload)
+            if self._held and not (self._events and self._events[0][0] == stamp):
+                # the estimate at the event's own sample includes the event
+                self._held = False
+                if self.initialized:
+                    out.estimates.append(self._estimate())
         if final:
             limit = np.iinfo(np.int64).max
         else:
@@ -636,8 +662,12 @@ class Mekf:
                 limit = min(limit, self._events[0][0])
         self._process_until(out, limit)
 
-    def _process_until(self, out: _Out, limit: int) -> None:
-        """Propagate through every pending sample stamped ≤ ``limit``."""
+    def _process_until(self, out: _Out, limit: int, hold: bool = False) -> None:
+        """Propagate through every pending sample stamped ≤ ``limit``.
+
+        With ``hold``, an estimate due at a sample stamped exactly ``limit`` is held back
+        (``self._held``) for the caller to emit after the event at that stamp.
+        """
         n = int(np.searchsorted(self._pend_t, limit, side="right"))
         if n == 0:
             return
@@ -704,7 +734,10 @@ class Mekf:
                 t[a:b], phi[a:b] + extra[a:b], rate[a:b], dt_ns[a:b] / NS, bridge_var[a:b]
             )
             if emit[b - 1] and self.initialized:
-                out.estimates.append(self._estimate())
+                if hold and b == n and int(t[b - 1]) == limit:
+                    self._held = True
+                else:
+                    out.estimates.append(self._estimate())
 
     def _propagate(self, t: IntArray, phi_m: Array, rate: Array, dt: Array, bvar: Array) -> None:
         """Propagate attitude and covariance through one run of samples."""
