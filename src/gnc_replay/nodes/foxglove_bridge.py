@@ -1,0 +1,308 @@
+"""Foxglove bridge: the graph's topics over the Foxglove WebSocket protocol, on 127.0.0.1.
+
+A foxglove-sdk WebSocket server (its own ``foxglove.Context``) advertises one channel per
+configured topic once a publisher of it shows up, with the topic's ROS 2 schema
+(``ros2msg``: the full message definition, dependencies included, as rosbag2/MCAP write
+it) and CDR payloads. Subscriptions are raw (``raw=True``): the bytes rclpy receives go
+to the channel unchanged, nothing is deserialized on the way.
+
+Playback controls of the Foxglove app (play, pause, seek, speed) become calls of the
+player's ``~/resume``, ``~/pause``, ``~/seek`` and ``~/set_rate`` services; the player's
+latched ``gnc_msgs/PlaybackState`` goes back to the app as its playback state, and
+``/clock`` as the server time. The app only offers playback controls when the server
+announces the data's time range at start, so the server starts without it and restarts
+once, with it, when the player's first state arrives (clients reconnect on their own).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import threading
+import time
+from typing import Any, ClassVar
+
+import foxglove
+from foxglove import Channel, Schema
+from foxglove.websocket import (
+    Capability,
+    PlaybackCommand,
+    PlaybackControlRequest,
+    PlaybackStatus,
+    ServerListener,
+    WebSocketServer,
+)
+from foxglove.websocket import PlaybackState as FoxglovePlaybackState
+from gnc_msgs.msg import PlaybackState
+from gnc_msgs.srv import Seek, SetRate
+from rclpy.clock import Clock as RosClock
+from rclpy.clock_type import ClockType
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from std_srvs.srv import Trigger
+
+from gnc_replay.io.bags import typestore
+from gnc_replay.nodes import conversions as conv
+from gnc_replay.nodes.dashboard import CLOCK_QOS, LATCHED_QOS
+from gnc_replay.params import declare, node_defaults
+
+_STATUS = {
+    PlaybackState.STATE_PLAYING: PlaybackStatus.Playing,
+    PlaybackState.STATE_PAUSED: PlaybackStatus.Paused,
+    PlaybackState.STATE_STOPPED: PlaybackStatus.Paused,
+    PlaybackState.STATE_FINISHED: PlaybackStatus.Ended,
+}
+
+
+def ros2msg_schema(type_name: str) -> Schema:
+    """Foxglove schema of a ROS 2 message type, e.g. ``gnc_msgs/msg/SruFix``.
+
+    Raises:
+        KeyError: when the type is unknown to the project's type store.
+    """
+    store = typestore()
+    if type_name not in store.types:
+        raise KeyError(type_name)
+    text, _ = store.generate_msgdef(type_name, ros_version=2)
+    return Schema(name=type_name, encoding="ros2msg", data=text.encode())
+
+
+class _Listener(ServerListener):
+    """Foxglove server callbacks (run on the SDK's threads)."""
+
+    def __init__(self, bridge: FoxgloveBridgeNode) -> None:
+        self.bridge = bridge
+
+    def on_playback_control_request(
+        self, playback_control_request: PlaybackControlRequest
+    ) -> FoxglovePlaybackState | None:
+        return self.bridge.playback_request(playback_control_request)
+
+
+class FoxgloveBridgeNode(Node):
+    """Serve the topics to the Foxglove app and map its playback controls onto the player.
+
+    Parameters (defaults in ``config/dashboard.yaml``, section ``foxglove_bridge``):
+    ``host``, ``port`` (0 = a free port, logged), ``player_node``,
+    ``playback_state_topic``, ``topics`` (bridged when published), ``discover_period_s``,
+    ``queue_depth``.
+    """
+
+    PARAMS: ClassVar[tuple[tuple[str, str, float | None, float | None], ...]] = (
+        ("host", "interface to serve on; 127.0.0.1 keeps it on this machine", None, None),
+        ("port", "WebSocket port; 0 = pick a free one (logged)", 0, 65535),
+        ("player_node", "fully qualified name of the player node (its services)", None, None),
+        ("playback_state_topic", "the player's latched gnc_msgs/PlaybackState topic", None, None),
+        ("topics", "topics to bridge (each once a publisher shows its type)", None, None),
+        ("discover_period_s", "s (wall clock) between looks for new publishers", 0.05, 60.0),
+        ("queue_depth", "subscription queue depth (KEEP_LAST, reliable)", 1, 100_000),
+    )
+
+    def __init__(self, node_name: str = "foxglove_bridge", **kwargs: Any) -> None:
+        super().__init__(node_name, **kwargs)
+        defaults = node_defaults("foxglove_bridge", "dashboard.yaml")
+        cfg: dict[str, Any] = {}
+        for name, description, low, high in self.PARAMS:
+            cfg[name] = declare(self, name, defaults[name], description, low=low, high=high)
+        self.config = cfg
+        self.context_fg = foxglove.Context()
+        self.channels: dict[str, Channel] = {}
+        self._lock = threading.Lock()
+        self._sim_ns: int | None = None
+        self._last_time_sent = 0.0
+        self._state: PlaybackState | None = None
+        self._range: tuple[int, int] | None = None
+        self._listener = _Listener(self)
+        self._qos = QoSProfile(
+            depth=int(cfg["queue_depth"]),
+            history=HistoryPolicy.KEEP_LAST,
+            reliability=ReliabilityPolicy.RELIABLE,
+        )
+        self.server: WebSocketServer = self._start(int(cfg["port"]))
+        self.port = int(self.server.port)
+        player = str(cfg["player_node"]).rstrip("/")
+        self._player_clients = {
+            "pause": self.create_client(Trigger, f"{player}/pause"),
+            "resume": self.create_client(Trigger, f"{player}/resume"),
+            "rate": self.create_client(SetRate, f"{player}/set_rate"),
+            "seek": self.create_client(Seek, f"{player}/seek"),
+        }
+        self.create_subscription(Clock, "/clock", self._on_clock, CLOCK_QOS)
+        self.create_subscription(
+            PlaybackState, str(cfg["playback_state_topic"]), self._on_state, LATCHED_QOS
+        )
+        self._steady = RosClock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(float(cfg["discover_period_s"]), self.discover, clock=self._steady)
+        self.get_logger().info(f"Foxglove bridge on ws://{cfg['host']}:{self.port}")
+
+    # -- server ------------------------------------------------------------------------
+
+    def _start(self, port: int) -> WebSocketServer:
+        return foxglove.start_server(
+            name="gnc_replay",
+            host=str(self.config["host"]),
+            port=port,
+            capabilities=[Capability.Time],
+            server_listener=self._listener,
+            supported_encodings=["cdr"],
+            context=self.context_fg,
+            playback_time_range=self._range,
+        )
+
+    def _restart_with_range(self, start_ns: int, end_ns: int) -> None:
+        """Restart the server announcing the data's time range (enables playback control)."""
+        self._range = (start_ns, end_ns)
+        self.server.stop()
+        for _ in range(50):  # the port is released asynchronously
+            try:
+                self.server = self._start(self.port)
+                break
+            except Exception:  # the SDK raises its own error types on a busy port
+                time.sleep(0.02)
+        self.get_logger().info(
+            f"Foxglove bridge: playback control over {(end_ns - start_ns) / 1e9:.0f} s of bag"
+        )
+
+    # -- topics ------------------------------------------------------------------------
+
+    def discover(self) -> None:
+        """Advertise a channel and subscribe (raw) for each configured topic now published."""
+        wanted = [str(t) for t in self.config["topics"]]
+        known = dict(self.get_topic_names_and_types())
+        for topic in wanted:
+            if topic in self.channels or topic not in known:
+                continue
+            for type_name in known[topic]:
+                try:
+                    schema = ros2msg_schema(type_name)
+                    msg_type = _import_type(type_name)
+                except (KeyError, ImportError, AttributeError) as exc:
+                    self.get_logger().warning(
+                        f"Foxglove bridge: {topic} of type {type_name} skipped ({exc!r})",
+                        throttle_duration_sec=30.0,
+                    )
+                    continue
+                channel = Channel(
+                    topic, schema=schema, message_encoding="cdr", context=self.context_fg
+                )
+                self.channels[topic] = channel
+                self.create_subscription(
+                    msg_type, topic, self._forward(channel), self._qos, raw=True
+                )
+                break
+
+    def _forward(self, channel: Channel) -> Any:
+        def callback(data: bytes) -> None:
+            stamp = self._sim_ns if self._sim_ns is not None else time.time_ns()
+            channel.log(data, log_time=stamp)
+
+        return callback
+
+    def _on_clock(self, msg: Clock) -> None:
+        self._sim_ns = conv.time_to_ns(msg.clock)
+        now = time.monotonic()
+        if now - self._last_time_sent >= 0.05:  # the app needs no more than 20 Hz
+            self._last_time_sent = now
+            self.server.broadcast_time(self._sim_ns)
+
+    # -- playback ----------------------------------------------------------------------
+
+    def _on_state(self, msg: PlaybackState) -> None:
+        with self._lock:
+            self._state = msg
+        start, end = conv.time_to_ns(msg.start), conv.time_to_ns(msg.end)
+        if end > start and self._range != (start, end):
+            self._restart_with_range(start, end)
+        if self._range is not None:
+            self.server.broadcast_playback_state(self._foxglove_state(msg, None, False))
+
+    @staticmethod
+    def _foxglove_state(
+        msg: PlaybackState, request_id: str | None, did_seek: bool, **override: Any
+    ) -> FoxglovePlaybackState:
+        rate = float(override.get("rate", msg.rate))
+        return FoxglovePlaybackState(
+            status=override.get("status", _STATUS.get(msg.state, PlaybackStatus.Paused)),
+            current_time=int(override.get("time", conv.time_to_ns(msg.position))),
+            playback_speed=rate if rate > 0.0 else 1.0,
+            did_seek=did_seek,
+            request_id=request_id,
+        )
+
+    def playback_request(self, req: PlaybackControlRequest) -> FoxglovePlaybackState | None:
+        """Map one Foxglove playback request onto the player's services (asynchronously).
+
+        Returns:
+            The state the player is being asked into, answering ``req.request_id``; the
+            player's next PlaybackState then confirms it.
+        """
+        with self._lock:
+            state = self._state
+        calls: list[tuple[str, Any]] = []
+        override: dict[str, Any] = {}
+        if req.seek_time is not None:
+            calls.append(("seek", Seek.Request(time=conv.ns_to_time(int(req.seek_time)))))
+            override["time"] = int(req.seek_time)
+        speed = float(req.playback_speed)
+        if speed > 0.0 and (state is None or abs(speed - float(state.rate)) > 1e-9):
+            calls.append(("rate", SetRate.Request(rate=speed)))
+            override["rate"] = speed
+        if req.playback_command == PlaybackCommand.Play:
+            calls.append(("resume", Trigger.Request()))
+            override["status"] = PlaybackStatus.Playing
+        elif req.playback_command == PlaybackCommand.Pause:
+            calls.append(("pause", Trigger.Request()))
+            override["status"] = PlaybackStatus.Paused
+        for name, request in calls:
+            client = self._player_clients[name]
+            if client.service_is_ready():
+                client.call_async(request)
+            else:
+                self.get_logger().warning(
+                    f"Foxglove bridge: {client.srv_name} not available",
+                    throttle_duration_sec=5.0,
+                )
+        if state is None:
+            return None
+        return self._foxglove_state(state, req.request_id, req.seek_time is not None, **override)
+
+    def destroy_node(self) -> None:
+        """Stop the WebSocket server, then destroy the node."""
+        with contextlib.suppress(Exception):
+            self.server.stop()
+        super().destroy_node()
+
+
+def _import_type(type_name: str) -> Any:
+    """``pkg/msg/Name`` → the rclpy message class."""
+    import importlib
+
+    pkg, kind, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+
+
+def main(args: list[str] | None = None) -> None:
+    """Run the bridge alone (``gnc-replay node foxglove_bridge``) until Ctrl-C."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+
+    from gnc_replay.rosenv import configure
+
+    configure()
+    rclpy.init(args=args)
+    node = FoxgloveBridgeNode()
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        executor.remove_node(node)
+        node.destroy_node()
+        with contextlib.suppress(Exception):
+            rclpy.shutdown()
+
+
+if __name__ == "__main__":
+    main()
