@@ -549,3 +549,17 @@ def test_fit_is_linear_in_the_measurement(theta: tuple[float, float, float], sig
     f2 = rq.fit_suspend(model, rq.ReacqMeasurement(end, 2 * np.array(theta), cov), cfg)
     assert_allclose(f2.state - f1.state, f1.state - f0.state, rtol=1e-6, atol=1e-18)
     assert_allclose(f1.state_covariance, f0.state_covariance, rtol=1e-9, atol=1e-30)
+
+
+def test_core_defaults_are_the_config_file_values() -> None:
+    """config/reacquisition.yaml and ReacqConfig's defaults say the same thing."""
+    from pathlib import Path
+
+    import yaml
+
+    path = Path(__file__).resolve().parents[2] / "config" / "reacquisition.yaml"
+    params = yaml.safe_load(path.read_text())["reacquisition"]["ros__parameters"]
+    from_file = rq.ReacqConfig.from_mapping(params)
+    default = rq.ReacqConfig()
+    for name in default.__dataclass_fields__:
+        assert_allclose(getattr(from_file, name), getattr(default, name), rtol=1e-12, err_msg=name)

@@ -762,8 +762,9 @@ def correct(model: SuspendModel, fit: SuspendFit, config: ReacqConfig) -> Correc
     else:
         np.matmul(r, model.sensitivity, out=h[:, :, :n_g])
     np.multiply(r, tau[:, None, None], out=h[:, :, n_g:])
-    theta = h @ x
-    var = np.einsum("nij,jk,nik->ni", h, p, h, optimize=True)
+    flat = h.reshape(-1, n_g + 3)
+    theta = (flat @ x).reshape(-1, 3)
+    var = np.einsum("mj,mj->m", flat @ p, flat).reshape(-1, 3)
     var += (config.angle_random_walk**2 * tau * (t_end - tau) / max(t_end, 1e-300))[:, None]
     sigma = np.sqrt(np.clip(var, 0.0, None))
     q_corr = frames.from_rotvec(theta)

@@ -1,0 +1,80 @@
+# Parameters of the reacquisition node `reacquisition` (gnc_replay.nodes.reacquisition,
+# core gnc_replay.core.reacq, products gnc_replay.io.ck).
+#
+# ROS 2 params-file layout: also usable as `--ros-args --params-file config/reacquisition.yaml`.
+# Every value names its source:
+#   [Burk17]   T. A. Burk, "High Fidelity Reconstructed Attitude Estimation Using Cassini
+#              Flight Telemetry", 2017 (shared/seeds/000_*), section / equation / table.
+#   [Sensors]  config/cassini_sensors.yaml, the simulator's sensor model (itself sourced).
+#   [Issue6]   the project's issue 6 (this node's requirements).
+#   ASSUMPTION not in the seeds; the value is ours and says why.
+# SI units: rad, s, rad/s; scale factors as FRACTIONS (1e-4 = 0.01 %), measured =
+# (1 + eps) * true [Burk17 eq. 2]. Body frame +X SRU boresight, +Y boom, -Z HGA.
+
+reacquisition:
+  ros__parameters:
+    # [Issue6] runs on /clock from the player (bag time).
+    use_sim_time: true
+
+    # --- which history is corrected -----------------------------------------------------
+    # "onboard": /aacs/attitude, the telemetered gyro-only attitude Burk corrected
+    # [Burk17 sec. IV]; "ekf": the ground EKF's gyro-only /attitude/estimate. [Issue6]
+    source: onboard
+
+    # --- priors of the MAP fit (Burk17 eq. 4-8) -------------------------------------------
+    # Scale-factor prior mean, body X Y Z = [-0.003, 0.026, -0.03] % [Burk17 Tables 2, 4, 5]:
+    # Y 0.026 % and Z -0.03 % in nearly every fit; X -0.003 % in 7 of the 10 fits.
+    # Sign: these are the FIT values' signs (decoded as in issue 3). The 2016 calibration
+    # [Burk17 sec. III, Z +0.0215 %] is NOT used here: the seed does not say how its sign
+    # relates to the fits' (Group B's +19.8 mrad on a roll of either sign), so it is not
+    # mixed in silently.
+    scale_factor_mean: [-3.0e-5, 2.6e-4, -3.0e-4]
+    # Scale-factor prior 1-sigma. X: 0.02 % covers Burk's spread -0.0356 ... -0.003 %
+    # (-0.0356 % is 1.6 sigma from the mean) [Burk17 Tables 2, 4, 5]. Y, Z: 0.005 %
+    # ASSUMPTION, covering the fits' 0.026-0.027 / -0.027 ... -0.03 % and Group B's
+    # eps_z = theta_reacq / theta_slew = 0.027-0.028 % [Burk17 sec. V] with room.
+    scale_factor_sigma: [2.0e-4, 5.0e-5, 5.0e-5]
+    # Drift-rate prior 1-sigma per J2000 component, rad/s, mean 0. [Burk17 sec. V]: quiescent
+    # drift magnitudes 4.7e-8 - 6.9e-8 rad/s; Tables 2, 4, 5 components up to 1.0e-7 (2 sigma).
+    drift_sigma: [5.0e-8, 5.0e-8, 5.0e-8]
+    # Misalignment prior 1-sigma, rad; 0 = not in the model, as [Burk17 sec. IV eq. 6]
+    # ("misalignment errors are not included as separate error sources"). >0 adds the six
+    # misalignments of [Burk17 eq. 2] as nuisance parameters ([Sensors]: 5-20 urad).
+    misalignment_sigma: 0.0
+    # Angle random walk, rad/sqrt(s): the ARW bridge sigma^2 t (T - t) / T of the band.
+    # [Sensors] iru.angle_random_walk_rad_rts (HRG class, [Issue3] ~2.4e-7).
+    angle_random_walk: 2.4e-7
+
+    # --- methods -----------------------------------------------------------------------
+    # Total rotation (integral of |omega| dt, rad) below which a suspend is "quiescent" and
+    # interpolated linearly in time [Burk17 sec. V, Group C]. [Issue6] default 0.05 rad.
+    quiescent_threshold: 0.05
+    # Joint fit over all suspends of the run sharing one set of scale factors, with a drift
+    # per suspend [Burk17 sec. III: factors stable for years]. Per-suspend fits are always
+    # made as they end; with joint_fit the products are rewritten from the joint fit when the
+    # node shuts down or on the last suspend. [Issue6]
+    joint_fit: false
+
+    # --- theta_reacq from several fixes ([Issue6], beyond Burk) -----------------------------
+    # Seconds of SRU fixes after reacquisition propagated back to the first fix with the gyro.
+    # ASSUMPTION: 300 s ("the first several minutes"); ARW over 300 s is ~4 urad, below the
+    # 18 urad fix noise [Sensors].
+    reacq_window: 300.0
+    # At most this many fixes (the earliest) enter theta_reacq. ASSUMPTION (1 Hz fixes
+    # [Sensors] -> 300 in the window).
+    reacq_max_fixes: 600
+
+    # --- reports ---------------------------------------------------------------------------
+    # Background field for the magnetometer-equivalent error, nT [Burk17 sec. II: ~20,000 nT,
+    # 0.5 mrad -> ~10 nT].
+    field_magnitude_nt: 20000.0
+
+    # --- products --------------------------------------------------------------------------
+    # Directory for <suspend>.bc/.tsc/.tf/.csv/.json; "" = no files, topics only. [Issue6]
+    output_dir: ""
+    # Step (s) longer than this starts a new CK interpolation interval; 0 = 4x the median
+    # step. ASSUMPTION: /aacs/attitude comes every 2 s [Sensors], so gaps > 8 s.
+    gap_threshold: 0.0
+    # Samples per /attitude/corrected message. ASSUMPTION: 1000 (a 5 h suspend at 2 s is
+    # 9 chunks; at 8 Hz 144).
+    chunk_size: 1000
