@@ -219,6 +219,7 @@ class EkfNode(Node):
 
     def _on_clock_jump(self, jump: TimeJump) -> None:
         delta = jump.delta.nanoseconds / 1e9
+        self._last_clock_ns = self._clock_ns()
         self.reset(f"clock jumped backwards by {-delta:.3f} s")
 
     def _clock_ns(self) -> int | None:
