@@ -86,6 +86,11 @@ main_engine:
   thrust_direction_body: [0.0, -0.12533323356430426, -0.9921147013144779]  # -Z tilted 7.2 deg to -Y
   # [Roth08 §III-A, eq. 3]: the 0.9 deg main-engine misalignment, removed on the ground by
   # rotating the ME part of the telemetered dV by 0.9 deg about the ANTI-offset-turn axis.
+  # Sense (for the truth model): the ACTUAL thrust direction is the nominal one turned by
+  # misalignment_deg about -offset_turn_axis_body (body frame). The offset turn turns the
+  # body by +misalignment_deg about offset_turn_axis_body, which puts the actual thrust
+  # where the nominal pointed before the turn (the desired dV); the flight software, which
+  # sums along the nominal u_i, then reports a dV 0.9 deg past the desired one.
   misalignment_deg: 0.9
   # Axis (body) of the 0.9 deg offset turn (the "pointing-bias-fix" / 7OFFSET turn of
   # [Goodson00]). Measured from the attitude across the offset-turn phase when the input

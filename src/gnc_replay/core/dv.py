@@ -27,6 +27,7 @@ for samples, integer nanoseconds for event boundaries. SI units throughout.
 
 from __future__ import annotations
 
+import datetime
 import math
 import os
 from collections import Counter
@@ -171,6 +172,7 @@ class TelemetryAccuracyConfig:
 
     by_kind: Mapping[EventKind, AxisSigmas]
     apply_biases: bool = False
+    propulsion_model_sigma_fraction: float = 0.017
 
 
 @dataclass(frozen=True)
@@ -379,7 +381,11 @@ def parse_propulsion_config(
         gates={k: models[n] for k, n in names.items()},
         gates_names=names,
         gates_models=models,
-        telemetry=TelemetryAccuracyConfig(by_kind, bool(ta.get("apply_biases", False))),
+        telemetry=TelemetryAccuracyConfig(
+            by_kind,
+            bool(ta.get("apply_biases", False)),
+            _num(ta, "propulsion_model_sigma_fraction", tw, positive=True),
+        ),
         source=source,
     )
 
@@ -1041,10 +1047,8 @@ class Segment:
 
 
 def _iso(ns: int) -> str:
-    import datetime as _dt
-
     sec, rem = divmod(int(ns), NS_PER_S)
-    d = _dt.datetime.fromtimestamp(sec, tz=_dt.UTC)
+    d = datetime.datetime.fromtimestamp(sec, tz=datetime.UTC)
     return d.strftime("%Y-%m-%dT%H:%M:%S") + f".{rem // 1_000_000:03d}Z"
 
 
