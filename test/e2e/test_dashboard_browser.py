@@ -1,0 +1,317 @@
+"""The dashboard in a real browser: headless Chromium over the DevTools protocol.
+
+The real player replays a short bag (estimates with a growing 1σ, truth, SRU star-ID
+states, AACS mode, diagnostics) into the dashboard; Chromium loads the page with a fresh
+profile and only loopback traffic, the test reads live values from the DOM, clicks pause,
+checks that the player paused and the page stopped moving, and saves a screenshot.
+
+Skips with a clear reason when ``/usr/bin/chromium`` is absent (``apt-get install
+chromium``; CI installs it).
+"""
+
+from __future__ import annotations
+
+import base64
+import contextlib
+import json
+import os
+import shutil
+import socket
+import struct
+import subprocess
+import threading
+import time
+import urllib.request
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import QuaternionStamped
+from gnc_msgs.msg import AacsMode, AttitudeEstimate, SruFix
+from rclpy.parameter import Parameter
+from rclpy.serialization import serialize_message
+
+from gnc_replay.core import frames
+from gnc_replay.io.bags import open_writer
+from gnc_replay.nodes import conversions as conv
+from gnc_replay.nodes.dashboard import DashboardNode
+from gnc_replay.nodes.player import PlayerNode, PlayState
+from gnc_replay.testing import RosHarness
+
+CHROMIUM = os.environ.get("GNC_REPLAY_CHROMIUM", "/usr/bin/chromium")
+FLAGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--disable-quic",
+    "--window-size=1280,1700",
+]
+T0 = 1_500_000_000 * 1_000_000_000
+NS = 1_000_000_000
+
+pytestmark = pytest.mark.skipif(
+    not (Path(CHROMIUM).exists() or shutil.which("chromium")),
+    reason=f"headless browser test needs Chromium at {CHROMIUM} (apt-get install -y chromium)",
+)
+
+
+def write_bag(path: Path, seconds: int = 900, hz: int = 4) -> None:
+    """A short replay: star-aided, a suspend from 60 s to 600 s, reacquired after."""
+    with open_writer(path, "sqlite3") as bag:
+        bag.add_topic("/attitude/estimate", "gnc_msgs/msg/AttitudeEstimate")
+        bag.add_topic("/truth/attitude", "geometry_msgs/msg/QuaternionStamped")
+        bag.add_topic("/sru/attitude", "gnc_msgs/msg/SruFix")
+        bag.add_topic("/aacs/mode", "gnc_msgs/msg/AacsMode")
+        bag.add_topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray")
+        mode = AacsMode(phase=AacsMode.PHASE_NONE)
+        mode.header.stamp = conv.ns_to_time(T0)
+        bag.write_raw("/aacs/mode", T0, serialize_message(mode))
+        for k in range(seconds * hz):
+            t = T0 + k * NS // hz
+            s = (t - T0) / NS
+            suspended = 60.0 <= s < 600.0
+            q_true = frames.frame_rotation([0.0, 0.0, 1.0], 2e-4 * s)
+            tsf = s - 60.0 if suspended else 0.0
+            err = np.array([2e-7 * tsf, -1e-7 * tsf, 5e-5])
+            q_est = frames.multiply(frames.from_rotvec(-err), q_true)
+            est = AttitudeEstimate(n_states=6, time_since_fix=tsf)
+            est.header.stamp = conv.ns_to_time(t)
+            est.mode = AttitudeEstimate.MODE_GYRO_ONLY if suspended else 0
+            est.attitude = conv.array_to_quaternion(q_est)
+            sigma = 5e-5 + 8e-7 * tsf
+            est.covariance = np.diag([sigma**2] * 3 + [1e-18] * 3).ravel()
+            bag.write_raw("/attitude/estimate", t, serialize_message(est))
+            truth = QuaternionStamped(quaternion=conv.array_to_quaternion(q_true))
+            truth.header.stamp = est.header.stamp
+            bag.write_raw("/truth/attitude", t, serialize_message(truth))
+            if k % hz == 0:
+                sru = SruFix(valid=not suspended)
+                sru.header.stamp = est.header.stamp
+                sru.sid_state = SruFix.STATE_SID_SUSPENDED if suspended else SruFix.STATE_TRACKING
+                bag.write_raw("/sru/attitude", t, serialize_message(sru))
+            if k % (10 * hz) == 0:
+                diag = DiagnosticArray(
+                    status=[
+                        DiagnosticStatus(name="ekf", message="gyro-only" if suspended else "ok")
+                    ]
+                )
+                diag.header.stamp = est.header.stamp
+                bag.write_raw("/diagnostics", t, serialize_message(diag))
+
+
+class Cdp:
+    """A minimal Chrome DevTools Protocol client over a stdlib WebSocket."""
+
+    def __init__(self, ws_url: str) -> None:
+        host_port, path = ws_url.removeprefix("ws://").split("/", 1)
+        host, port = host_port.split(":")
+        self.sock = socket.create_connection((host, int(port)), timeout=20)
+        key = base64.b64encode(os.urandom(16)).decode()
+        self.sock.sendall(
+            (
+                f"GET /{path} HTTP/1.1\r\nHost: {host_port}\r\nUpgrade: websocket\r\n"
+                f"Connection: Upgrade\r\nSec-WebSocket-Key: {key}\r\n"
+                "Sec-WebSocket-Version: 13\r\n\r\n"
+            ).encode()
+        )
+        self.file = self.sock.makefile("rb")
+        assert b" 101 " in self.file.readline()
+        while self.file.readline() not in (b"\r\n", b""):
+            pass
+        self.next_id = 0
+
+    def _send(self, text: str) -> None:
+        payload = text.encode()
+        mask = os.urandom(4)
+        n = len(payload)
+        length = (
+            bytes([0x80 | n])
+            if n < 126
+            else bytes([0x80 | 126]) + struct.pack(">H", n)
+            if n < 65536
+            else bytes([0x80 | 127]) + struct.pack(">Q", n)
+        )
+        masked = bytes(b ^ mask[i % 4] for i, b in enumerate(payload))
+        self.sock.sendall(bytes([0x81]) + length + mask + masked)
+
+    def _recv(self) -> dict[str, Any]:
+        data = b""
+        while True:
+            b0, b1 = self.file.read(2)
+            n = b1 & 0x7F
+            if n == 126:
+                n = struct.unpack(">H", self.file.read(2))[0]
+            elif n == 127:
+                n = struct.unpack(">Q", self.file.read(8))[0]
+            data += self.file.read(n)
+            if b0 & 0x80:
+                result: dict[str, Any] = json.loads(data)
+                return result
+
+    def call(self, method: str, **params: Any) -> dict[str, Any]:
+        self.next_id += 1
+        self._send(json.dumps({"id": self.next_id, "method": method, "params": params}))
+        while True:
+            msg = self._recv()
+            if msg.get("id") == self.next_id:
+                if "error" in msg:
+                    raise RuntimeError(f"{method}: {msg['error']}")
+                result: dict[str, Any] = msg.get("result", {})
+                return result
+
+    def eval(self, expression: str) -> Any:
+        result = self.call("Runtime.evaluate", expression=expression, returnByValue=True)
+        if "exceptionDetails" in result:
+            raise RuntimeError(f"{expression}: {result['exceptionDetails']}")
+        return result["result"].get("value")
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+def until(condition: Callable[[], Any], timeout: float, what: str) -> Any:
+    """Poll ``condition`` (a browser read) until truthy, under a deadline."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        value = condition()
+        if value:
+            return value
+        time.sleep(0.1)
+    raise AssertionError(f"{what} not met within {timeout:.0f} s")
+
+
+@contextlib.contextmanager
+def chromium(profile: Path) -> Iterator[Cdp]:
+    """Start headless Chromium on a fresh profile; yield a CDP client of its page."""
+    exe = CHROMIUM if Path(CHROMIUM).exists() else str(shutil.which("chromium"))
+    proc = subprocess.Popen(
+        [exe, *FLAGS, f"--user-data-dir={profile}", "--remote-debugging-port=0", "about:blank"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    cdp = None
+    try:
+        active = profile / "DevToolsActivePort"
+        until(lambda: active.exists() and len(active.read_text().split()) >= 2, 30, "DevTools")
+        port = int(active.read_text().split()[0])
+
+        def page_ws() -> str | None:
+            with urllib.request.urlopen(f"http://127.0.0.1:{port}/json/list", timeout=5) as r:
+                targets = json.loads(r.read())
+            pages = [t for t in targets if t.get("type") == "page"]
+            return pages[0]["webSocketDebuggerUrl"] if pages else None
+
+        cdp = Cdp(until(page_ws, 20, "a page target"))
+        yield cdp
+    finally:
+        if cdp is not None:
+            cdp.close()
+        proc.terminate()
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(timeout=10)
+
+
+@pytest.fixture
+def graph(tmp_path: Path) -> Iterator[tuple[RosHarness, PlayerNode, DashboardNode]]:
+    """Player on the short bag plus the dashboard, spun on a background thread."""
+    bag = tmp_path / "short"
+    write_bag(bag)
+    with RosHarness.open() as ros:
+        dash = DashboardNode(
+            context=ros.context,
+            parameter_overrides=[
+                Parameter("port", value=0),
+                Parameter("update_period_s", value=0.1),
+                Parameter("plot_period_s", value=5.0),
+            ],
+        )
+        ros.add(dash)
+        player = PlayerNode(
+            bags=[str(bag)],
+            context=ros.context,
+            parameter_overrides=[
+                Parameter("rate", value=20.0),
+                Parameter("clock_hz", value=20.0),
+                Parameter("progress", value=False),
+                Parameter("wait_for_subscribers", value=1),
+                Parameter("state_period", value=0.2),
+            ],
+        )
+        ros.add(player)
+        stop = threading.Event()
+
+        def spin() -> None:
+            while not stop.is_set():
+                ros.executor.spin_once(timeout_sec=0.05)
+
+        spinner = threading.Thread(target=spin, daemon=True)
+        spinner.start()
+        try:
+            yield ros, player, dash
+        finally:
+            stop.set()
+            spinner.join(timeout=10)
+
+
+def test_live_values_change_and_pause_pauses(
+    graph: tuple[RosHarness, PlayerNode, DashboardNode], tmp_path: Path
+) -> None:
+    _ros, player, dash = graph
+    with chromium(tmp_path / "profile") as page:
+        page.call("Page.enable")
+        page.call("Page.navigate", url=dash.url)
+        until(lambda: page.eval("document.getElementById('conn').textContent") == "live", 20,
+              "page connected")  # fmt: skip
+        sim = "document.getElementById('sim-time').textContent"
+        first = until(lambda: (v := page.eval(sim)) != "–" and v, 20, "a sim time")
+        until(lambda: page.eval(sim) != first, 20, "the sim time moving")
+        until(lambda: page.eval("document.getElementById('sigma').textContent") != "–", 10,
+              "1σ tile")  # fmt: skip
+        until(lambda: "mrad" in page.eval("document.getElementById('error').textContent"), 10,
+              "error vs truth")  # fmt: skip
+        assert page.eval("document.getElementById('play-state').textContent") == "playing"
+        shots = tmp_path / "screenshots"
+        shots.mkdir()
+        # let the suspend show up on the timeline and plot before the picture
+        until(lambda: page.eval(f"{sim} >= '{_utc(T0 + 200 * NS)}'"), 30, "into the suspend")
+        _screenshot(page, shots / "dashboard_playing.png")
+
+        page.eval("document.getElementById('btn-pause').click()")
+        until(lambda: player.state == PlayState.PAUSED, 10, "the player paused")
+        until(lambda: page.eval("document.getElementById('play-state').textContent") == "paused",
+              10, "the page showing paused")  # fmt: skip
+        # The page keeps receiving the player's state (every 0.2 s) but the bag stops:
+        frozen = page.eval(sim)
+        position = player.position_ns
+        states0 = dash.model._counts["playback_state"]
+        until(lambda: dash.model._counts["playback_state"] >= states0 + 3, 10, "state heartbeats")
+        until(lambda: int(page.eval("Number(document.body.dataset.updates)")) > 0, 5, "updates")
+        assert page.eval(sim) == frozen
+        assert player.position_ns == position
+        _screenshot(page, shots / "dashboard_paused.png")
+
+        page.eval("document.getElementById('btn-resume').click()")
+        until(lambda: page.eval(sim) != frozen, 20, "the sim time moving again")
+    assert (shots / "dashboard_paused.png").stat().st_size > 10_000
+    print(f"screenshots in {shots}")
+
+
+def _utc(t_ns: int) -> str:
+    from datetime import UTC, datetime
+
+    return datetime.fromtimestamp(t_ns / NS, UTC).strftime("%Y-%m-%d %H:%M:%SZ")
+
+
+def _screenshot(page: Cdp, path: Path) -> None:
+    data = page.call("Page.captureScreenshot", format="png", captureBeyondViewport=True)["data"]
+    path.write_bytes(base64.b64decode(data))
