@@ -12,6 +12,7 @@ import threading
 import urllib.error
 import urllib.request
 from collections.abc import Callable, Iterator
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -418,3 +419,48 @@ def test_control_without_player_fails_cleanly(ros: RosHarness) -> None:
     result = in_thread(ros, lambda: post(node, "pause", {}), "pause without player")
     assert result["ok"] is False
     assert "/nobody/pause" in result["message"]
+
+
+def test_pause_and_rate_reach_the_real_player(ros: RosHarness, tmp_path: Path) -> None:
+    from rclpy.serialization import serialize_message
+
+    from gnc_replay.io.bags import open_writer
+    from gnc_replay.nodes.player import PlayerNode, PlayState
+
+    bag = tmp_path / "bag"
+    with open_writer(bag, "sqlite3") as writer:
+        writer.add_topic("/attitude/estimate", "gnc_msgs/msg/AttitudeEstimate")
+        for k in range(4000):
+            t = T0 + k * NS // 10
+            writer.write_raw(
+                "/attitude/estimate",
+                t,
+                serialize_message(estimate(t, frames.identity(), 1e-4, 0, 0.0)),
+            )
+    node = DashboardNode(
+        context=ros.context,
+        parameter_overrides=[Parameter("port", value=0), Parameter("update_period_s", value=0.05)],
+    )
+    ros.add(node)
+    player = PlayerNode(
+        bags=[str(bag)],
+        context=ros.context,
+        parameter_overrides=[
+            Parameter("rate", value=5.0),
+            Parameter("progress", value=False),
+            Parameter("wait_for_subscribers", value=1),
+        ],
+    )
+    ros.add(player)
+    ros.spin_until(
+        lambda: (state(node)["state"]["playback"] or {}).get("state_name") == "playing",
+        10.0,
+        "playing shown",
+    )
+    assert in_thread(ros, lambda: post(node, "pause", {}), "pause")["ok"]
+    ros.spin_until(lambda: player.state == PlayState.PAUSED, 10.0, "player paused")
+    ros.spin_until(
+        lambda: state(node)["state"]["playback"]["state_name"] == "paused", 10.0, "paused shown"
+    )
+    assert in_thread(ros, lambda: post(node, "rate", {"rate": 2.5}), "rate")["ok"]
+    ros.spin_until(lambda: state(node)["state"]["playback"]["rate"] == 2.5, 10.0, "rate shown")
