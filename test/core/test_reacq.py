@@ -563,3 +563,99 @@ def test_core_defaults_are_the_config_file_values() -> None:
     default = rq.ReacqConfig()
     for name in default.__dataclass_fields__:
         assert_allclose(getattr(from_file, name), getattr(default, name), rtol=1e-12, err_msg=name)
+
+
+# ------------------------------------------------------------------- pipeline
+
+
+def _stream(seed: int = 3, cut_before_end: bool = False):
+    """Onboard-like telemetry: 10 min star-aided, a 1 h X-spin suspend, 6 min after.
+
+    The onboard history comes every 2 s (as /aacs/attitude), the IRU at 8 Hz, fixes at
+    1 Hz. Before and after the suspend the onboard attitude is the truth (star-aided).
+    """
+    rng = np.random.default_rng(seed)
+    pre, sus, post = 600.0, 3600.0, 360.0
+    segments = [
+        (pre, (0.0, 0.0, 0.0)),
+        (sus * 0.1, (0.0, 0.0, 2e-3)),
+        (sus * 0.9, (4.5e-3, 0.0, 0.0)),
+        (post, (0.0, 0.0, 0.0)),
+    ]
+    rates = profile(segments)
+    n = rates.shape[0]
+    eps = np.array([-7.6e-5, 2.6e-4, -2.9e-4])
+    dphi_true = rates * DT
+    q_true = frames.integrate(frames.normalize([0.2, -0.3, 0.1, 0.9]), dphi_true)
+    drift = np.array([-6e-8, 0.0, -4e-8])
+    meas = dphi_true * (1 + eps) + rng.normal(0, 2.4e-7 * np.sqrt(DT), (n, 3))
+    meas += frames.rotate_to_body(q_true[:-1], drift) * DT
+    stamp = T0_NS + np.arange(n + 1, dtype=np.int64) * 125_000_000
+    k0, k1 = round(pre / DT), round((pre + sus) / DT)
+    q_gyro = q_true.copy()
+    q_gyro[k0:] = frames.integrate(q_true[k0], meas[k0:])  # gyro-only from the start
+    return stamp, q_true, q_gyro, meas, k0, k1
+
+
+def test_pipeline_corrects_a_streamed_suspend_like_the_node_will() -> None:
+    stamp, q_true, q_gyro, meas, k0, k1 = _stream()
+    cfg = rq.ReacqConfig()
+    pipe = rq.ReacqPipeline(cfg)
+    rng = np.random.default_rng(5)
+    products = []
+    for k in range(stamp.size):
+        if k % 8 == 0 and k > 0:  # an IRU packet of 8 samples per second
+            pipe.add_iru(stamp[k - 7 : k + 1], meas[k - 8 : k])
+            gyro = k0 <= k <= k1
+            q_fix = frames.multiply(frames.from_rotvec(rng.normal(0, SRU_SIGMA)), q_true[k])
+            pipe.add_fix(int(stamp[k]), not (k0 < k < k1), q_fix, SRU_SIGMA)
+            if k == k1:
+                pipe.add_event("rev272", int(stamp[k0]), int(stamp[k1]), q_fix)
+        if k % 16 == 0:  # /aacs/attitude every 2 s: gyro-only inside, truth outside
+            gyro = k0 <= k <= k1
+            pipe.add_history(int(stamp[k]), q_gyro[k] if gyro else q_true[k], gyro)
+        if k % 80 == 0:
+            products += pipe.advance()
+    products += pipe.flush()
+    assert len(products) == 1
+    prod = products[0]
+    assert prod.fit.suspend_id == "rev272" and prod.fit.suspend_ended
+    # θ_reacq from 5 minutes of fixes, close to the truth at the end.
+    truth_theta = frames.attitude_error(q_true[k1], q_gyro[k1])
+    assert prod.fit.reacq is not None and prod.fit.reacq.n_fixes > 250
+    assert np.all(
+        np.abs(prod.fit.reacq.theta - truth_theta) < 3 * np.sqrt(np.diag(prod.fit.reacq.covariance))
+    )
+    # The corrected 2 s history against truth: far better than the uncorrected one.
+    cor = prod.corrected
+    idx = ((cor.stamp_ns - stamp[0]) // 125_000_000).astype(int)
+    before = frames.attitude_error(q_true[idx], q_gyro[idx])
+    after = frames.attitude_error(q_true[idx], cor.attitude)
+    assert rms(after) < 0.05 * rms(before), (rms(after), rms(before))
+    assert prod.report.reacq_n_fixes == prod.fit.reacq.n_fixes
+
+
+def test_pipeline_flushes_an_unended_suspend() -> None:
+    stamp, q_true, q_gyro, _meas, k0, k1 = _stream()
+    pipe = rq.ReacqPipeline(rq.ReacqConfig())
+    stop = k0 + (k1 - k0) // 2
+    for k in range(0, stop, 16):
+        pipe.add_history(int(stamp[k]), q_gyro[k] if k >= k0 else q_true[k], k >= k0)
+    assert pipe.advance() == []
+    out = pipe.flush()
+    assert len(out) == 1
+    assert not out[0].fit.suspend_ended
+    assert out[0].report.to_dict()["suspend_ended"] is False
+    assert out[0].corrected.stamp_ns[0] <= stamp[k0]
+    assert out[0].corrected.stamp_ns[-1] == stamp[stop - 1 - (stop - 1) % 16]
+
+
+def test_gyro_rotation_handles_partial_intervals() -> None:
+    """Constant rate: the rotation between arbitrary instants is rate × elapsed, exactly."""
+    w = np.array([1e-3, -2e-3, 4.5e-3])
+    t = T0_NS + np.arange(0, 81, dtype=np.int64) * 125_000_000
+    d = rq.gyro_rotation(
+        t, np.tile(w * DT, (t.size, 1)), int(t[3] + 40_000_000), np.array([t[50] + 10_000_000])
+    )
+    elapsed = (t[50] + 10_000_000 - t[3] - 40_000_000) / 1e9
+    assert_allclose(d[0], frames.from_rotvec(-w * elapsed), atol=1e-15)

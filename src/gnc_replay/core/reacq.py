@@ -976,3 +976,266 @@ def _backward_smooth(
             + np.diag((config.scale_factor_sigma * swept[0]) ** 2)
         )
     return mean, cov
+
+
+# ------------------------------------------------------------------ streaming pipeline
+
+
+def gyro_rotation(
+    iru_stamp_ns: ArrayLike, iru_delta_angle: ArrayLike, from_ns: int, to_ns: ArrayLike
+) -> Array:
+    """Gyro rotation D from ``from_ns`` to each of ``to_ns``: ``R(t) = R(D) R(from)``.
+
+    The IRU delta angle of sample k covers (t_{k−1}, t_k]; partial intervals at either end
+    are taken in proportion (slerp of the cumulative attitude), so the result is exact for
+    constant rate within a sample. Times outside the IRU span are clamped to it.
+
+    Returns:
+        (M, 4) quaternions.
+    """
+    t = np.asarray(iru_stamp_ns, dtype=np.int64).reshape(-1)
+    dphi = np.asarray(iru_delta_angle, dtype=np.float64).reshape(-1, 3)
+    at = np.asarray(to_ns, dtype=np.int64).reshape(-1)
+    if t.size < 2:
+        return frames.identity((at.size,))
+    cum = frames.integrate(frames.identity(), dphi[1:])
+    q_to = _interp_quat(t, cum, at)
+    q_from = _interp_quat(t, cum, np.array([from_ns], dtype=np.int64))[0]
+    return frames.multiply(q_to, frames.conjugate(np.broadcast_to(q_from, q_to.shape)))
+
+
+@dataclass(frozen=True)
+class SuspendProduct:
+    """What the pipeline hands out for one suspend: fit, corrected history and report."""
+
+    fit: SuspendFit
+    corrected: CorrectedHistory
+    report: SuspendReport
+    model: SuspendModel
+
+
+@dataclass
+class _Pending:
+    suspend_id: str
+    start_ns: int
+    end_ns: int
+    fix_attitude: Array
+
+
+class ReacqPipeline:
+    """Streaming back-correction of every suspend: the reacquisition node's whole logic.
+
+    Feed it the gyro-only history being corrected (:meth:`add_history`), IRU delta angles
+    (:meth:`add_iru`), SRU fixes (:meth:`add_fix`) and reacquisition events
+    (:meth:`add_event`); :meth:`advance` finishes the suspends whose post-reacquisition
+    window of fixes has passed, :meth:`flush` finishes everything (a suspend still in
+    progress is corrected from the prior and marked as not ended). Message-free.
+
+    Args:
+        config: priors and settings. :meth:`joint_products` fits the finished suspends
+            jointly on request.
+    """
+
+    def __init__(self, config: ReacqConfig) -> None:
+        self.config = config
+        self._hist_t: list[int] = []
+        self._hist_q: list[Array] = []
+        self._hist_gyro: list[bool] = []
+        self._iru_t: list[int] = []
+        self._iru_d: list[Array] = []
+        self._fix_t: list[int] = []
+        self._fix_q: list[Array] = []
+        self._fix_s: list[Array] = []
+        self._pending: list[_Pending] = []
+        self._last_end_ns = -(2**62)
+        self._unended_count = 0
+        self.finished: list[SuspendProduct] = []
+        self.latest_ns = -(2**62)
+
+    # ------------------------------------------------------------------ inputs
+    def add_history(self, stamp_ns: int, attitude: ArrayLike, gyro_only: bool) -> None:
+        """One sample of the history being corrected (onboard or EKF), in stamp order."""
+        stamp_ns = int(stamp_ns)
+        if self._hist_t and stamp_ns <= self._hist_t[-1]:
+            return
+        self._hist_t.append(stamp_ns)
+        self._hist_q.append(frames.normalize(attitude))
+        self._hist_gyro.append(bool(gyro_only))
+        self.latest_ns = max(self.latest_ns, stamp_ns)
+
+    def add_iru(self, stamp_ns: ArrayLike, delta_angle: ArrayLike) -> None:
+        """IRU samples (end of interval stamps, body delta angles), in stamp order."""
+        t = np.asarray(stamp_ns, dtype=np.int64).reshape(-1)
+        d = np.asarray(delta_angle, dtype=np.float64).reshape(-1, 3)
+        for ti, di in zip(t.tolist(), d, strict=True):
+            if self._iru_t and ti <= self._iru_t[-1]:
+                continue
+            self._iru_t.append(int(ti))
+            self._iru_d.append(di)
+        if t.size:
+            self.latest_ns = max(self.latest_ns, int(t[-1]))
+
+    def add_fix(self, stamp_ns: int, valid: bool, attitude: ArrayLike, sigma: ArrayLike) -> None:
+        """An SRU output; only valid fixes are kept (sigma: (3,) 1σ body, rad)."""
+        self.latest_ns = max(self.latest_ns, int(stamp_ns))
+        if not valid:
+            return
+        self._fix_t.append(int(stamp_ns))
+        self._fix_q.append(frames.normalize(attitude))
+        self._fix_s.append(np.asarray(sigma, dtype=np.float64).reshape(3))
+
+    def add_event(
+        self, suspend_id: str, start_ns: int, end_ns: int, fix_attitude: ArrayLike
+    ) -> None:
+        """A reacquisition: the suspend [start, end] ended with the fix at ``end``."""
+        if any(p.suspend_id == suspend_id and p.end_ns == end_ns for p in self._pending):
+            return
+        self._pending.append(
+            _Pending(str(suspend_id), int(start_ns), int(end_ns), frames.normalize(fix_attitude))
+        )
+
+    # ------------------------------------------------------------------ outputs
+    def advance(self, now_ns: int | None = None) -> list[SuspendProduct]:
+        """Finish suspends whose fix window has passed (data time ``now_ns`` or latest)."""
+        now = self.latest_ns if now_ns is None else int(now_ns)
+        window = int(self.config.reacq_window * NS_PER_S)
+        done = [p for p in self._pending if now >= p.end_ns + window]
+        out = [self._finish(p) for p in sorted(done, key=lambda p: p.end_ns)]
+        self._pending = [p for p in self._pending if p not in done]
+        self._prune()
+        return [o for o in out if o is not None]
+
+    def flush(self) -> list[SuspendProduct]:
+        """Finish everything: pending suspends with the fixes so far, and an unended one."""
+        out = [self._finish(p) for p in sorted(self._pending, key=lambda p: p.end_ns)]
+        self._pending = []
+        products = [o for o in out if o is not None]
+        unended = self._unended()
+        if unended is not None:
+            products.append(unended)
+        return products
+
+    def joint_products(self) -> list[SuspendProduct]:
+        """Joint fit of every finished, ended suspend (shared gyro parameters)."""
+        ended = [p for p in self.finished if p.fit.reacq is not None and p.fit.suspend_ended]
+        if len(ended) < 2:
+            return []
+        reacqs = [p.fit.reacq for p in ended if p.fit.reacq is not None]
+        fits = fit_joint([p.model for p in ended], reacqs, self.config)
+        out = []
+        for p, f in zip(ended, fits, strict=True):
+            cor = correct(p.model, f, self.config)
+            out.append(SuspendProduct(f, cor, summarize(f, cor, self.config), p.model))
+        return out
+
+    # ------------------------------------------------------------------ internals
+    def _history(self, start_ns: int, end_ns: int) -> tuple[IntArray, Array]:
+        t = np.asarray(self._hist_t, dtype=np.int64)
+        if t.size == 0:
+            return t, np.zeros((0, 4))
+        q = np.asarray(self._hist_q)
+        g = np.asarray(self._hist_gyro, dtype=bool)
+        sel = (t >= start_ns) & (t <= end_ns) & g
+        # The last sample at or before the start anchors the correction's identity.
+        before = np.flatnonzero(t <= start_ns)
+        if before.size and not sel[before[-1]]:
+            sel[before[-1]] = True
+        return t[sel], q[sel]
+
+    def _iru(self) -> tuple[IntArray, Array]:
+        return np.asarray(self._iru_t, dtype=np.int64), np.asarray(self._iru_d).reshape(-1, 3)
+
+    def _extend_to(self, t: IntArray, q: Array, end_ns: int) -> tuple[IntArray, Array]:
+        """Propagate the history's last sample to ``end_ns`` with the gyro if it stops short."""
+        if t.size == 0 or t[-1] >= end_ns:
+            return t, q
+        it, idl = self._iru()
+        if it.size < 2 or it[0] > t[-1] or it[-1] < end_ns:
+            return t, q
+        d = gyro_rotation(it, idl, int(t[-1]), np.array([end_ns]))[0]
+        q_end = frames.normalize(frames.multiply(d, q[-1]))
+        return np.append(t, end_ns), np.vstack((q, q_end))
+
+    def _finish(self, p: _Pending) -> SuspendProduct | None:
+        t, q = self._history(p.start_ns, p.end_ns)
+        t, q = self._extend_to(t, q, p.end_ns)
+        if t.size < 2:
+            return None
+        hist = SuspendHistory(p.suspend_id, t, q, ended=True)
+        ft = np.asarray(self._fix_t, dtype=np.int64)
+        window = int(self.config.reacq_window * NS_PER_S)
+        sel = (ft >= p.end_ns) & (ft <= p.end_ns + window)
+        it, idl = self._iru()
+        ref = int(t[-1])
+        if np.any(sel):
+            meas = estimate_reacquisition(
+                ref,
+                q[-1],
+                ft[sel],
+                np.asarray(self._fix_q)[sel],
+                np.asarray(self._fix_s)[sel],
+                it,
+                idl,
+                self.config,
+            )
+        else:  # no fix kept: the event's own fix, with a nominal SRU-class noise
+            theta = frames.attitude_error(p.fix_attitude, q[-1])
+            meas = ReacqMeasurement(ref, theta, np.diag([72e-6, 18e-6, 18e-6]) ** 2)
+        model = build_model(hist, self.config.n_gyro, self.config.scale_factor_mean)
+        fit = fit_suspend(model, meas, self.config)
+        cor = correct(model, fit, self.config)
+        product = SuspendProduct(fit, cor, summarize(fit, cor, self.config), model)
+        self.finished.append(product)
+        self._last_end_ns = max(self._last_end_ns, p.end_ns)
+        return product
+
+    def _unended(self) -> SuspendProduct | None:
+        """The gyro-only run after the last reacquisition, if any: prior-only correction."""
+        t = np.asarray(self._hist_t, dtype=np.int64)
+        if t.size == 0:
+            return None
+        g = np.asarray(self._hist_gyro, dtype=bool)
+        after = t > self._last_end_ns
+        if not (g[-1] and after[-1]):
+            return None
+        # Start of the last contiguous gyro-only run.
+        star = np.flatnonzero(~g)
+        first = int(star[-1]) if star.size else 0
+        q = np.asarray(self._hist_q)[first:]
+        t = t[first:]
+        if t.size < 2:
+            return None
+        self._unended_count += 1
+        hist = SuspendHistory(f"unended-{self._unended_count}", t, q, ended=False)
+        model = build_model(hist, self.config.n_gyro, self.config.scale_factor_mean)
+        fit = fit_suspend(model, None, self.config)
+        cor = correct(model, fit, self.config)
+        return SuspendProduct(fit, cor, summarize(fit, cor, self.config), model)
+
+    def _prune(self) -> None:
+        """Forget data no pending or future suspend needs (keeps memory bounded)."""
+        if self._pending:
+            keep_from = min(p.start_ns for p in self._pending)
+        else:
+            g = self._hist_gyro
+            # Keep the current gyro-only run (and the sample before it).
+            k = len(g)
+            while k > 0 and g[k - 1]:
+                k -= 1
+            keep_from = self._hist_t[k - 1] if k > 0 and self._hist_t else self.latest_ns
+            keep_from = min(keep_from, self.latest_ns - int(3600 * NS_PER_S))
+        margin = int(10 * NS_PER_S)
+        cut = keep_from - margin
+
+        def _drop(ts: list[int], *others: list[Any]) -> None:
+            n = 0
+            while n < len(ts) and ts[n] < cut:
+                n += 1
+            if n:
+                del ts[:n]
+                for o in others:
+                    del o[:n]
+
+        _drop(self._hist_t, self._hist_q, self._hist_gyro)
+        _drop(self._iru_t, self._iru_d)
+        _drop(self._fix_t, self._fix_q, self._fix_s)
