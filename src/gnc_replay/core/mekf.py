@@ -303,6 +303,8 @@ class _Out:
         )
 
 
+_I3 = np.eye(3)
+_I3.setflags(write=False)
 _EV_MODE = 0
 _EV_FIX = 1
 
@@ -500,7 +502,16 @@ class Mekf:
                 int(t[0]),
                 f"IRU time jumped backwards by {(self._last_iru - int(t[0])) / NS:.3f} s",
             )
-        good = np.isfinite(rate).all(axis=1) & np.isfinite(phi).all(axis=1)
+        limit = self.config.max_rate
+        with np.errstate(over="ignore", invalid="ignore"):
+            clean = bool(np.abs(rate).max() <= limit) and bool(
+                np.abs(phi).max() <= limit * 2.0 * self._interval
+            )  # False for NaN too
+        good = (
+            np.ones(len(t), dtype=bool)
+            if clean
+            else (np.isfinite(rate).all(axis=1) & np.isfinite(phi).all(axis=1))
+        )
         if not good.all():
             bad = int((~good).sum())
             self._count(
@@ -511,11 +522,13 @@ class Mekf:
                 bad,
             )
             t, rate, phi = t[good], rate[good], phi[good]
-        limit = self.config.max_rate
-        with np.errstate(over="ignore", invalid="ignore"):
-            fast = (np.abs(rate) > limit).any(axis=1) | (
-                np.abs(phi) > limit * 2.0 * self._interval
-            ).any(axis=1)
+        if clean:
+            fast = np.zeros(len(t), dtype=bool)
+        else:
+            with np.errstate(over="ignore", invalid="ignore"):
+                fast = (np.abs(rate) > limit).any(axis=1) | (
+                    np.abs(phi) > limit * 2.0 * self._interval
+                ).any(axis=1)
         if fast.any():
             bad = int(fast.sum())
             self._count(
@@ -755,38 +768,37 @@ class Mekf:
         qs = _chain(self.q, phi)
         self.q = qs[-1]
         rot = frames.to_matrix(qs)  # (K+1, 3, 3)
-        m = np.einsum("ij,kmj->kim", rot[-1], rot[1:])  # M_k = R_K R_{k+1}^T
+        m = rot[-1] @ rot[1:].transpose(0, 2, 1)  # M_k = R_K R_{k+1}^T
         k = len(t)
         ns = self.n_states
         total = float(dt.sum())
         md = m * dt[:, None, None]
-        # S_k = sum_{j>k} M_j dt_j (bias sensitivity of the remaining steps)
-        csum = np.cumsum(md[::-1], axis=0)[::-1]
-        s_after = np.concatenate((csum[1:], np.zeros((1, 3, 3))), axis=0)
         phi_full = np.eye(ns)
         phi_full[0:3, 0:3] = rot[-1] @ rot[0].T
-        phi_full[0:3, 3:6] = csum[0]
+        phi_full[0:3, 3:6] = md.sum(axis=0)  # Σ M_k Δt_k: bias → attitude
         q_mat = np.zeros((ns, ns))
         v2, u2 = cfg.arw**2, cfg.rrw**2
-        qtt = np.eye(3) * (v2 * total)
-        qtt += u2 * np.einsum("k,kij,klj->il", dt, s_after, s_after)
-        q_mat[0:3, 3:6] = u2 * np.einsum("k,kij->ij", dt, s_after)
-        q_mat[3:6, 0:3] = q_mat[0:3, 3:6].T
-        q_mat[3:6, 3:6] = np.eye(3) * (u2 * total)
+        # angle and rate random walk: the classical discrete form (Farrenkopf); the rate
+        # random walk part is ~1e-20 rad² per packet, so the rotation within it is ignored
+        qtt = _I3 * (v2 * total + u2 * total**3 / 3.0)
+        if u2 > 0.0:
+            q_mat[0:3, 3:6] = _I3 * (u2 * total**2 / 2.0)
+            q_mat[3:6, 0:3] = q_mat[0:3, 3:6]
+            q_mat[3:6, 3:6] = _I3 * (u2 * total)
         if ns == 15:
             w = phi / dt[:, None]  # corrected rate ≈ true rate
             g = np.zeros((k, 3, 9))
             g[:, 0, 0], g[:, 1, 1], g[:, 2, 2] = w[:, 0], w[:, 1], w[:, 2]
             for col, (i, j) in enumerate(_MIS_INDEX):
                 g[:, i, 3 + col] = w[:, j]
-            mg = np.einsum("kij,kjl->kil", md, g)  # M_k G_k dt_k
-            tsum = np.cumsum(mg[::-1], axis=0)[::-1]
-            phi_full[0:3, 6:15] = tsum[0]
+            mg = md @ g  # M_k G_k dt_k
+            phi_full[0:3, 6:15] = mg.sum(axis=0)
             c2 = cfg.calibration_process_noise**2
             if c2 > 0.0:
+                tsum = np.cumsum(mg[::-1], axis=0)[::-1]
                 t_after = np.concatenate((tsum[1:], np.zeros((1, 3, 9))), axis=0)
-                qtt += c2 * np.einsum("k,kij,klj->il", dt, t_after, t_after)
-                q_mat[0:3, 6:15] = c2 * np.einsum("k,kij->ij", dt, t_after)
+                qtt += c2 * _sum_outer(t_after * np.sqrt(dt)[:, None, None])
+                q_mat[0:3, 6:15] = c2 * np.tensordot(dt, t_after, axes=1)
                 q_mat[6:15, 0:3] = q_mat[0:3, 6:15].T
                 q_mat[6:15, 6:15] = np.eye(9) * (c2 * total)
         else:
@@ -797,16 +809,16 @@ class Mekf:
                 acc_prev = np.concatenate((self._accum[None, :], acc[:-1]), axis=0)
                 a2, p2 = acc**2, acc_prev**2
                 var = sf2 * (a2 - p2) + mis2 * ((a2 - p2).sum(axis=1, keepdims=True) - (a2 - p2))
-                qtt += np.einsum("kij,kj,klj->il", m, var, m)
+                qtt += _sum_outer(m * np.sqrt(var)[:, None, :])
                 self._accum = acc[-1]
         d2 = cfg.drift_sigma**2
         if d2 > 0.0:
             tk = self._since + np.cumsum(dt)
             inc = d2 * (tk**2 - np.concatenate(([self._since], tk[:-1])) ** 2)
-            qtt += np.eye(3) * float(inc.sum())
+            qtt += _I3 * float(inc.sum())
             self._since = float(tk[-1])
         if bvar.any():
-            qtt += np.einsum("k,kij,klj->il", bvar, m, m)
+            qtt += _sum_outer(m * np.sqrt(bvar)[:, None, None])
         q_mat[0:3, 0:3] = qtt
         _, p = kf_predict(np.zeros(ns), self.P, phi_full, q_mat)
         self.P = 0.5 * (p + p.T)
@@ -987,6 +999,13 @@ def _slice(s: tm.IruSamples, a: int, b: int) -> tm.IruSamples:
 # --------------------------------------------------------------------------- fast paths
 # Specialized forms of frames.* for the filter's hot loop: the same maths (and the same
 # convention), without the generality that costs tens of µs per call on tiny arrays.
+
+
+def _sum_outer(a: Array) -> Array:
+    """``Σ_k a_k a_kᵀ`` of a stack (K, 3, n) of 3 × n matrices, as one (3, K n) product."""
+    b = a.transpose(1, 0, 2).reshape(3, -1)
+    out: Array = b @ b.T
+    return out
 
 
 def _qmul(a: Array, b: Array) -> Array:
