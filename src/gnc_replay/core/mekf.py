@@ -522,13 +522,14 @@ class Mekf:
                 bad,
             )
             t, rate, phi = t[good], rate[good], phi[good]
-        if clean:
-            fast = np.zeros(len(t), dtype=bool)
-        else:
+        fast: NDArray[np.bool_] = np.zeros(len(t), dtype=bool)
+        if not clean:
             with np.errstate(over="ignore", invalid="ignore"):
-                fast = (np.abs(rate) > limit).any(axis=1) | (
-                    np.abs(phi) > limit * 2.0 * self._interval
-                ).any(axis=1)
+                fast = np.asarray(
+                    (np.abs(rate) > limit).any(axis=1)
+                    | (np.abs(phi) > limit * 2.0 * self._interval).any(axis=1),
+                    dtype=bool,
+                )
         if fast.any():
             bad = int(fast.sum())
             self._count(
