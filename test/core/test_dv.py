@@ -423,6 +423,13 @@ def test_main_engine_maneuver_event() -> None:
     mine = res.increments.event == res.events.index(ev)
     assert_allclose(res.increments.dv_icrf[mine].sum(axis=0), ev.dv_telemetry_icrf, atol=1e-12)
     assert ns(mv.burn[0]) < ev.epoch_ns < ns(mv.burn[1])
+    # Goodson ML beats Roth Table 2 on a 5 m/s burn: the estimate is the commanded burn
+    # plus the telemetered turns, deadband and post-burn firings
+    assert ev.source == "apriori"
+    assert_allclose(ev.dv_icrf, mv.commanded + mv.truth_rcs, atol=1e-12)
+    u, _, _ = dv.local_frame(ev.dv_icrf)
+    burn_mag_sigma = math.hypot(1.8e-3, 3e-4 * np.linalg.norm(mv.commanded))
+    assert float(u @ ev.covariance_icrf @ u) == pytest.approx(burn_mag_sigma**2, rel=0.05)
     ra, dec = ev.ra_dec_deg
     assert 0.0 <= ra < 360.0 and -90 <= dec <= 90
     assert ev.pointing_plane is not None
@@ -436,6 +443,23 @@ def test_misalignment_removes_the_pointing_bias_in_every_maneuver_attitude() -> 
     assert ev.misalignment is not None and ev.misalignment.axis_source == "config"
     me = next(c for c in ev.components if c.source is dv.Source.MAIN_ENGINE)
     assert angle(me.dv_icrf, mv.truth_me) < 1e-6
+
+
+def test_pre_aim_lead_inside_the_burn_phase_is_the_quiescent_period() -> None:
+    """The simulator's layout: the burn phase opens with the 15 s pre-aim lead, engine off."""
+    mv = build_me_maneuver(k_bias=3e-4)
+    b0 = ns(mv.burn[0])
+    modes = [
+        replace(m, stamp_ns=b0 - ns(T0 + 20.0) + ns(T0)) if m.phase == Phase.BURN else m
+        for m in mv.modes
+    ]
+    res = dv.compute_events(modes, mv.pulses, mv.accel, mv.attitude, CFG)
+    ev = next(e for e in res.events if e.event_id == "OTM-042")
+    assert ev.k_bias is not None and ev.k_bias.estimated
+    assert ev.k_bias.k_bias == pytest.approx(3e-4, rel=0.01)
+    me = next(c for c in ev.components if c.source is dv.Source.MAIN_ENGINE)
+    assert me.n_samples == round(30.0 / DT)
+    assert_allclose(me.dv_icrf, mv.truth_me, atol=2e-4)
 
 
 def test_no_quiescent_period_uses_configured_bias_and_flags() -> None:
@@ -638,6 +662,19 @@ def test_hybrid_estimate_mixes_parameters() -> None:
     ra, dec = frames.ra_dec_deg(u.dv_icrf)
     assert float(np.linalg.norm(u.dv_icrf)) == pytest.approx(5.0)  # a-priori magnitude
     assert float(ra) == pytest.approx(10.1) and float(dec) == pytest.approx(-20.05)
+
+
+def test_maneuver_uncertainty_adds_the_telemetered_small_forces() -> None:
+    kind = dv.EventKind.MAIN_ENGINE_MANEUVER
+    cmd = 5.0 * frames.unit_from_ra_dec(40.0, 10.0)
+    burn = 5.002 * frames.unit_from_ra_dec(40.01, 10.0)
+    other = np.array([0.003, -0.004, 0.001])
+    m = dv.maneuver_uncertainty(burn, other, kind, CFG, cmd)
+    b = dv.event_uncertainty(burn, kind, CFG, cmd)
+    o = dv.event_uncertainty(other, dv.EventKind.OTHER_RCS, CFG)
+    assert_allclose(m.dv_icrf, b.dv_icrf + other)
+    assert_allclose(m.covariance_icrf, b.covariance_icrf + o.covariance_icrf)
+    assert m.choices == b.choices
 
 
 def test_configured_crossovers() -> None:

@@ -1244,6 +1244,34 @@ def event_uncertainty(
     return EventUncertainty(np.asarray(est), cov, choices, source)
 
 
+def maneuver_uncertainty(
+    burn_telemetry_icrf: ArrayLike,
+    other_telemetry_icrf: ArrayLike,
+    kind: EventKind,
+    config: PropulsionConfig,
+    commanded_icrf: ArrayLike,
+) -> EventUncertainty:
+    """A maneuver's estimate: its burn chosen per parameter against the commanded burn,
+    plus its other components (turns, deadband, post-burn…) from telemetry.
+
+    The Gates model describes the execution error of the commanded burn; the small ΔV of
+    the other phases is not commanded (Goodson models it separately), so it is taken from
+    telemetry with the ≥ 2 % / ~1° model of non-maneuver RCS activity (Roth §III-C) and
+    added, with its covariance, to the burn's.
+    """
+    burn = event_uncertainty(burn_telemetry_icrf, kind, config, commanded_icrf)
+    other = np.asarray(other_telemetry_icrf, dtype=np.float64)
+    if float(np.linalg.norm(other)) == 0.0:
+        return burn
+    extra = event_uncertainty(other, EventKind.OTHER_RCS, config, None)
+    return EventUncertainty(
+        burn.dv_icrf + other,
+        burn.covariance_icrf + extra.covariance_icrf,
+        burn.choices,
+        burn.source,
+    )
+
+
 def configured_crossovers(config: PropulsionConfig) -> dict[EventKind, tuple[Crossover, ...]]:
     """Magnitudes where the configured telemetry and Gates sigmas cross, per maneuver kind.
 
@@ -1662,11 +1690,18 @@ def compute_events(
         ]
         if not burn_runs:
             flag(si, "main-engine maneuver without a burn phase")
-        ignition_ns = burn_runs[0].start_ns if burn_runs else sg.start_ns
         mine = a_seg == si
-        quiet = np.flatnonzero(
-            mine & ~accel.engine_on & ~in_burn & (accel.t_end * NS_PER_S <= ignition_ns)
-        )
+        fired = np.flatnonzero(mine & in_burn & accel.engine_on)
+        # ignition: start of the first engine-on interval (else the burn phase start)
+        if fired.size:
+            t_ign = float(np.min(accel.t_end[fired] - np.nan_to_num(accel.interval[fired])))
+            ignition_ns = round(t_ign * NS_PER_S)
+        else:
+            ignition_ns = burn_runs[0].start_ns if burn_runs else sg.start_ns
+            t_ign = ignition_ns / NS_PER_S
+        # quiescent: engine-off samples of this maneuver before ignition (also those of
+        # the burn phase's pre-aim lead), with no uncoupled RCS pulse during them
+        quiet = np.flatnonzero(mine & ~accel.engine_on & (accel.t_end <= t_ign + 1e-6))
         quiet = quiet[np.isfinite(accel.interval[quiet]) & (accel.interval[quiet] > 0.0)]
         if quiet.size:
             q_t1 = accel.t_end[quiet]
@@ -1675,7 +1710,7 @@ def compute_events(
         counts["accel_quiescent"] += bias.n_samples
         if not bias.estimated:
             flag(si, "no quiescent accelerometer period before the burn: configured k_bias used")
-        burn_rows = np.flatnonzero(mine & in_burn)
+        burn_rows = np.flatnonzero(mine & in_burn & (accel.t_end > t_ign + 1e-6))
         correction: MisalignmentCorrection | None = None
         if burn_rows.size == 0 and burn_runs:
             flag(si, "burn phase without accelerometer counts")
@@ -1754,7 +1789,14 @@ def compute_events(
         )
         tel = np.sum([c.dv_icrf for c in components], axis=0) if components else np.zeros(3)
         cmd = sg.commanded_dv_icrf if maneuver else None
-        unc = event_uncertainty(tel, sg.kind, config, cmd)
+        burn_tel = np.zeros(3)
+        for c in components:
+            if c.phase == Phase.BURN:
+                burn_tel = burn_tel + c.dv_icrf
+        if cmd is not None and maneuver:
+            unc = maneuver_uncertainty(burn_tel, tel - burn_tel, sg.kind, config, cmd)
+        else:
+            unc = event_uncertainty(tel, sg.kind, config, None)
         va = None
         if sg.kind == EventKind.RCS_MANEUVER and cmd is not None:
             burn_flats = [fi for fi in flats if sg.runs[fi - first].phase == Phase.BURN]
