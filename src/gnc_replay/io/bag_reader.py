@@ -501,19 +501,13 @@ class _McapFile:
                 body = bio.read(min(length, max(0, size - pos - 9)))
                 cut = len(body) < length
                 if op == 0x06:
-                    records, damage = _decode_chunk(body, partial=True)
-                    msgs, times, walk_damage = self._walk(records, None, -1, 2**63)
-                    del msgs
+                    records, _ = _decode_chunk(body, partial=True)
+                    _, times, _ = self._walk(records, None, -1, 2**63)
                     if times is not None:
                         self.chunks.append(
                             _Chunk(pos, times[0], times[1], times[2], records if cut else None)
                         )
-                    if damage or walk_damage:
-                        self.report(
-                            f"chunk damaged ({damage or walk_damage}); "
-                            f"{times[2] if times else 0} message(s) of it recovered",
-                            f"{self.path.name}: byte {pos}",
-                        )
+                    # Damage inside the chunk is reported when it is streamed.
                 elif op in _CHUNK_OPS and not cut:
                     _, times, _ = self._walk(head + body, None, -1, 2**63)
                     if op == 0x05 and times:

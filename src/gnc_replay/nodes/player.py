@@ -307,6 +307,8 @@ class Acknowledger:
         topics: fully resolved topic names it acknowledges (as the player publishes them).
         every: acknowledge every N messages (keep it ≤ the player's ``max_in_flight``/2).
         ack_topic: the player's ack topic.
+        auto_hello: say hello by itself as soon as a player subscribes to the acks (a
+            0.05 s timer on ``node`` that cancels itself).
     """
 
     def __init__(
@@ -315,12 +317,21 @@ class Acknowledger:
         topics: Sequence[str],
         every: int = 16,
         ack_topic: str = "/player/ack",
+        auto_hello: bool = True,
     ) -> None:
         self._node = node
         self._pub = node.create_publisher(Ack, ack_topic, ACK_QOS)
         self._every = max(1, every)
         self._counts = dict.fromkeys(topics, 0)
         self._name = node.get_fully_qualified_name()
+        self._timer: Any = node.create_timer(0.05, self._greet) if auto_hello else None
+
+    def _greet(self) -> None:
+        if self._pub.get_subscription_count() > 0 and self._timer is not None:
+            self._timer.cancel()
+            self._node.destroy_timer(self._timer)
+            self._timer = None
+            self.hello()
 
     @property
     def publisher(self) -> Any:
@@ -461,14 +472,14 @@ class PlayerNode(Node):
         self._problem_lock = threading.Lock()
         self._reported = 0
         self.bags: list[Bag] = []
-        for i, path in enumerate(opts.bags):
+        for path in opts.bags:
             try:
                 self.bags.append(Bag.open(path, index=len(self.bags)))
             except BagError as exc:
                 self.problems.append(exc)
-                del i
         if not self.bags:
-            raise BagError("no bag could be opened" if opts.bags else "no bag given")
+            why = "; ".join(str(p) for p in self.problems)
+            raise BagError(f"no bag could be opened: {why}" if opts.bags else "no bag given")
         self.outputs = self._select_topics()
         self._topic_pubs: dict[str, Any] = {
             name: self.create_publisher(out.msg_class, out.output, out.qos)
@@ -1318,7 +1329,9 @@ def run(args: argparse.Namespace) -> int:
         if args.executor == "events":
             from rclpy.experimental.events_executor import EventsExecutor
 
-            executor = EventsExecutor()
+            # It enables faulthandler on sys.stderr, which needs a real file descriptor.
+            with contextlib.redirect_stderr(sys.__stderr__ or sys.stderr):
+                executor = EventsExecutor()
         else:
             executor = SingleThreadedExecutor()
         executor.add_node(player)
