@@ -633,3 +633,119 @@ def reacquisition_from_msg(msg: Any, topic: str = "/attitude/reacquisition") -> 
 def dashboard_clock(msg: Any) -> int:
     """rosgraph_msgs/Clock → sim time, UTC POSIX nanoseconds."""
     return time_to_ns(msg.clock)
+
+
+# --- reacquisition ------------------------------------------------------------------
+
+
+def reacq_fit_to_msg(fit: Any, seq: int, stamp_ns: int, source: str) -> Any:
+    """:class:`gnc_replay.core.reacq.SuspendFit` → gnc_msgs/ReacquisitionFit.
+
+    A suspend that never ended is sent with ``suspend_ended = false``, method
+    METHOD_SCALE_FACTOR_DRIFT (the prior) and NaN for the reacquisition quantities.
+    """
+    from gnc_msgs.msg import ReacquisitionFit
+
+    msg = ReacquisitionFit()
+    msg.header.stamp = ns_to_time(stamp_ns)
+    msg.header.frame_id = "body"
+    msg.seq = int(seq)
+    msg.suspend_id = str(fit.suspend_id)
+    msg.suspend_start = ns_to_time(fit.start_ns)
+    msg.suspend_end = ns_to_time(fit.end_ns)
+    msg.suspend_ended = bool(fit.suspend_ended)
+    msg.method = int(fit.method)
+    msg.source = str(source)
+    msg.scale_factors = np.asarray(fit.scale_factors, dtype=np.float64)
+    msg.drift_rate_j2000 = np.asarray(fit.drift_rate_j2000, dtype=np.float64)
+    msg.covariance = np.asarray(fit.covariance, dtype=np.float64).reshape(36)
+    nan3 = np.full(3, np.nan)
+    msg.reacq_error_body = array_to_vector3(fit.reacq.theta if fit.reacq is not None else nan3)
+    msg.accum_error_end_body = array_to_vector3(fit.accum_error_end_body)
+    msg.fit_residual = float(fit.fit_residual)
+    msg.random_walk_contribution = float(fit.random_walk_contribution)
+    msg.total_rotation = float(fit.total_rotation)
+    return msg
+
+
+def reacq_corrected_to_msgs(corrected: Any, first_seq: int, chunk_size: int = 1000) -> list[Any]:
+    """:class:`gnc_replay.core.reacq.CorrectedHistory` → gnc_msgs/CorrectedAttitude chunks."""
+    from gnc_msgs.msg import CorrectedAttitude
+
+    n = int(corrected.stamp_ns.shape[0])
+    size = max(1, int(chunk_size))
+    starts = list(range(0, n, size)) or [0]
+    out = []
+    for index, start in enumerate(starts):
+        stop = min(n, start + size)
+        msg = CorrectedAttitude()
+        msg.header.stamp = ns_to_time(int(corrected.stamp_ns[stop - 1]))
+        msg.header.frame_id = "body"
+        msg.seq = int(first_seq + index)
+        msg.suspend_id = str(corrected.suspend_id)
+        msg.chunk_index = index
+        msg.final_chunk = index == len(starts) - 1
+        msg.stamp_ns = array("q", np.ascontiguousarray(corrected.stamp_ns[start:stop]).tobytes())
+        msg.attitude = array(
+            "d", np.ascontiguousarray(corrected.attitude[start:stop], dtype=np.float64).tobytes()
+        )
+        msg.sigma = array(
+            "d", np.ascontiguousarray(corrected.sigma[start:stop], dtype=np.float64).tobytes()
+        )
+        out.append(msg)
+    return out
+
+
+def reacq_corrected_from_msgs(msgs: list[Any]) -> tuple[tm.IntArray, Array, Array]:
+    """gnc_msgs/CorrectedAttitude chunks of one suspend → (stamp_ns, attitude, sigma).
+
+    Raises:
+        SampleRejected: when a chunk's arrays disagree in length or chunks are missing.
+    """
+    ordered = sorted(msgs, key=lambda m: int(m.chunk_index))
+    if [int(m.chunk_index) for m in ordered] != list(range(len(ordered))):
+        raise SampleRejected("corrected-attitude chunks are missing", "/attitude/corrected")
+    t, q, s = [], [], []
+    for m in ordered:
+        ti = _int_array(m.stamp_ns)
+        qi = _float_array(m.attitude).reshape(-1, 4)
+        si = _float_array(m.sigma).reshape(-1, 3)
+        if not (ti.shape[0] == qi.shape[0] == si.shape[0]):
+            raise SampleRejected(
+                "chunk arrays differ in length", _where("/attitude/corrected", m.seq)
+            )
+        t.append(ti)
+        q.append(qi)
+        s.append(si)
+    return np.concatenate(t), np.concatenate(q), np.concatenate(s)
+
+
+def dashboard_stamp_raw(data: bytes) -> int | None:
+    """Header stamp (UTC POSIX ns) of a serialized (CDR) message that starts with a Header.
+
+    Reads only the first 12 bytes, so a subscriber can drop a message before paying for
+    its deserialization. None for a big-endian or truncated buffer.
+    """
+    if len(data) < 12 or data[1] != 0x01:  # encapsulation: CDR little endian
+        return None
+    sec = int.from_bytes(data[4:8], "little", signed=True)
+    nanosec = int.from_bytes(data[8:12], "little")
+    return sec * tm.NS_PER_S + nanosec
+
+
+def dashboard_truth_raw(data: bytes) -> tuple[int, tuple[float, float, float, float]]:
+    """Serialized geometry_msgs/QuaternionStamped (CDR) → (stamp_ns, q (x, y, z, w)).
+
+    Raises:
+        SampleRejected: when the buffer is not little-endian CDR or is too short.
+    """
+    stamp = dashboard_stamp_raw(data)
+    if stamp is None or len(data) < 16:
+        raise SampleRejected("not a little-endian CDR QuaternionStamped", "/truth/attitude")
+    length = int.from_bytes(data[12:16], "little")
+    offset = 16 + length
+    offset = 4 + -(-(offset - 4) // 8) * 8  # doubles are 8-aligned after the 4-byte header
+    if len(data) < offset + 32:
+        raise SampleRejected("truncated QuaternionStamped", "/truth/attitude")
+    x, y, z, w = np.frombuffer(data, dtype="<f8", count=4, offset=offset).tolist()
+    return stamp, (x, y, z, w)

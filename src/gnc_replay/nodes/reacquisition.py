@@ -1,0 +1,316 @@
+"""The ``reacquisition`` node: back-correct every SID suspend and publish it as a C-kernel.
+
+Subscribes ``/aacs/attitude`` (gnc_msgs/OnboardAttitude) or ``/attitude/estimate``
+(gnc_msgs/AttitudeEstimate) — the history being corrected, parameter ``source`` — plus
+``/iru/rates`` (gnc_msgs/IruPacket), ``/sru/attitude`` (gnc_msgs/SruFix) and
+``/attitude/reacquisition`` (gnc_msgs/ReacquisitionEvent, from the EKF). Publishes
+``/attitude/corrected`` (gnc_msgs/CorrectedAttitude chunks with their 1σ) and
+``/attitude/reacquisition/fit`` (gnc_msgs/ReacquisitionFit, transient local), and writes
+per suspend ``<id>.bc/.tsc/.tf/.csv/.json`` into ``output_dir``.
+
+A suspend is finished ``reacq_window`` seconds of data time after its reacquisition, when
+the fixes that refine θ_reacq are in. On shutdown (:meth:`ReacquisitionNode.flush`) pending
+suspends are finished with the fixes so far and a suspend still in progress is flushed
+(prior-only correction, ``suspend_ended = false``). All maths is in
+:mod:`gnc_replay.core.reacq`; files in :mod:`gnc_replay.io.ck`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import rclpy
+from gnc_msgs.msg import (
+    AttitudeEstimate,
+    CorrectedAttitude,
+    IruPacket,
+    OnboardAttitude,
+    ReacquisitionEvent,
+    ReacquisitionFit,
+    SruFix,
+)
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from gnc_replay import params
+from gnc_replay.core import reacq as rq
+from gnc_replay.core import telemetry as tm
+from gnc_replay.errors import ConfigError, GncReplayError, SampleRejected
+from gnc_replay.io import ck
+from gnc_replay.nodes import conversions as cv
+
+SENSOR_QOS = QoSProfile(
+    depth=500,
+    history=HistoryPolicy.KEEP_LAST,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+#: Events and fits are rare and matter: late joiners get them.
+EVENT_QOS = QoSProfile(
+    depth=50,
+    history=HistoryPolicy.KEEP_LAST,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+CORRECTED_QOS = QoSProfile(
+    depth=1000,
+    history=HistoryPolicy.KEEP_LAST,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+
+_SOURCES = ("onboard", "ekf")
+_VECTOR_PARAMETERS = ("scale_factor_mean", "scale_factor_sigma", "drift_sigma")
+_INT_PARAMETERS = ("reacq_max_fixes", "chunk_size")
+_STRING_PARAMETERS = ("source", "output_dir")
+_BOOL_PARAMETERS = ("joint_fit",)
+
+# name, description, low, high (None: no range)
+_PARAMETERS: tuple[tuple[str, str, float | None, float | None], ...] = (
+    (
+        "source",
+        "history corrected: onboard (/aacs/attitude) or ekf (/attitude/estimate)",
+        None,
+        None,
+    ),
+    ("scale_factor_mean", "prior mean of the scale factors, fractions, body X Y Z", None, None),
+    ("scale_factor_sigma", "prior 1-sigma of the scale factors, fractions", None, None),
+    ("drift_sigma", "prior 1-sigma of the J2000 drift rate per component, rad/s", None, None),
+    ("misalignment_sigma", "prior 1-sigma of misalignments, rad (0: not modelled)", 0.0, 1.0),
+    ("angle_random_walk", "gyro angle random walk, rad/sqrt(s)", 0.0, 1e-3),
+    ("quiescent_threshold", "total rotation below which to interpolate linearly, rad", 0.0, 1e3),
+    ("joint_fit", "also fit all suspends jointly at shutdown (shared scale factors)", None, None),
+    ("reacq_window", "s of fixes after reacquisition used for theta_reacq", 1e-3, 86400.0),
+    ("reacq_max_fixes", "at most this many fixes for theta_reacq", 1, 1000000),
+    ("field_magnitude_nt", "field for the magnetometer-equivalent error, nT", 1e-3, 1e7),
+    ("output_dir", "directory for CK/SCLK/FK/CSV/JSON per suspend ('' = none)", None, None),
+    ("gap_threshold", "step starting a new CK interval, s (0: 4x median step)", 0.0, 1e6),
+    ("chunk_size", "samples per /attitude/corrected message", 1, 1000000),
+)
+
+
+class ReacquisitionNode(Node):
+    """ROS adapter of :class:`gnc_replay.core.reacq.ReacqPipeline`."""
+
+    def __init__(self, node_name: str = "reacquisition", **kwargs: Any) -> None:
+        super().__init__(node_name, **kwargs)
+        defaults = params.node_defaults("reacquisition")
+        self._apply_use_sim_time(defaults, kwargs)
+        values: dict[str, Any] = {}
+        for name, description, low, high in _PARAMETERS:
+            if name not in defaults:
+                raise ConfigError(f"config/reacquisition.yaml has no value for {name}")
+            default = defaults[name]
+            if name in _VECTOR_PARAMETERS:
+                default = [float(v) for v in default]
+            elif name in _INT_PARAMETERS:
+                default = int(default)
+            elif name in _STRING_PARAMETERS:
+                default = str(default)
+            elif name in _BOOL_PARAMETERS:
+                default = bool(default)
+            else:
+                default = float(default)
+            values[name] = params.declare(self, name, default, description, low=low, high=high)
+        self.source = str(values["source"]).lower()
+        if self.source not in _SOURCES:
+            raise ConfigError(f"reacquisition: source must be one of {_SOURCES}")
+        self.config = rq.ReacqConfig.from_mapping(values)
+        self.joint = bool(values["joint_fit"])
+        out = str(values["output_dir"])
+        self.output_dir = Path(out) if out else None
+        self.gap_threshold = float(values["gap_threshold"]) or None
+        self.chunk_size = int(values["chunk_size"])
+        self.pipeline = rq.ReacqPipeline(self.config)
+        self.products: list[rq.SuspendProduct] = []
+        self.written: list[ck.CkProducts] = []
+        self.rejected = 0
+        self._fit_seq = 0
+        self._chunk_seq = 0
+        self._flushed = False
+
+        self.pub_corrected = self.create_publisher(
+            CorrectedAttitude, "/attitude/corrected", CORRECTED_QOS
+        )
+        self.pub_fit = self.create_publisher(
+            ReacquisitionFit, "/attitude/reacquisition/fit", EVENT_QOS
+        )
+        if self.source == "onboard":
+            self.create_subscription(
+                OnboardAttitude, "/aacs/attitude", self._on_onboard, SENSOR_QOS
+            )
+        else:
+            self.create_subscription(
+                AttitudeEstimate, "/attitude/estimate", self._on_estimate, SENSOR_QOS
+            )
+        self.create_subscription(IruPacket, "/iru/rates", self._on_iru, SENSOR_QOS)
+        self.create_subscription(SruFix, "/sru/attitude", self._on_sru, SENSOR_QOS)
+        self.create_subscription(
+            ReacquisitionEvent, "/attitude/reacquisition", self._on_event, EVENT_QOS
+        )
+        self.get_logger().info(
+            f"reacquisition: correcting the {self.source} history; theta_reacq from "
+            f"{self.config.reacq_window:g} s of fixes; products in "
+            f"{self.output_dir if self.output_dir else '(none)'}"
+        )
+
+    def _apply_use_sim_time(self, defaults: dict[str, Any], kwargs: dict[str, Any]) -> None:
+        """Take ``use_sim_time`` from the config unless the caller or CLI set it."""
+        if "use_sim_time" not in defaults:
+            return
+        given = {p.name for p in kwargs.get("parameter_overrides", []) or []}
+        given |= set(getattr(self, "_parameter_overrides", {}) or {})
+        if "use_sim_time" in given:
+            return
+        self.set_parameters([Parameter("use_sim_time", value=bool(defaults["use_sim_time"]))])
+
+    # ------------------------------------------------------------------ callbacks
+    def _reject(self, exc: GncReplayError) -> None:
+        self.rejected += 1
+        self.get_logger().warning(f"reacquisition: {exc}", throttle_duration_sec=5.0)
+
+    def _on_onboard(self, msg: OnboardAttitude) -> None:
+        try:
+            att = cv.onboard_from_msg(msg)
+        except SampleRejected as exc:
+            self._reject(exc)
+            return
+        gyro = att.mode == tm.OnboardMode.GYRO_ONLY
+        self.pipeline.add_history(att.stamp_ns, att.quaternion, gyro)
+
+    def _on_estimate(self, msg: AttitudeEstimate) -> None:
+        try:
+            est = cv.estimate_from_msg(msg)
+        except SampleRejected as exc:
+            self._reject(exc)
+            return
+        gyro = int(est.mode) == AttitudeEstimate.MODE_GYRO_ONLY
+        self.pipeline.add_history(est.stamp_ns, est.quaternion, gyro)
+
+    def _on_iru(self, msg: IruPacket) -> None:
+        try:
+            samples = cv.iru_from_msg(msg)
+        except SampleRejected as exc:
+            self._reject(exc)
+            return
+        self.pipeline.add_iru(samples.stamp_ns, samples.delta_angle)
+        self._advance()
+
+    def _on_sru(self, msg: SruFix) -> None:
+        try:
+            fix = cv.sru_from_msg(msg)
+        except SampleRejected as exc:
+            self._reject(exc)
+            return
+        self.pipeline.add_fix(fix.stamp_ns, fix.valid, fix.quaternion, fix.sigma)
+        self._advance()
+
+    def _on_event(self, msg: ReacquisitionEvent) -> None:
+        try:
+            r = cv.reacquisition_from_msg(msg)
+        except SampleRejected as exc:
+            self._reject(exc)
+            return
+        self.get_logger().info(
+            f"reacquisition: {r.suspend_id} ended after {r.duration_s:.1f} s; fitting after "
+            f"{self.config.reacq_window:g} s of fixes"
+        )
+        self.pipeline.add_event(
+            r.suspend_id, r.suspend_start_ns, r.suspend_end_ns, r.fix_quaternion
+        )
+        self._advance()
+
+    # ------------------------------------------------------------------ outputs
+    def _advance(self) -> None:
+        try:
+            done = self.pipeline.advance()
+        except GncReplayError as exc:
+            self._reject(exc)
+            return
+        for product in done:
+            self._emit(product)
+
+    def _emit(self, product: rq.SuspendProduct, suffix: str = "") -> None:
+        fit, cor = product.fit, product.corrected
+        self.products.append(product)
+        stamp = int(cor.stamp_ns[-1])
+        for chunk in cv.reacq_corrected_to_msgs(cor, self._chunk_seq + 1, self.chunk_size):
+            self._chunk_seq += 1
+            self.pub_corrected.publish(chunk)
+        self._fit_seq += 1
+        self.pub_fit.publish(cv.reacq_fit_to_msg(fit, self._fit_seq, stamp, self.source))
+        rep = product.report
+        self.get_logger().info(
+            f"reacquisition: {fit.suspend_id}{suffix} {fit.method.name.lower()}"
+            f"{'' if fit.suspend_ended else ' (suspend did not end: prior only)'}: "
+            f"|theta_reacq| {rep.reacq_magnitude * 1e3:.3f} mrad, fit residual "
+            f"{rep.fit_residual * 1e3:.4f} mrad, max 1-sigma {rep.max_sigma * 1e3:.4f} mrad "
+            f"({rep.mag_corrected_1sigma_nt:.2f} nT at {rep.field_magnitude_nt:g} nT)"
+        )
+        if self.output_dir is None:
+            return
+        report = rep.to_dict()
+        report["source"] = self.source
+        report["suspend_start_ns"] = fit.start_ns
+        report["suspend_end_ns"] = fit.end_ns
+        try:
+            written = ck.write_products(
+                self.output_dir,
+                f"{fit.suspend_id}{suffix}",
+                cor.stamp_ns,
+                cor.attitude,
+                cor.sigma,
+                report,
+                gap_threshold=self.gap_threshold,
+            )
+        except GncReplayError as exc:
+            self.get_logger().error(f"reacquisition: products of {fit.suspend_id}: {exc}")
+            return
+        self.written.append(written)
+
+    def flush(self) -> None:
+        """Finish everything (end of a replay): pending, unended and, if asked, joint fits."""
+        if self._flushed:
+            return
+        self._flushed = True
+        try:
+            for product in self.pipeline.flush():
+                self._emit(product)
+            if self.joint:
+                for product in self.pipeline.joint_products():
+                    self._emit(product, suffix="_joint")
+        except GncReplayError as exc:
+            self.get_logger().error(f"reacquisition: flush failed: {exc}")
+
+    def destroy_node(self) -> None:
+        """Flush (nothing is lost if the graph stops mid-suspend), then destroy."""
+        self.flush()
+        super().destroy_node()
+
+
+def main(args: Sequence[str] | None = None) -> None:
+    """Run the node alone (``python -m gnc_replay.nodes.reacquisition``)."""
+    from gnc_replay.rosenv import configure
+
+    configure()
+    rclpy.init(args=list(args) if args is not None else None)
+    node = ReacquisitionNode()
+    executor = rclpy.executors.SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        executor.spin()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        node.flush()
+        executor.remove_node(node)
+        node.destroy_node()
+        if rclpy.ok():  # type: ignore[attr-defined]
+            rclpy.shutdown()
+
+
+if __name__ == "__main__":
+    main()
