@@ -11,7 +11,8 @@ dashboard:
     history_points: 50000        # points kept per plotted series (5 h at 1 s = 18,000)
     truth_history_limit: 400000  # truth samples kept (5 h at 8 Hz = 144,000)
     corrected_points_per_chunk: 400
-    truth_tolerance_s: 1.0       # largest truth gap interpolated over (s)
+    truth_period_s: 1.0          # sim s between truth samples kept (truth comes at 8 Hz; slerp between)
+    truth_tolerance_s: 1.0       # largest truth gap interpolated over is 2x this (s)
     truth_wait_s: 2.0            # wall s an estimate waits for truth at its stamp
     # Thresholds (limit lines and alarm colours):
     knowledge_limit_rad: 0.0005  # 0.5 mrad attitude knowledge limit (Burk 2017, section II)

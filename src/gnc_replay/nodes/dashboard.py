@@ -726,7 +726,7 @@ class DashboardNode(Node):
     Parameters (defaults in ``config/dashboard.yaml``): ``host``, ``port`` (0 = a free
     port, logged), ``player_node``, ``playback_state_topic``, ``update_period_s``,
     ``plot_period_s``, ``history_points``, ``truth_history_limit``,
-    ``corrected_points_per_chunk``, ``truth_tolerance_s``, ``truth_wait_s``,
+    ``corrected_points_per_chunk``, ``truth_period_s``, ``truth_tolerance_s``, ``truth_wait_s``,
     ``knowledge_limit_rad``, ``warn_fraction``, ``time_since_fix_limit_s``,
     ``fit_residual_limit_rad``, ``dv_sigma_limit_m_s``, ``field_magnitude_nT``,
     ``service_timeout_s``, ``queue_depth``.
@@ -742,6 +742,7 @@ class DashboardNode(Node):
         ("history_points", "points kept per plotted series and timeline", 10, 10_000_000),
         ("truth_history_limit", "truth samples kept to compare corrected history", 10, 1e8),
         ("corrected_points_per_chunk", "plotted points per corrected chunk", 2, 1_000_000),
+        ("truth_period_s", "s (sim time) between truth samples kept; 0 = all", 0.0, 3600.0),
         ("truth_tolerance_s", "s, largest gap to interpolate truth over", 0.0, 3600.0),
         ("truth_wait_s", "s (wall) an estimate waits for truth at its stamp", 0.0, 60.0),
         ("knowledge_limit_rad", "rad, attitude knowledge limit (limit line, alarm)", 0.0, 1.0),
@@ -767,17 +768,23 @@ class DashboardNode(Node):
             history=HistoryPolicy.KEEP_LAST,
             reliability=ReliabilityPolicy.RELIABLE,
         )
+        # High-rate streams: best effort, so a slow dashboard never holds a publisher back.
+        stream = QoSProfile(
+            depth=int(cfg["queue_depth"]),
+            history=HistoryPolicy.KEEP_LAST,
+            reliability=ReliabilityPolicy.BEST_EFFORT,
+        )
         m = self.model
         self._subscribe(
-            AttitudeEstimate, "/attitude/estimate", qos, conv.dashboard_estimate, m.add_estimate
+            AttitudeEstimate, "/attitude/estimate", stream, conv.dashboard_estimate, m.add_estimate
         )
-        self._subscribe(
-            QuaternionStamped, "/truth/attitude", qos, conv.dashboard_truth, m.add_truth
-        )
+        self._subscribe_truth(float(cfg["truth_period_s"]), stream)
         self._subscribe(
             CorrectedAttitude, "/attitude/corrected", qos, conv.dashboard_corrected, m.add_corrected
         )
-        self._subscribe(SruFix, "/sru/attitude", qos, conv.dashboard_sru, lambda v: m.add("sru", v))
+        self._subscribe(
+            SruFix, "/sru/attitude", stream, conv.dashboard_sru, lambda v: m.add("sru", v)
+        )
         self._subscribe(
             AacsMode, "/aacs/mode", qos, conv.dashboard_mode, lambda v: m.add("mode", v)
         )
@@ -844,6 +851,31 @@ class DashboardNode(Node):
                 logger.warning(f"dashboard: {exc}", throttle_duration_sec=5.0)
 
         self.create_subscription(msg_type, topic, callback, qos)
+
+    def _subscribe_truth(self, period_s: float, qos: QoSProfile) -> None:
+        """Raw /truth/attitude, thinned to one sample per ``period_s`` of sim time.
+
+        Truth comes at every IRU sample (8 Hz); the stamp is read from the first bytes
+        of the CDR buffer and the rest is decoded only for the samples kept.
+        """
+        period_ns = int(period_s * NS)
+        last: list[int] = []
+        logger = self.get_logger()
+        add = self.model.add_truth
+
+        def callback(data: bytes) -> None:
+            t = conv.dashboard_stamp_raw(data)
+            if t is not None and last and 0 <= t - last[0] < period_ns:
+                return
+            try:
+                item = conv.dashboard_truth_raw(data)
+            except SampleRejected as exc:
+                logger.warning(f"dashboard: {exc}", throttle_duration_sec=5.0)
+                return
+            last[:] = [item[0]]
+            add(item)
+
+        self.create_subscription(QuaternionStamped, "/truth/attitude", callback, qos, raw=True)
 
     def _start_server(self, host: str, port: int) -> _Server:
         import socket
