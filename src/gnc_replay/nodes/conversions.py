@@ -718,3 +718,34 @@ def reacq_corrected_from_msgs(msgs: list[Any]) -> tuple[tm.IntArray, Array, Arra
         q.append(qi)
         s.append(si)
     return np.concatenate(t), np.concatenate(q), np.concatenate(s)
+
+
+def dashboard_stamp_raw(data: bytes) -> int | None:
+    """Header stamp (UTC POSIX ns) of a serialized (CDR) message that starts with a Header.
+
+    Reads only the first 12 bytes, so a subscriber can drop a message before paying for
+    its deserialization. None for a big-endian or truncated buffer.
+    """
+    if len(data) < 12 or data[1] != 0x01:  # encapsulation: CDR little endian
+        return None
+    sec = int.from_bytes(data[4:8], "little", signed=True)
+    nanosec = int.from_bytes(data[8:12], "little")
+    return sec * tm.NS_PER_S + nanosec
+
+
+def dashboard_truth_raw(data: bytes) -> tuple[int, tuple[float, float, float, float]]:
+    """Serialized geometry_msgs/QuaternionStamped (CDR) → (stamp_ns, q (x, y, z, w)).
+
+    Raises:
+        SampleRejected: when the buffer is not little-endian CDR or is too short.
+    """
+    stamp = dashboard_stamp_raw(data)
+    if stamp is None or len(data) < 16:
+        raise SampleRejected("not a little-endian CDR QuaternionStamped", "/truth/attitude")
+    length = int.from_bytes(data[12:16], "little")
+    offset = 16 + length
+    offset = 4 + -(-(offset - 4) // 8) * 8  # doubles are 8-aligned after the 4-byte header
+    if len(data) < offset + 32:
+        raise SampleRejected("truncated QuaternionStamped", "/truth/attitude")
+    x, y, z, w = np.frombuffer(data, dtype="<f8", count=4, offset=offset).tolist()
+    return stamp, (x, y, z, w)
