@@ -1,0 +1,562 @@
+"""Scenario files: a timeline of motion segments, SID-suspend windows and ΔV events.
+
+A scenario YAML (``config/scenarios/*.yaml``, format in ``docs/simulator.md``) is parsed
+into a :class:`Scenario`: basic :class:`Segment` s (hold, slew, spin, burn, firing) that
+each carry their AACS control mode, phase and event id, plus :class:`Suspend` windows.
+Maneuver macros (``rcs_maneuver``, ``me_maneuver``, ``wheel_bias``) expand into the phase
+sequences of Roth et al. 2008 Fig. 1 and 5 and Goodson et al. (see :func:`expand`).
+
+Times are seconds from the scenario epoch; every duration is rounded up to a whole number
+of IRU sample intervals so that segment boundaries fall on samples.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import math
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from gnc_replay.core import frames
+from gnc_replay.core.telemetry import ControlMode, Phase
+from gnc_replay.errors import ConfigError
+from gnc_replay.sim import params
+
+Array = frames.Array
+
+_CONTROL = {"rwa": ControlMode.RWA, "rcs": ControlMode.RCS, "main_engine": ControlMode.MAIN_ENGINE}
+BASIC_KINDS = ("hold", "slew", "spin", "burn", "firing")
+MACRO_KINDS = ("rcs_maneuver", "me_maneuver", "wheel_bias")
+
+
+@dataclass(frozen=True)
+class Segment:
+    """One piece of the timeline.
+
+    Attributes:
+        kind: "hold", "slew" (fixed-axis trapezoidal turn), "spin" (constant rate with
+            ramps), "burn" (engine "rcs" or "main_engine") or "firing" (RCS pulses that
+            impart ``dv_m_s`` with zero net torque: deadband tightening, wheel bias, ...).
+        duration_s: s, whole IRU samples.
+        control: AACS control mode.
+        phase: event phase.
+        event_id: event id ("" when none).
+        event_kind: "rcs_maneuver", "me_maneuver", "wheel_bias" or "" (DeltaVEvent kind).
+        axis: unit body axis of a slew/spin.
+        angle_rad: slew angle (≥ 0; sign in the axis).
+        rate_rad_s: peak rate of a slew or rate of a spin (≥ 0).
+        accel_rad_s2: ramp acceleration (> 0 for slews and spins).
+        engine: burn engine.
+        dv_m_s: commanded ΔV of a burn or target ΔV of a firing, m/s.
+    """
+
+    kind: str
+    duration_s: float
+    control: ControlMode = ControlMode.RWA
+    phase: Phase = Phase.NONE
+    event_id: str = ""
+    event_kind: str = ""
+    axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    angle_rad: float = 0.0
+    rate_rad_s: float = 0.0
+    accel_rad_s2: float = 0.0
+    engine: str = ""
+    dv_m_s: float = 0.0
+
+    def motion_time(self) -> tuple[float, float, float]:
+        """``(t_ramp, peak_rate, t_motion)`` of the trapezoidal profile (s, rad/s, s)."""
+        if self.kind == "slew":
+            a, r, ang = self.accel_rad_s2, self.rate_rad_s, self.angle_rad
+            if ang <= 0.0:
+                return 0.0, 0.0, 0.0
+            if ang < r * r / a:
+                rp = math.sqrt(ang * a)
+                return rp / a, rp, 2.0 * rp / a
+            return r / a, r, ang / r + r / a
+        if self.kind == "spin":
+            t_r = self.rate_rad_s / self.accel_rad_s2
+            return t_r, self.rate_rad_s, self.duration_s
+        return 0.0, 0.0, 0.0
+
+    def angle(self, t: Array) -> Array:
+        """Commanded angle (rad) about :attr:`axis` at times ``t`` (s from segment start)."""
+        t_r, rp, t_m = self.motion_time()
+        if rp == 0.0:
+            return np.zeros_like(t)
+        a = rp / t_r
+        tc = np.clip(t, 0.0, t_m)
+        total = rp * (t_m - t_r)
+        up = 0.5 * a * tc**2
+        coast = 0.5 * a * t_r**2 + rp * (tc - t_r)
+        down = total - 0.5 * a * (t_m - tc) ** 2
+        out: Array = np.where(tc < t_r, up, np.where(tc <= t_m - t_r, coast, down))
+        return out
+
+    def rate(self, t: Array) -> Array:
+        """Commanded rate (rad/s) about :attr:`axis` at times ``t`` (s from segment start)."""
+        t_r, rp, t_m = self.motion_time()
+        if rp == 0.0:
+            return np.zeros_like(t)
+        a = rp / t_r
+        out: Array = np.clip(np.minimum(a * t, a * (t_m - t)), 0.0, rp)
+        return np.where((t < 0.0) | (t > t_m), 0.0, out)
+
+
+@dataclass(frozen=True)
+class Suspend:
+    """A SID-suspend window.
+
+    Attributes:
+        suspend_id: e.g. "rev273".
+        start_s: first suspended SRU status, s from epoch (a whole SRU period).
+        duration_s: to the reacquisition fix, s (a whole SRU period).
+    """
+
+    suspend_id: str
+    start_s: float
+    duration_s: float
+
+    @property
+    def end_s(self) -> float:
+        """Time of the reacquisition fix, s from epoch."""
+        return self.start_s + self.duration_s
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A parsed scenario.
+
+    Attributes:
+        name: file stem / bag name.
+        title: one-line description.
+        epoch_ns: UTC POSIX ns of t = 0.
+        seed: default random seed.
+        q0: (4,) initial attitude, J2000 → body.
+        segments: the expanded timeline.
+        suspends: SID-suspend windows.
+        config: sensor configuration after the scenario's overrides.
+        propulsion: propulsion configuration after the scenario's overrides.
+        truth: true propulsion values (thrust, mass, accelerometer errors, ...).
+        text: the scenario file's text (stored in the bag).
+        storage: default storage for make-bags.
+        group: Burk's group letter ("" when none).
+        table1_mrad: Burk Table 1 reacquisition correction (mrad, body), when given.
+    """
+
+    name: str
+    title: str
+    epoch_ns: int
+    seed: int
+    q0: Array
+    segments: tuple[Segment, ...]
+    suspends: tuple[Suspend, ...]
+    config: dict[str, Any]
+    propulsion: dict[str, Any]
+    truth: dict[str, Any]
+    text: str
+    storage: str = "mcap"
+    group: str = ""
+    table1_mrad: tuple[float, float, float] | None = None
+
+    @property
+    def dt(self) -> float:
+        """IRU sample interval, s."""
+        return 1.0 / float(self.config["timing"]["iru_rate_hz"])
+
+    @property
+    def duration_s(self) -> float:
+        """Total scenario length, s."""
+        return float(sum(s.duration_s for s in self.segments))
+
+    @property
+    def n_samples(self) -> int:
+        """IRU sample count (the truth has one more state, at t = 0)."""
+        return round(self.duration_s / self.dt)
+
+    def with_seed(self, seed: int) -> Scenario:
+        """The same scenario with another seed."""
+        return replace(self, seed=int(seed))
+
+
+# --- attitude helpers ------------------------------------------------------------------
+
+
+def earth_point_attitude(ra_deg: float, dec_deg: float, roll_deg: float) -> Array:
+    """Attitude with body −Z (the HGA) toward (RA, Dec) and a roll about it.
+
+    Roll 0 puts body +X along ``ẑ_J2000 × (−Z_body)`` (in the equator plane); positive roll
+    is a right-handed rotation of the body about +Z.
+    """
+    target = frames.unit_from_ra_dec(ra_deg, dec_deg)
+    z_b = -target
+    x_b = np.cross(np.array([0.0, 0.0, 1.0]), z_b)
+    x_b /= np.linalg.norm(x_b)
+    y_b = np.cross(z_b, x_b)
+    r = np.vstack((x_b, y_b, z_b))
+    q = frames.from_matrix(r)
+    # Positive roll: body turned +roll about its own +Z: q(-phi) ⊗ q (frames.step).
+    return frames.step(q, np.array([0.0, 0.0, math.radians(roll_deg)]))
+
+
+def _attitude(spec: Any, where: str) -> Array:
+    if not isinstance(spec, dict):
+        raise ConfigError(f"{where}: initial_attitude must be a mapping")
+    if "quaternion" in spec:
+        q = np.asarray(spec["quaternion"], dtype=float)
+        if q.shape != (4,) or abs(np.linalg.norm(q) - 1.0) > 1e-6:
+            raise ConfigError(f"{where}: initial_attitude.quaternion must be a unit (x,y,z,w)")
+        return frames.normalize(q)
+    try:
+        return earth_point_attitude(
+            float(spec["earth_ra_deg"]), float(spec["earth_dec_deg"]), float(spec["roll_deg"])
+        )
+    except KeyError as exc:
+        raise ConfigError(
+            f"{where}: initial_attitude needs quaternion or earth_ra_deg/earth_dec_deg/roll_deg"
+        ) from exc
+
+
+# --- parsing ---------------------------------------------------------------------------
+
+
+def _round_up(x: float, step: float) -> float:
+    return math.ceil(x / step - 1e-9) * step
+
+
+def _axis(value: Any, where: str) -> tuple[float, float, float]:
+    a = np.asarray(value, dtype=float)
+    if a.shape != (3,) or not np.all(np.isfinite(a)) or np.linalg.norm(a) == 0.0:
+        raise ConfigError(f"{where}: axis must be 3 finite numbers, not all zero")
+    a = a / np.linalg.norm(a)
+    return (float(a[0]), float(a[1]), float(a[2]))
+
+
+def _control(value: Any, where: str) -> ControlMode:
+    try:
+        return _CONTROL[str(value)]
+    except KeyError as exc:
+        raise ConfigError(f"{where}: control must be one of {sorted(_CONTROL)}") from exc
+
+
+def _phase(value: Any, where: str) -> Phase:
+    try:
+        return Phase[str(value).upper()]
+    except KeyError as exc:
+        raise ConfigError(f"{where}: unknown phase {value!r}") from exc
+
+
+def _basic(raw: dict[str, Any], cfg: dict[str, Any], dt_s: float, where: str) -> Segment:
+    kind = raw.get("kind")
+    dyn = cfg["dynamics"]
+    control = _control(raw.get("control", "rwa"), where)
+    common: dict[str, Any] = {
+        "control": control,
+        "phase": _phase(raw.get("phase", "none"), where),
+        "event_id": str(raw.get("event_id", "")),
+        "event_kind": str(raw.get("event_kind", "")),
+    }
+    default_accel = (
+        dyn["rcs_turn_accel_rad_s2"] if control == ControlMode.RCS else dyn["rwa_turn_accel_rad_s2"]
+    )
+    if kind == "hold":
+        return Segment("hold", _round_up(float(raw["duration_s"]), dt_s), **common)
+    if kind == "slew":
+        angle = float(raw["angle_rad"]) if "angle_rad" in raw else math.radians(raw["angle_deg"])
+        axis = np.asarray(_axis(raw["axis"], where))
+        if angle < 0.0:
+            axis, angle = -axis, -angle
+        seg = Segment(
+            "slew",
+            0.0,
+            axis=(float(axis[0]), float(axis[1]), float(axis[2])),
+            angle_rad=angle,
+            rate_rad_s=float(raw.get("rate_rad_s", dyn["rwa_turn_rate_rad_s"])),
+            accel_rad_s2=float(raw.get("accel_rad_s2", default_accel)),
+            **common,
+        )
+        if seg.rate_rad_s <= 0.0 or seg.accel_rad_s2 <= 0.0:
+            raise ConfigError(f"{where}: slew rate and acceleration must be positive")
+        hold_after = float(raw.get("hold_after_s", 0.0))
+        return replace(seg, duration_s=_round_up(seg.motion_time()[2] + hold_after, dt_s))
+    if kind == "spin":
+        seg = Segment(
+            "spin",
+            _round_up(float(raw["duration_s"]), dt_s),
+            axis=_axis(raw["axis"], where),
+            rate_rad_s=float(raw["rate_rad_s"]),
+            accel_rad_s2=float(raw.get("accel_rad_s2", default_accel)),
+            **common,
+        )
+        if seg.rate_rad_s <= 0.0 or seg.accel_rad_s2 <= 0.0:
+            raise ConfigError(f"{where}: spin rate and acceleration must be positive")
+        if 2.0 * seg.rate_rad_s / seg.accel_rad_s2 > seg.duration_s:
+            raise ConfigError(f"{where}: spin too short for its ramps")
+        return seg
+    if kind == "burn":
+        engine = str(raw.get("engine", ""))
+        if engine not in ("rcs", "main_engine"):
+            raise ConfigError(f"{where}: burn engine must be 'rcs' or 'main_engine'")
+        # The duration is set by the simulation (burn termination); this is a bound.
+        return Segment(
+            "burn",
+            _round_up(float(raw.get("max_duration_s", 600.0)), dt_s),
+            engine=engine,
+            dv_m_s=float(raw["dv_m_s"]),
+            **common,
+        )
+    if kind == "firing":
+        return Segment(
+            "firing",
+            _round_up(float(raw["duration_s"]), dt_s),
+            dv_m_s=float(raw["dv_m_s"]),
+            **common,
+        )
+    raise ConfigError(f"{where}: unknown segment kind {kind!r}")
+
+
+def expand(raw: dict[str, Any], cfg: dict[str, Any], prop: dict[str, Any], rng_dv: float) -> list[
+    dict[str, Any]
+]:
+    """Expand a maneuver macro into basic segment mappings.
+
+    ``rcs_maneuver`` (Roth et al. 2008 §III-B, Fig. 5): roll and yaw wind turns in RWA;
+    deadbands loosened and RCS control 15 s before the burn; the burn on the four
+    Z-facing thrusters, ended by the virtual accelerometer; two minutes of deadband
+    cycling, then tightening to 2 mrad — together the ~4.5 mm/s post-burn ΔV (drawn from
+    N(4.5, 0.55) mm/s, ``rng_dv`` is the standard normal draw); back to RWA; unwinds.
+
+    ``me_maneuver`` (Roth §III-A, Fig. 1; Goodson et al.): roll wind (RWA); RCS and wheel
+    spin-down on Earth-point; deadband tightening 20 → 2 mrad (~3 mm/s, Goodson TCM-9);
+    yaw wind (RCS); the 0.9° offset (pointing-bias-fix) turn, its peak rate chosen so that
+    wind and unwind impart 7.6 mm/s together (Goodson TCM-10); main-engine burn; offset
+    and yaw unwinds (RCS); post-maneuver firings (< 2 mm/s, Goodson Table VII); 15 min of
+    settling on Earth-point, wheel spin-up (bias) and back to RWA; roll unwind (RWA).
+
+    ``wheel_bias`` (Roth §III-C): RCS on Earth-point, firings that bias the wheels.
+    """
+    kind = raw["kind"]
+    ev = str(raw["event_id"])
+    settle = float(raw.get("settle_s", 300.0))
+    dyn = cfg["dynamics"]
+    phases = prop["maneuver_phases"]
+    z, y = [0.0, 0.0, 1.0], [0.0, 1.0, 0.0]
+
+    def seg(**kw: Any) -> dict[str, Any]:
+        out = {"event_id": ev, "event_kind": kind}
+        out.update(kw)
+        return out
+
+    if kind == "wheel_bias":
+        return [
+            seg(kind="hold", duration_s=30.0, control="rcs", phase="wheel_bias"),
+            seg(
+                kind="firing",
+                duration_s=float(raw.get("duration_s", 600.0)),
+                dv_m_s=float(raw["dv_m_s"]),
+                control="rcs",
+                phase="wheel_bias",
+            ),
+            seg(kind="hold", duration_s=30.0, control="rcs", phase="wheel_bias"),
+        ]
+    roll, yaw = float(raw["roll_deg"]), float(raw["yaw_deg"])
+    rate = float(raw.get("turn_rate_rad_s", dyn["rwa_turn_rate_rad_s"]))
+    if kind == "rcs_maneuver":
+        post = max(
+            0.0,
+            phases_post(prop) + rng_dv * prop["telemetry_accuracy"]["rcs_post_burn_dv_sigma_mm_s"],
+        )
+        delay = float(phases["rcs_tightening_delay_s"])
+        return [
+            seg(kind="slew", axis=z, angle_deg=roll, rate_rad_s=rate, phase="roll_turn"),
+            seg(kind="hold", duration_s=settle, phase="roll_turn"),
+            seg(kind="slew", axis=y, angle_deg=yaw, rate_rad_s=rate, phase="yaw_turn"),
+            seg(kind="hold", duration_s=settle, phase="yaw_turn"),
+            seg(kind="hold", duration_s=15.0, control="rcs", phase="burn"),
+            seg(kind="burn", engine="rcs", dv_m_s=float(raw["dv_m_s"]), control="rcs",
+                phase="burn"),
+            seg(kind="firing", duration_s=delay, dv_m_s=0.4 * post * 1e-3, control="rcs",
+                phase="post_burn"),
+            seg(kind="firing", duration_s=60.0, dv_m_s=0.6 * post * 1e-3, control="rcs",
+                phase="deadband_tightening"),
+            seg(kind="hold", duration_s=60.0, phase="yaw_unwind"),
+            seg(kind="slew", axis=y, angle_deg=-yaw, rate_rad_s=rate, phase="yaw_unwind"),
+            seg(kind="hold", duration_s=settle, phase="roll_unwind"),
+            seg(kind="slew", axis=z, angle_deg=-roll, rate_rad_s=rate, phase="roll_unwind"),
+            seg(kind="hold", duration_s=settle, phase="roll_unwind"),
+        ]
+    if kind == "me_maneuver":
+        me = prop["main_engine"]
+        off_axis = list(map(float, me["offset_turn_axis_body"]))
+        off_deg = float(me["misalignment_deg"])
+        off_rate = offset_turn_rate(cfg, prop)
+        return [
+            seg(kind="slew", axis=z, angle_deg=roll, rate_rad_s=rate, phase="roll_turn"),
+            seg(kind="hold", duration_s=settle, phase="roll_turn"),
+            seg(kind="firing", duration_s=300.0, dv_m_s=float(raw.get("spin_down_dv_mm_s", 1.0))
+                * 1e-3, control="rcs", phase="wheel_spin_down"),
+            seg(kind="firing", duration_s=120.0,
+                dv_m_s=float(phases["me_deadband_tightening_dv_mm_s"]) * 1e-3, control="rcs",
+                phase="deadband_tightening"),
+            seg(kind="slew", axis=y, angle_deg=yaw, rate_rad_s=rate, control="rcs",
+                phase="yaw_turn"),
+            seg(kind="hold", duration_s=settle, control="rcs", phase="yaw_turn"),
+            seg(kind="slew", axis=off_axis, angle_deg=off_deg, rate_rad_s=off_rate,
+                control="rcs", phase="offset_turn"),
+            seg(kind="hold", duration_s=60.0, control="rcs", phase="offset_turn"),
+            seg(kind="burn", engine="main_engine", dv_m_s=float(raw["dv_m_s"]),
+                control="main_engine", phase="burn"),
+            seg(kind="hold", duration_s=60.0, control="rcs", phase="offset_unwind"),
+            seg(kind="slew", axis=off_axis, angle_deg=-off_deg, rate_rad_s=off_rate,
+                control="rcs", phase="offset_unwind"),
+            seg(kind="hold", duration_s=60.0, control="rcs", phase="yaw_unwind"),
+            seg(kind="slew", axis=y, angle_deg=-yaw, rate_rad_s=rate, control="rcs",
+                phase="yaw_unwind"),
+            seg(kind="firing", duration_s=120.0,
+                dv_m_s=float(raw.get("post_maneuver_dv_mm_s", 0.8)) * 1e-3, control="rcs",
+                phase="post_burn"),
+            seg(kind="hold", duration_s=900.0, control="rcs", phase="post_burn"),
+            seg(kind="firing", duration_s=300.0, dv_m_s=float(raw.get("spin_up_dv_mm_s", 1.0))
+                * 1e-3, control="rcs", phase="wheel_bias"),
+            seg(kind="slew", axis=z, angle_deg=-roll, rate_rad_s=rate, phase="roll_unwind"),
+            seg(kind="hold", duration_s=settle, phase="roll_unwind"),
+        ]
+    raise ConfigError(f"unknown maneuver kind {kind!r}")
+
+
+def phases_post(prop: dict[str, Any]) -> float:
+    """Mean RCS post-burn ΔV, mm/s (Roth §III-B)."""
+    return float(prop["telemetry_accuracy"]["rcs_post_burn_dv_mm_s"])
+
+
+def offset_turn_rate(cfg: dict[str, Any], prop: dict[str, Any]) -> float:
+    """Peak rate (rad/s) of the offset turn so that wind + unwind impart Goodson's 7.6 mm/s.
+
+    Each turn starts and stops with Z-facing thruster torque about the offset axis; the
+    ΔV of one start (or stop) is ``I·ω / (arm·m)``; four of them make the 7.6 mm/s.
+    """
+    me = prop["main_engine"]
+    axis = np.asarray(me["offset_turn_axis_body"], dtype=float)
+    axis /= np.linalg.norm(axis)
+    inertia = float(axis @ np.diag(cfg["dynamics"]["inertia_kg_m2"]) @ axis)
+    arm = lever_arm(prop, axis)
+    mass = float(prop["spacecraft"]["mass_kg"])
+    dv = float(prop["maneuver_phases"]["me_offset_turn_dv_mm_s"]) * 1e-3
+    return dv * arm * mass / (4.0 * inertia)
+
+
+def lever_arm(prop: dict[str, Any], axis: Array) -> float:
+    """Torque per newton of the uncoupled (Z-facing) thrusters about ``axis`` (m), the
+    mean over those that push the right way."""
+    arms = []
+    for th in prop["rcs"]["thrusters"]:
+        if th["coupled"]:
+            continue
+        tau = np.cross(np.asarray(th["position_m"], float), np.asarray(th["direction"], float))
+        arms.append(abs(float(tau @ axis)))
+    return float(np.mean(arms))
+
+
+def parse_epoch(value: Any, where: str) -> int:
+    """ISO-8601 UTC string → POSIX ns."""
+    try:
+        text = str(value).replace("Z", "+00:00")
+        stamp = dt.datetime.fromisoformat(text)
+    except ValueError as exc:
+        raise ConfigError(f"{where}: epoch_utc {value!r} is not ISO-8601") from exc
+    if stamp.tzinfo is None:
+        stamp = stamp.replace(tzinfo=dt.UTC)
+    return int(round(stamp.timestamp())) * 1_000_000_000
+
+
+@dataclass(frozen=True)
+class _Raw:
+    data: dict[str, Any] = field(default_factory=dict)
+
+
+def load(path: Path | str) -> Scenario:
+    """Parse a scenario file.
+
+    Raises:
+        ConfigError: on any missing or invalid value (the message names the file and key).
+    """
+    path = Path(path)
+    try:
+        text = path.read_text()
+        data = yaml.safe_load(text)
+    except (OSError, yaml.YAMLError) as exc:
+        raise ConfigError(f"cannot read scenario {path}: {exc}") from exc
+    if not isinstance(data, dict):
+        raise ConfigError(f"scenario {path} is not a YAML mapping")
+    return parse(data, text, name=path.stem, where=str(path))
+
+
+def parse(data: dict[str, Any], text: str, name: str, where: str) -> Scenario:
+    """Build a :class:`Scenario` from its mapping (see :func:`load`)."""
+    cfg = params.merge(
+        params.sensors_config(),
+        {k: data[k] for k in ("timing", "iru", "sru", "onboard", "dynamics") if k in data},
+        where,
+    )
+    prop = params.propulsion_config()
+    for section, values in (data.get("propulsion") or {}).items():
+        if section not in prop:
+            raise ConfigError(f"{where}: unknown propulsion section {section!r}")
+        prop[section].update(values)
+    dt_s = 1.0 / float(cfg["timing"]["iru_rate_hz"])
+    sru_period = 1.0 / float(cfg["timing"]["sru_rate_hz"])
+    if abs(sru_period / dt_s - round(sru_period / dt_s)) > 1e-9:
+        raise ConfigError(f"{where}: the SRU period must be a whole number of IRU samples")
+    seed = int(data.get("seed", 0))
+    rng = np.random.default_rng([seed, 7])
+    segs: list[Segment] = []
+    raw_segments = data.get("segments")
+    if not isinstance(raw_segments, list) or not raw_segments:
+        raise ConfigError(f"{where}: segments must be a non-empty list")
+    for i, raw in enumerate(raw_segments):
+        w = f"{where}: segments[{i}]"
+        if not isinstance(raw, dict) or "kind" not in raw:
+            raise ConfigError(f"{w}: each segment is a mapping with a kind")
+        try:
+            if raw["kind"] in MACRO_KINDS:
+                for sub in expand(raw, cfg, prop, float(rng.standard_normal())):
+                    segs.append(_basic(sub, cfg, dt_s, w))
+            else:
+                segs.append(_basic(raw, cfg, dt_s, w))
+        except KeyError as exc:
+            raise ConfigError(f"{w}: missing key {exc}") from exc
+        except (TypeError, ValueError) as exc:
+            raise ConfigError(f"{w}: {exc}") from exc
+    suspends: list[Suspend] = []
+    for i, raw in enumerate(data.get("suspends") or []):
+        try:
+            start = _round_up(float(raw["start_s"]), sru_period)
+            dur = _round_up(float(raw["duration_s"]), sru_period)
+            suspends.append(Suspend(str(raw.get("id", f"suspend-{i + 1}")), start, dur))
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ConfigError(f"{where}: suspends[{i}] needs start_s and duration_s") from exc
+    total = sum(s.duration_s for s in segs)
+    for s in suspends:
+        if s.start_s < sru_period or s.end_s >= total - sru_period:
+            raise ConfigError(f"{where}: suspend {s.suspend_id} must lie inside the timeline")
+    table1 = data.get("burk_table1_mrad")
+    truth = dict(data.get("truth") or {})
+    return Scenario(
+        name=str(data.get("name", name)),
+        title=str(data.get("title", name)),
+        epoch_ns=parse_epoch(data.get("epoch_utc", "2017-05-01T00:00:00Z"), where),
+        seed=seed,
+        q0=_attitude(data.get("initial_attitude", {"quaternion": [0, 0, 0, 1]}), where),
+        segments=tuple(segs),
+        suspends=tuple(suspends),
+        config=cfg,
+        propulsion=prop,
+        truth=truth,
+        text=text,
+        storage=str(data.get("storage", "mcap")),
+        group=str(data.get("group", "")),
+        table1_mrad=tuple(float(v) for v in table1) if table1 else None,  # type: ignore[arg-type]
+    )
