@@ -749,3 +749,84 @@ def dashboard_truth_raw(data: bytes) -> tuple[int, tuple[float, float, float, fl
         raise SampleRejected("truncated QuaternionStamped", "/truth/attitude")
     x, y, z, w = np.frombuffer(data, dtype="<f8", count=4, offset=offset).tolist()
     return stamp, (x, y, z, w)
+
+
+# --- delta_v ---
+
+
+def dv_event_to_msg(e: Any, seq: int, frame_id: str = "icrf") -> Any:
+    """:class:`gnc_replay.core.dv.DvEvent` → gnc_msgs/DeltaVEvent (stamp: event end)."""
+    from gnc_msgs.msg import DeltaVComponent, DeltaVEvent
+
+    msg = DeltaVEvent()
+    msg.header.stamp = ns_to_time(e.end_ns)
+    msg.header.frame_id = frame_id
+    msg.seq = int(seq)
+    msg.event_id = str(e.event_id)
+    msg.kind = int(e.kind)
+    msg.start = ns_to_time(e.start_ns)
+    msg.end = ns_to_time(e.end_ns)
+    msg.dv_icrf = array_to_vector3(e.dv_icrf)
+    msg.magnitude = float(e.magnitude)
+    ra, dec = e.ra_dec_deg
+    msg.ra_deg = float(ra)
+    msg.dec_deg = float(dec)
+    msg.covariance_icrf = np.ascontiguousarray(e.covariance_icrf, dtype=np.float64).reshape(9)
+    comps = []
+    for c in e.components:
+        m = DeltaVComponent()
+        m.name = str(c.name)
+        m.source = int(c.source)
+        m.start = ns_to_time(c.start_ns)
+        m.end = ns_to_time(c.end_ns)
+        m.dv_icrf = array_to_vector3(c.dv_icrf)
+        m.magnitude = float(c.magnitude)
+        comps.append(m)
+    msg.components = comps
+    msg.source = str(e.source)
+    msg.flagged = bool(e.flagged)
+    msg.flag_reason = str(e.flag_reason)
+    return msg
+
+
+def dv_event_from_msg(msg: Any) -> dict[str, Any]:
+    """gnc_msgs/DeltaVEvent → plain dict (SI, ICRF; ``covariance`` as (3, 3))."""
+    return {
+        "event_id": str(msg.event_id),
+        "kind": int(msg.kind),
+        "seq": int(msg.seq),
+        "start_ns": time_to_ns(msg.start),
+        "end_ns": time_to_ns(msg.end),
+        "dv_icrf": vector3_to_array(msg.dv_icrf),
+        "magnitude": float(msg.magnitude),
+        "ra_deg": float(msg.ra_deg),
+        "dec_deg": float(msg.dec_deg),
+        "covariance": _float_array(msg.covariance_icrf).reshape(3, 3),
+        "components": [
+            (str(c.name), int(c.source), vector3_to_array(c.dv_icrf)) for c in msg.components
+        ],
+        "source": str(msg.source),
+        "flagged": bool(msg.flagged),
+        "flag_reason": str(msg.flag_reason),
+    }
+
+
+def dv_increment_to_msg(stamp_ns: int, dv_icrf: Any, frame_id: str = "icrf") -> Any:
+    """A control interval's ΔV (m/s, ICRF) → geometry_msgs/Vector3Stamped (stamp: end)."""
+    from geometry_msgs.msg import Vector3Stamped
+
+    msg = Vector3Stamped()
+    msg.header.stamp = ns_to_time(stamp_ns)
+    msg.header.frame_id = frame_id
+    msg.vector = array_to_vector3(dv_icrf)
+    return msg
+
+
+def truth_attitude_from_msg(msg: Any) -> tuple[int, Array]:
+    """geometry_msgs/QuaternionStamped (/truth/attitude) → (stamp ns, (4,) unit quaternion).
+
+    Raises:
+        SampleRejected: on a non-unit quaternion.
+    """
+    q = tm.check_unit_quaternion(quaternion_to_array(msg.quaternion), "/truth/attitude")
+    return time_to_ns(msg.header.stamp), q

@@ -1,0 +1,38 @@
+# Parameters of the ΔV node `delta_v` (gnc_replay.nodes.delta_v, core gnc_replay.core.dv).
+#
+# ROS 2 params-file layout: also usable as `--ros-args --params-file config/delta_v.yaml`.
+# The propulsion values, thruster geometry and error models themselves live in
+# config/cassini_propulsion.yaml (each with its source); these are the node's own knobs.
+#   [Issue7]    the project's issue 7 (this node's requirements).
+#   [Roth08]    Roth et al. 2008 (shared/seeds/001_*).
+#   ASSUMPTION  ours, with the reason.
+
+delta_v:
+  ros__parameters:
+    # [Issue7] runs on /clock from the player (bag time). Set false for wall time.
+    use_sim_time: true
+    # Attitude that rotates body ΔV into ICRF: /attitude/estimate (the ground EKF,
+    # gnc_msgs/AttitudeEstimate), /aacs/attitude (the onboard estimate, what the flight
+    # software itself used, gnc_msgs/OnboardAttitude) or /truth/attitude (simulated truth,
+    # geometry_msgs/QuaternionStamped).
+    attitude_topic: /attitude/estimate
+    # Attitude samples farther apart than this do not bracket a pulse (s). ASSUMPTION:
+    # 5 s, 40 AACS intervals; the EKF publishes at >= 1 Hz.
+    attitude_max_gap_s: 5.0
+    # After an event ends (the next /aacs/mode record), wait until the attitude reaches
+    # this far past its end (bag time, s) before computing it; at the end of a replay
+    # everything pending is computed. ASSUMPTION: 2 s covers the EKF's latency.
+    settle_s: 2.0
+    # Buffers older than this (bag time, s) before the oldest pending event are dropped.
+    # ASSUMPTION: 6 h, longer than any Cassini maneuver sequence (Roth08 Fig. 1, 5).
+    history_s: 21600.0
+    # A-priori Gates models (names in config/cassini_propulsion.yaml gates_model.models);
+    # "" = the file's defaults (goodson_ml for ME, goodson_table2_rcs for RCS maneuvers).
+    gates_main_engine: ""
+    gates_rcs: ""
+    # Propulsion config file; "" = config/cassini_propulsion.yaml.
+    propulsion_config: ""
+    # Directory for dv_events.json and small_forces.csv ("" = none). [Issue7]
+    output_dir: ""
+    # /diagnostics period, s (wall time).
+    diagnostics_period_s: 1.0
