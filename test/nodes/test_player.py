@@ -302,7 +302,8 @@ def test_several_bags_sequential_or_merged(ros: RosHarness, tmp_path: Path) -> N
     node = player(ros, [tmp_path / "one", tmp_path / "two"], rate=20.0, merge=True)
     ros.spin_until(lambda: finished(node) and len(got) == 12, what="merged")
     # equal stamps in both bags: bag order breaks the tie
-    assert [x for _, x in got] == [x for pair in zip(first, second, strict=False) for _, _, x in pair]
+    pairs = zip(first, second, strict=True)
+    assert [x for _, x in got] == [x for pair in pairs for _, _, x in pair]
 
 
 def test_state_is_latched(ros: RosHarness, tmp_path: Path) -> None:

@@ -208,6 +208,7 @@ class ReadAhead:
         self._done = False
         self._stats = {"batches": 0, "messages": 0, "starved": 0, "starved_s": 0.0, "read_s": 0.0}
         self.error: BaseException | None = None
+        self.closed = False
         self._thread = threading.Thread(
             target=self._read, args=(source,), name="player-read-ahead", daemon=True
         )
@@ -267,7 +268,10 @@ class ReadAhead:
         self._index += 1
 
     def close(self) -> None:
-        """Stop the reader thread and wait for it."""
+        """Stop the reader thread and wait for it (idempotent)."""
+        if self.closed:
+            return
+        self.closed = True
         self._stop.set()
         while self._thread.is_alive():
             with contextlib.suppress(queue.Empty):
@@ -497,7 +501,6 @@ class PlayerNode(Node):
         self._flow = Node(flow_name, namespace=self.get_namespace(), context=self.context)
         self._flow_exec = SingleThreadedExecutor(context=self.context)
         self._flow_exec.add_node(self._flow)
-        self._wake_gc = self._flow.create_guard_condition(lambda: None)
         self.ack_topic = self.resolve_topic_name(opts.ack_topic)
         self._ack_sub = self._flow.create_subscription(Ack, self.ack_topic, self._on_ack, ACK_QOS)
         self._acked: dict[str, dict[str, int]] = {}
@@ -506,6 +509,10 @@ class PlayerNode(Node):
         self._out_of: dict[str, str] = {o.output: n for n, o in self.outputs.items()}
 
         self._lock = threading.Lock()
+        self._cv = threading.Condition(self._lock)
+        self._woken = False
+        self._dirty = True  # controls changed since the playback thread last read them
+        self._floor: dict[str, int] = {}  # per topic: the slowest acker's count
         self._controls = _Controls(paused=opts.start_paused, rate=opts.rate)
         self.state = PlayState.PAUSED if opts.start_paused else PlayState.PLAYING
         self.messages_sent = 0
@@ -530,6 +537,8 @@ class PlayerNode(Node):
 
         self._publish_state()
         self._thread = threading.Thread(target=self._play_guarded, name="player", daemon=True)
+        self._ack_thread = threading.Thread(target=self._spin_acks, name="player-acks", daemon=True)
+        self._ack_thread.start()
         self._thread.start()
 
     # --- set-up -----------------------------------------------------------------------
@@ -739,21 +748,32 @@ class PlayerNode(Node):
             # A late joiner cannot have received what was sent before it: start it there.
             self._ack_base[key] = max(0, self._sent[topic] - int(msg.count))
         per[node] = int(msg.count) + self._ack_base.get(key, 0)
+        self._floor[topic] = min(per.values())
+        self._wake()
 
     def ackers_known(self) -> set[str]:
         """Names of the downstream nodes that have acknowledged something."""
         return {node for per in self._acked.values() for node in per}
 
     def _window_open(self, topic: str) -> bool:
-        per = self._acked.get(topic)
-        if not per:
-            return True
-        return self._sent[topic] - min(per.values()) < self.options.max_in_flight
+        floor = self._floor.get(topic)
+        return floor is None or self._sent[topic] - floor < self.options.max_in_flight
+
+    def _spin_acks(self) -> None:
+        """Ack thread: the hidden flow node's executor, independent of the graph's."""
+        try:
+            while self.context.ok() and not self.done.is_set():
+                self._flow_exec.spin_once(timeout_sec=0.1)
+        except Exception:  # context shut down under us
+            pass
 
     # --- services (executor thread): post requests, wake the playback thread ---------
 
     def _wake(self) -> None:
-        self._wake_gc.trigger()
+        with self._cv:
+            self._woken = True
+            self._dirty = True
+            self._cv.notify_all()
 
     def _set_paused(self, paused: bool) -> None:
         with self._lock:
@@ -814,6 +834,7 @@ class PlayerNode(Node):
             c.step_done = 0
             c.done_event.clear()
             event = c.done_event
+            self._dirty = True
         self._wake()
         event.wait(self.options.control_timeout)
         with self._lock:
@@ -904,8 +925,11 @@ class PlayerNode(Node):
             self.done.set()
 
     def _wait(self, timeout: float) -> None:
-        """Sleep in rcl_wait until an ack, a control or ``timeout`` (s)."""
-        self._flow_exec.spin_once(timeout_sec=max(0.0, timeout))
+        """Sleep until an ack, a control or ``timeout`` (s); never a busy loop."""
+        with self._cv:
+            if not self._woken and timeout > 0:
+                self._cv.wait(timeout)
+            self._woken = False
 
     def _wait_until(self, cond: Callable[[], bool], timeout: float) -> bool:
         deadline = time.monotonic() + timeout
@@ -969,6 +993,9 @@ class PlayerNode(Node):
         anchor_wall, anchor_bag = now, seg.start_ns
         with self._lock:
             paused, rate = self._controls.paused, self._controls.rate
+        new_paused, new_rate = paused, rate
+        stop, seek, steps = False, None, 0
+        self._dirty = True
         self.state = PlayState.PAUSED if paused else PlayState.PLAYING
         self._publish_clock(seg.start_ns)
         clock_period = 1.0 / opts.clock_hz if opts.clock_hz > 0 else math.inf
@@ -994,12 +1021,14 @@ class PlayerNode(Node):
                         f"reading stopped: {reader.error}", str(self.bags[seg.bags[0]].info.path)
                     )
                     reader.error = None
-                # --- controls ---
-                with self._lock:
-                    c = self._controls
-                    stop, seek, steps = c.stop, c.seek_ns, c.steps
-                    new_paused, new_rate = c.paused, c.rate
-                    c.seek_ns = None
+                # --- controls (read only when a handler changed something) ---
+                if self._dirty:
+                    with self._lock:
+                        c = self._controls
+                        stop, seek, steps = c.stop, c.seek_ns, c.steps
+                        new_paused, new_rate = c.paused, c.rate
+                        c.seek_ns = None
+                        self._dirty = steps > 0
                 if stop:
                     self.state = PlayState.STOPPED
                     with self._lock:
@@ -1018,15 +1047,16 @@ class PlayerNode(Node):
                     self.state = PlayState.PAUSED if paused else PlayState.PLAYING
                     self._publish_state()
                 if seek is not None:
+                    seek_to, seek = seek, None
                     stats_acc = _add(stats_acc, reader.stats)
                     reader.close()
                     seg_index = next(
-                        (k for k, s in enumerate(self.segments) if s.stop_ns >= seek),
+                        (k for k, s in enumerate(self.segments) if s.stop_ns >= seek_to),
                         len(self.segments) - 1,
                     )
                     seg = self.segments[seg_index]
                     done_before = sum(s.duration_ns for s in self.segments[:seg_index])
-                    target = min(max(seek, seg.start_ns), seg.stop_ns)
+                    target = min(max(seek_to, seg.start_ns), seg.stop_ns)
                     reader = ReadAhead(
                         self._stream(seg, target), opts.read_ahead_batches, opts.read_ahead_batch
                     )
@@ -1128,11 +1158,14 @@ class PlayerNode(Node):
                         if c.steps <= 0:
                             c.steps = 0
                             c.done_event.set()
+                        steps = c.steps
+                        self._dirty = True
                     if paused:
                         anchor_bag, anchor_wall = nxt.timestamp, time.monotonic()
         finally:
-            stats_acc = _add(stats_acc, reader.stats)
-            reader.close()
+            if not reader.closed:
+                stats_acc = _add(stats_acc, reader.stats)
+                reader.close()
             self.read_ahead_stats = stats_acc
 
     def _check_stamp(self, msg: BagMessage) -> None:
@@ -1158,6 +1191,7 @@ class PlayerNode(Node):
             self._controls.stop = True
         self._wake()
         self._thread.join(timeout=10.0)
+        self._ack_thread.join(timeout=10.0)
         self._flow_exec.remove_node(self._flow)
         self._flow.destroy_node()
         self._flow_exec.shutdown()

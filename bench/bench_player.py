@@ -1,0 +1,198 @@
+"""Player throughput under --max into one subscriber, beside its two limits.
+
+Cases, each in a fresh private ROS world, interleaved, medians of ``REPEATS`` rounds:
+
+* ``player``: :class:`PlayerNode` with ``max`` (flow control), IRU packets from a bag into
+  one probe subscriber that acks every ``ACK_EVERY`` messages (:class:`Acknowledger`);
+* ``bare``: the transport limit — an rclpy publisher → subscriber of the same type on the
+  same executor in the same process, no bag, lossless (publish a window of ``WINDOW``
+  pre-serialized messages, spin until all arrived, repeat);
+* ``rosbags``: the storage limit — rosbags read + deserialize of the same bag.
+
+Both executors (SingleThreadedExecutor, EventsExecutor) are measured. Prints msg/s and the
+ratio of the player to the smaller of its two limits (goal ≥ 0.70), and the read-ahead
+counters.
+"""
+
+from __future__ import annotations
+
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from timing import interleaved, report_ratio
+
+N = 10_000
+WINDOW = 64
+ACK_EVERY = 16
+REPEATS = 5
+SAMPLES = 8  # IRU samples per packet
+
+
+def write_bag(path: Path) -> None:
+    """A bag of N IRU packets (8 samples each, 8 Hz)."""
+    import numpy as np
+
+    from gnc_replay.io.bags import open_writer
+
+    t0 = 1_100_000_000_000_000_000
+    with open_writer(path, "sqlite3") as bag:
+        bag.add_topic("/iru/rates", "gnc_msgs/msg/IruPacket")
+        Pkt = bag.store.types["gnc_msgs/msg/IruPacket"]
+        Header = bag.store.types["std_msgs/msg/Header"]
+        Time = bag.store.types["builtin_interfaces/msg/Time"]
+        rng = np.random.default_rng(0)
+        for k in range(N):
+            stamps = t0 + (k * SAMPLES + np.arange(1, SAMPLES + 1)) * 125_000_000
+            last = int(stamps[-1])
+            msg = Pkt(
+                header=Header(stamp=Time(sec=last // 10**9, nanosec=last % 10**9), frame_id="body"),
+                seq=k,
+                unit_id=1,
+                sample_interval=0.125,
+                stamp_ns=stamps.astype(np.int64),
+                rate=rng.normal(0, 1e-4, 3 * SAMPLES),
+                delta_angle=rng.normal(0, 1e-5, 3 * SAMPLES),
+            )
+            bag.write("/iru/rates", last, msg)
+
+
+def executor_factory(kind: str) -> Callable[[Any], Any]:
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.experimental.events_executor import EventsExecutor
+
+    if kind == "events":
+        return lambda ctx: EventsExecutor(context=ctx)
+    return lambda ctx: SingleThreadedExecutor(context=ctx)
+
+
+def sub_qos() -> Any:
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    return QoSProfile(
+        depth=WINDOW + 1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE
+    )
+
+
+LAST_STATS: dict[str, Any] = {}
+
+
+def run_player(bag: Path, kind: str) -> float:
+    from gnc_msgs.msg import IruPacket
+    from rclpy.parameter import Parameter
+
+    from gnc_replay.nodes.player import Acknowledger, PlayerNode
+    from gnc_replay.testing import RosHarness
+
+    with RosHarness.open(executor_factory(kind)) as ros:
+        stamps: list[float] = []
+        acker = Acknowledger(ros.probe, ["/iru/rates"], every=ACK_EVERY)
+
+        def on_msg(_msg: Any) -> None:
+            stamps.append(time.perf_counter())
+            acker.processed("/iru/rates")
+
+        ros.probe.create_subscription(IruPacket, "/iru/rates", on_msg, sub_qos())
+        params = {
+            "max": True,
+            "max_in_flight": WINDOW,
+            "progress": False,
+            "wait_for_subscribers": 1,
+        }
+        node = PlayerNode(
+            bags=[str(bag)],
+            context=ros.context,
+            parameter_overrides=[Parameter(k, value=v) for k, v in params.items()],
+        )
+        ros.add(node)
+        ros.spin_until(lambda: len(stamps) >= N and node.done.is_set(), timeout=300)
+        if len(stamps) != N:
+            raise SystemExit(f"player lost messages: {len(stamps)} of {N}")
+        LAST_STATS[kind] = node.read_ahead_stats
+        return (N - 1) / (stamps[-1] - stamps[0])
+
+
+def run_bare(bag: Path, kind: str) -> float:
+    from gnc_msgs.msg import IruPacket
+    from rosbags.rosbag2 import Reader
+
+    from gnc_replay.testing import RosHarness
+
+    with Reader(bag) as reader:
+        payloads = [bytes(raw) for _, _, raw in reader.messages()]
+    with RosHarness.open(executor_factory(kind)) as ros:
+        got = [0]
+        stamps: list[float] = []
+
+        def on_msg(_msg: Any) -> None:
+            got[0] += 1
+            stamps.append(time.perf_counter())
+
+        ros.probe.create_subscription(IruPacket, "/iru/rates", on_msg, sub_qos())
+        pub = ros.probe.create_publisher(IruPacket, "/iru/rates", sub_qos())
+        ros.wait_for_subscribers(pub)
+        sent = 0
+        while sent < N:
+            for data in payloads[sent : sent + WINDOW]:
+                pub.publish(data)
+            sent = min(N, sent + WINDOW)
+            while got[0] < sent:
+                ros.executor.spin_once(timeout_sec=1.0)
+        return (N - 1) / (stamps[-1] - stamps[0])
+
+
+def run_rosbags(bag: Path) -> float:
+    from rosbags.rosbag2 import Reader
+
+    from gnc_replay.io.bags import typestore
+
+    store = typestore()
+    t = time.perf_counter()
+    n = 0
+    with Reader(bag) as reader:
+        for conn, _, raw in reader.messages():
+            store.deserialize_cdr(raw, conn.msgtype)
+            n += 1
+    return n / (time.perf_counter() - t)
+
+
+def main() -> int:
+    from gnc_replay import rosenv
+
+    rosenv.configure()
+    with tempfile.TemporaryDirectory() as tmp:
+        bag = Path(tmp) / "iru"
+        write_bag(bag)
+        cases = {
+            "player single": lambda: run_player(bag, "single"),
+            "bare single": lambda: run_bare(bag, "single"),
+            "player events": lambda: run_player(bag, "events"),
+            "bare events": lambda: run_bare(bag, "events"),
+            "rosbags": lambda: run_rosbags(bag),
+        }
+        med = interleaved(cases, repeats=REPEATS)
+    print(
+        f"IRU packets ({SAMPLES} samples each), {N} messages, window {WINDOW}, ack every {ACK_EVERY}"
+    )
+    print(f"medians of {REPEATS} interleaved repeats, msg/s:")
+    for name, value in med.items():
+        print(f"  {name:16s} {value:10.0f}")
+    for kind in ("single", "events"):
+        limit = min(med[f"bare {kind}"], med["rosbags"])
+        report_ratio(f"player --max ({kind} executor)", med[f"player {kind}"], limit, ">= 0.70")
+        s = LAST_STATS.get(kind)
+        if s is not None:
+            print(
+                f"  read-ahead ({kind}): {s.messages} msgs in {s.batches} batches, "
+                f"playback waited for the reader {s.starved} time(s), {s.starved_s * 1e3:.1f} ms"
+            )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
