@@ -78,3 +78,6 @@ reacquisition:
     # Samples per /attitude/corrected message. ASSUMPTION: 1000 (a 5 h suspend at 2 s is
     # 9 chunks; at 8 Hz 144).
     chunk_size: 1000
+    # --max flow control: acknowledge every N messages of each player topic to the player
+    # (gnc_msgs/Ack on /player/ack, see docs/player.md); 0 = no acks (plain replay). [Issue4]
+    ack_every: 0

@@ -41,6 +41,7 @@ from gnc_replay.core import telemetry as tm
 from gnc_replay.errors import ConfigError, GncReplayError, SampleRejected
 from gnc_replay.io import ck
 from gnc_replay.nodes import conversions as cv
+from gnc_replay.nodes import flow
 
 SENSOR_QOS = QoSProfile(
     depth=500,
@@ -64,7 +65,7 @@ CORRECTED_QOS = QoSProfile(
 
 _SOURCES = ("onboard", "ekf")
 _VECTOR_PARAMETERS = ("scale_factor_mean", "scale_factor_sigma", "drift_sigma")
-_INT_PARAMETERS = ("reacq_max_fixes", "chunk_size")
+_INT_PARAMETERS = ("reacq_max_fixes", "chunk_size", "ack_every")
 _STRING_PARAMETERS = ("source", "output_dir")
 _BOOL_PARAMETERS = ("joint_fit",)
 
@@ -89,6 +90,7 @@ _PARAMETERS: tuple[tuple[str, str, float | None, float | None], ...] = (
     ("output_dir", "directory for CK/SCLK/FK/CSV/JSON per suspend ('' = none)", None, None),
     ("gap_threshold", "step starting a new CK interval, s (0: 4x median step)", 0.0, 1e6),
     ("chunk_size", "samples per /attitude/corrected message", 1, 1000000),
+    ("ack_every", "acknowledge every N player messages for --max flow control (0: off)", 0, 4096),
 )
 
 
@@ -138,16 +140,27 @@ class ReacquisitionNode(Node):
         self.pub_fit = self.create_publisher(
             ReacquisitionFit, "/attitude/reacquisition/fit", EVENT_QOS
         )
+        # Player topics only (the estimate comes from the EKF, not the player).
+        acked = ["/iru/rates", "/sru/attitude"] + (["/aacs/attitude"] * (self.source == "onboard"))
+        self._ack = flow.acknowledger(self, acked, int(values["ack_every"]))
         if self.source == "onboard":
             self.create_subscription(
-                OnboardAttitude, "/aacs/attitude", self._on_onboard, SENSOR_QOS
+                OnboardAttitude,
+                "/aacs/attitude",
+                flow.acking(self._ack, "/aacs/attitude", self._on_onboard),
+                SENSOR_QOS,
             )
         else:
             self.create_subscription(
                 AttitudeEstimate, "/attitude/estimate", self._on_estimate, SENSOR_QOS
             )
-        self.create_subscription(IruPacket, "/iru/rates", self._on_iru, SENSOR_QOS)
-        self.create_subscription(SruFix, "/sru/attitude", self._on_sru, SENSOR_QOS)
+        for msg_type, topic, callback in (
+            (IruPacket, "/iru/rates", self._on_iru),
+            (SruFix, "/sru/attitude", self._on_sru),
+        ):
+            self.create_subscription(
+                msg_type, topic, flow.acking(self._ack, topic, callback), SENSOR_QOS
+            )
         self.create_subscription(
             ReacquisitionEvent, "/attitude/reacquisition", self._on_event, EVENT_QOS
         )
