@@ -177,7 +177,8 @@ def main() -> int:
         }
         med = interleaved(cases, repeats=REPEATS)
     print(
-        f"IRU packets ({SAMPLES} samples each), {N} messages, window {WINDOW}, ack every {ACK_EVERY}"
+        f"IRU packets ({SAMPLES} samples each), {N} messages, "
+        f"window {WINDOW}, ack every {ACK_EVERY}"
     )
     print(f"medians of {REPEATS} interleaved repeats, msg/s:")
     for name, value in med.items():
