@@ -36,3 +36,6 @@ delta_v:
     output_dir: ""
     # /diagnostics period, s (wall time).
     diagnostics_period_s: 1.0
+    # --max flow control: acknowledge every N messages of each player topic to the player
+    # (gnc_msgs/Ack on /player/ack, docs/player.md); 0 = no acks (plain replay). [Issue4]
+    ack_every: 0

@@ -41,6 +41,7 @@ from gnc_replay.core import dv
 from gnc_replay.core import telemetry as tm
 from gnc_replay.errors import ConfigError, GncReplayError, SampleRejected
 from gnc_replay.nodes import conversions as cv
+from gnc_replay.nodes import flow
 
 SENSOR_QOS = QoSProfile(
     depth=2000,
@@ -91,6 +92,16 @@ class DeltaVNode(Node):
             v[name] = params.declare(
                 self, name, float(defaults[name]), description, low=low, high=high
             )
+        v["ack_every"] = int(
+            params.declare(
+                self,
+                "ack_every",
+                int(defaults.get("ack_every", 0)),
+                "acknowledge every N player messages for --max flow control (0: off)",
+                low=0,
+                high=4096,
+            )
+        )
         for name, description in _STRINGS:
             if name not in defaults:
                 raise ConfigError(f"config/delta_v.yaml has no value for {name}")
@@ -123,16 +134,28 @@ class DeltaVNode(Node):
         self.pub_event = self.create_publisher(DeltaVEvent, "/dv/event", EVENT_QOS)
         self.pub_increment = self.create_publisher(Vector3Stamped, "/dv/increment", 1000)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_subscription(ThrusterPulses, "/thrusters/pulses", self._on_pulses, SENSOR_QOS)
-        self.create_subscription(AccelCounts, "/accel/counts", self._on_accel, SENSOR_QOS)
-        self.create_subscription(AacsMode, "/aacs/mode", self._on_mode, SENSOR_QOS)
         topic = v["attitude_topic"]
-        if topic == "/attitude/estimate":
-            self.create_subscription(AttitudeEstimate, topic, self._on_estimate, SENSOR_QOS)
-        elif topic == "/aacs/attitude":
-            self.create_subscription(OnboardAttitude, topic, self._on_onboard, SENSOR_QOS)
-        else:
-            self.create_subscription(QuaternionStamped, topic, self._on_truth, SENSOR_QOS)
+        player_topics = ["/thrusters/pulses", "/accel/counts", "/aacs/mode"]
+        if topic != "/attitude/estimate":  # the others come from the player too
+            player_topics.append(topic)
+        self._ack = flow.acknowledger(self, player_topics, v["ack_every"])
+        for msg_type, name, callback in (
+            (ThrusterPulses, "/thrusters/pulses", self._on_pulses),
+            (AccelCounts, "/accel/counts", self._on_accel),
+            (AacsMode, "/aacs/mode", self._on_mode),
+            (
+                {"/attitude/estimate": AttitudeEstimate, "/aacs/attitude": OnboardAttitude}.get(
+                    topic, QuaternionStamped
+                ),
+                topic,
+                {"/attitude/estimate": self._on_estimate, "/aacs/attitude": self._on_onboard}.get(
+                    topic, self._on_truth
+                ),
+            ),
+        ):
+            self.create_subscription(
+                msg_type, name, flow.acking(self._ack, name, callback), SENSOR_QOS
+            )
         self.create_timer(float(v["diagnostics_period_s"]), self.publish_diagnostics)
         for kind, xs in dv.configured_crossovers(self.config).items():
             text = "; ".join(c.describe() for c in xs)
