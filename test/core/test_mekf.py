@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -518,3 +519,55 @@ def test_filter_never_goes_nan(
         assert np.isfinite(e.covariance).all()
         assert np.isfinite(e.bias).all()
     assert np.isfinite(f.P).all() and np.isfinite(f.q).all()
+
+
+# --------------------------------------------------------------------------- Grand Finale
+
+SCENARIOS = sorted(
+    (Path(__file__).resolve().parents[2] / "config" / "scenarios").glob("rev*_group_*.yaml")
+)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("path", SCENARIOS, ids=[p.stem for p in SCENARIOS])
+def test_grand_finale_suspend_reacquisition_against_simulator_truth(path: Path) -> None:
+    """Burk Table 1 suspends (simulator truth): gyro-only attitude and θ_reacq.
+
+    * the gyro-only attitude at the fix equals an independent integration of the same IRU
+      samples (bias frozen at the suspend start) to < 1 µrad;
+    * θ_reacq equals truth (gyro-only vs true attitude at the fix) within 3 × fix σ;
+    * the bias is not touched by the reacquisition, and no fix is gated.
+    """
+    sc = pytest.importorskip("gnc_replay.sim.scenario")
+    simulate = pytest.importorskip("gnc_replay.sim.simulate")
+    res = simulate.run(sc.load(path))
+    n = res.delta_meas.shape[0]
+    dt = res.timeline.dt
+    stamps = res.stamp_ns(np.arange(1, n + 1))  # sample j ends at state index j + 1
+    iru = tm.IruSamples(stamps, res.delta_meas / dt, res.delta_meas, dt)
+    fx = res.fixes
+    fixes = [
+        tm.SruFix(int(res.stamp_ns(int(k))), tm.SidState(int(s)), bool(v), q, fx.sigma, int(n_))
+        for k, s, v, q, n_ in zip(fx.k, fx.state, fx.valid, fx.q, fx.stars, strict=True)
+    ]
+    f = Mekf(MekfConfig(output_interval_s=60.0))
+    out = f.run(iru, fixes)
+    assert not out.bad_inputs and not out.resets
+    assert f.counters.get("gate_rejections", 0) == 0
+    assert len(out.reacquisitions) == len(res.suspends) >= 1
+    for r, truth in zip(out.reacquisitions, res.suspends, strict=True):
+        kb = truth.k_reacq
+        assert r.suspend_end_ns == res.stamp_ns(kb)
+        assert r.suspend_start_ns == res.stamp_ns(truth.k_start)
+        err = frames.attitude_error(res.q_true[kb], r.gyro_only_quaternion)
+        assert np.all(np.abs(r.error_body - err) < 3 * fx.sigma), (r.error_body, err)
+        # honest covariance: truth within 3σ of the gyro-only covariance (each axis)
+        assert np.all(np.abs(err) < 3 * np.sqrt(np.diag(r.gyro_covariance)))
+        # first estimate inside the suspend: gyro-only from there on, bias frozen
+        before = next(e for e in out.estimates if e.stamp_ns >= r.suspend_start_ns)
+        assert before.mode == FilterMode.GYRO_ONLY
+        k0 = int(np.searchsorted(stamps, before.stamp_ns)) + 1
+        phi = correct_delta_angles(res.delta_meas[k0:kb], np.full(kb - k0, dt), r.bias)
+        q_ind = frames.integrate(before.quaternion, phi)[-1]
+        assert np.linalg.norm(frames.attitude_error(q_ind, r.gyro_only_quaternion)) < 1e-6
+        assert_allclose(r.bias, before.bias, rtol=0, atol=0)

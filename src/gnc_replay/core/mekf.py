@@ -653,6 +653,14 @@ class Mekf:
             stamp = self._events[0][0]
             if not final and (self._last_iru is None or self._last_iru < stamp):
                 break  # wait for the IRU sample at or after the event
+            payload = self._events[0][3]
+            if (
+                self._events[0][1] == _EV_FIX
+                and not payload.valid
+                and (self._in_suspend or payload.state != tm.SidState.SUSPENDED)
+            ):
+                self._events.pop(0)  # a status that changes nothing: no need to split here
+                continue
             self._process_until(out, stamp, hold=True)
             _, kind, _, payload = self._events.pop(0)
             if kind == _EV_MODE:
