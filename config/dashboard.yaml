@@ -11,6 +11,7 @@ dashboard:
     history_points: 50000        # points kept per plotted series (5 h at 1 s = 18,000)
     truth_history_limit: 400000  # truth samples kept (5 h at 8 Hz = 144,000)
     corrected_points_per_chunk: 400
+    truth_source: "auto"         # auto: the played bag's /truth/* when readable here, else the topic; bag | topic | none
     truth_period_s: 1.0          # sim s between truth samples kept (truth comes at 8 Hz; slerp between)
     truth_tolerance_s: 1.0       # largest truth gap interpolated over is 2x this (s)
     truth_wait_s: 2.0            # wall s an estimate waits for truth at its stamp

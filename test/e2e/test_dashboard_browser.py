@@ -180,9 +180,10 @@ def until(condition: Callable[[], Any], timeout: float, what: str) -> Any:
     """Poll ``condition`` (a browser read) until truthy, under a deadline."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
-        value = condition()
-        if value:
-            return value
+        with contextlib.suppress(RuntimeError, OSError):  # page still loading
+            value = condition()
+            if value:
+                return value
         time.sleep(0.1)
     raise AssertionError(f"{what} not met within {timeout:.0f} s")
 
@@ -240,7 +241,7 @@ def graph(tmp_path: Path) -> Iterator[tuple[RosHarness, PlayerNode, DashboardNod
             bags=[str(bag)],
             context=ros.context,
             parameter_overrides=[
-                Parameter("rate", value=20.0),
+                Parameter("rate", value=40.0),
                 Parameter("clock_hz", value=20.0),
                 Parameter("progress", value=False),
                 Parameter("wait_for_subscribers", value=1),

@@ -101,6 +101,7 @@ def dash(ros: RosHarness) -> Iterator[tuple[DashboardNode, StandInPlayer]]:
             Parameter("update_period_s", value=0.05),
             Parameter("plot_period_s", value=0.0),
             Parameter("truth_wait_s", value=0.5),
+            Parameter("truth_source", value="topic"),
         ],
     )
     ros.add(node)

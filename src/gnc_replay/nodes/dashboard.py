@@ -35,6 +35,7 @@ import collections
 import contextlib
 import json
 import threading
+import time
 from collections.abc import Callable
 from http import HTTPStatus
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
@@ -55,6 +56,8 @@ from gnc_msgs.msg import (
     SruFix,
 )
 from gnc_msgs.srv import Seek, SetRate
+from rclpy.clock import Clock as RosClock
+from rclpy.clock_type import ClockType
 from rclpy.node import Node
 from rclpy.qos import (
     DurabilityPolicy,
@@ -66,7 +69,7 @@ from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
 from gnc_replay.core import frames
-from gnc_replay.errors import SampleRejected
+from gnc_replay.errors import ConfigError, SampleRejected
 from gnc_replay.nodes import conversions as conv
 from gnc_replay.params import declare, node_defaults
 
@@ -151,6 +154,13 @@ class _Truth:
         while self.count > self.limit and len(self.chunks) > 1:
             self.count -= self.chunks.pop(0)[0].shape[0]
 
+    def load(self, t: np.ndarray, q: np.ndarray) -> None:
+        """Replace the history with a whole bag's truth (sorted stamps), thinned to the limit."""
+        step = max(1, -(-t.shape[0] // self.limit))
+        self.chunks = [(t[::step], q[::step])]
+        self.count = self.chunks[0][0].shape[0]
+        self.last_ns = int(t[-1]) if t.shape[0] else None
+
     def at(
         self, stamps_ns: np.ndarray, tolerance_ns: int, recent_chunks: int | None = None
     ) -> tuple[np.ndarray, np.ndarray]:
@@ -201,6 +211,10 @@ class DashboardModel:
         self.reacq: dict[str, dict[str, Any]] = {}
         self.dv: dict[str, dict[str, Any]] = {}
         self.diag: dict[str, dict[str, Any]] = {}
+        self.truth_dv: dict[str, np.ndarray] = {}  # event id → true ΔV (m/s, ICRF)
+        #: set by the node while truth is on its way (topic subscribed, bag being read):
+        #: estimates then wait up to ``truth_wait_s`` for truth at their stamps
+        self.truth_expected = False
         self.state: dict[str, Any] = {
             "sim_time_s": None,
             "playback": None,
@@ -338,12 +352,11 @@ class DashboardModel:
         self._held_corr = []
         for first, item in corr:
             stamps = item[1]
-            if (
-                self._truth.last_ns is not None
-                and stamps.shape[0]
-                and int(stamps[-1]) > self._truth.last_ns
-                and self._flushes - first < self._wait_flushes()
-            ):
+            last = self._truth.last_ns
+            uncovered = stamps.shape[0] > 0 and (
+                (last is None and self.truth_expected) or (last is not None and stamps[-1] > last)
+            )
+            if uncovered and self._flushes - first < self._wait_flushes():
                 self._held_corr.append((first, item))  # truth for it still on its way
             else:
                 self._corrected(item, batch)
@@ -423,6 +436,7 @@ class DashboardModel:
                     float(cfg["warn_fraction"]),
                 )
             )
+            self._dv_truth(item)
             self.dv[item["event_id"] or f"#{len(self.dv)}"] = item
             batch["dv"].append(item)
         elif kind == "diag":
@@ -441,11 +455,28 @@ class DashboardModel:
             self._clock_ns = item
         elif kind == "control":
             self.state["last_control"] = item
+        elif kind == "truth_bag":
+            t, q, dv_truth = item
+            if t.shape[0] >= 2:
+                self._truth.load(t, q)
+            self.truth_dv.update(dv_truth)
+            for ev in self.dv.values():
+                if self._dv_truth(ev):
+                    batch["dv"].append(ev)
 
     def _wait_flushes(self) -> int:
         """Flushes an item may wait for truth at its stamp."""
         cfg = self.config
         return max(1, round(float(cfg["truth_wait_s"]) / float(cfg["update_period_s"])))
+
+    def _dv_truth(self, ev: dict[str, Any]) -> bool:
+        """Add the true ΔV and |ΔV − truth| (m/s, ICRF) to an event row when truth has it."""
+        truth = self.truth_dv.get(ev["event_id"])
+        if truth is None:
+            return False
+        ev["truth_dv_icrf_m_s"] = [float(v) for v in truth]
+        ev["error_vs_truth_m_s"] = float(np.linalg.norm(np.asarray(ev["dv_icrf_m_s"]) - truth))
+        return True
 
     def _estimates(self, est: list[Any], batch: dict[str, Any]) -> None:
         """Match estimates against truth, decimate them for the plot, update the state."""
@@ -457,11 +488,12 @@ class DashboardModel:
         self._held = []
         if not items:
             return
-        if self._truth.last_ns is not None:
+        if self._truth.last_ns is not None or self.truth_expected:
             wait_flushes = self._wait_flushes()
             ready = []
             for it, first in zip(items, firsts, strict=True):
-                if it[0] <= self._truth.last_ns or self._flushes - first >= wait_flushes:
+                covered = self._truth.last_ns is not None and it[0] <= self._truth.last_ns
+                if covered or self._flushes - first >= wait_flushes:
                     ready.append(it)
                 else:
                     self._held.append((first, it))
@@ -715,6 +747,14 @@ class _Handler(BaseHTTPRequestHandler):
 class _Server(ThreadingHTTPServer):
     daemon_threads = True
     allow_reuse_address = True
+
+    def handle_error(self, request: Any, client_address: Any) -> None:
+        """A browser closing its connection early is not an error worth a traceback."""
+        import sys
+
+        if not isinstance(sys.exc_info()[1], ConnectionError | TimeoutError):
+            super().handle_error(request, client_address)
+
     dashboard: DashboardNode
     static_files: dict[str, Path]
     allowed_hosts: set[str]
@@ -726,7 +766,8 @@ class DashboardNode(Node):
     Parameters (defaults in ``config/dashboard.yaml``): ``host``, ``port`` (0 = a free
     port, logged), ``player_node``, ``playback_state_topic``, ``update_period_s``,
     ``plot_period_s``, ``history_points``, ``truth_history_limit``,
-    ``corrected_points_per_chunk``, ``truth_period_s``, ``truth_tolerance_s``, ``truth_wait_s``,
+    ``corrected_points_per_chunk``, ``truth_source``, ``truth_period_s``,
+    ``truth_tolerance_s``, ``truth_wait_s``,
     ``knowledge_limit_rad``, ``warn_fraction``, ``time_since_fix_limit_s``,
     ``fit_residual_limit_rad``, ``dv_sigma_limit_m_s``, ``field_magnitude_nT``,
     ``service_timeout_s``, ``queue_depth``.
@@ -742,6 +783,7 @@ class DashboardNode(Node):
         ("history_points", "points kept per plotted series and timeline", 10, 10_000_000),
         ("truth_history_limit", "truth samples kept to compare corrected history", 10, 1e8),
         ("corrected_points_per_chunk", "plotted points per corrected chunk", 2, 1_000_000),
+        ("truth_source", "auto | bag | topic | none: where truth comes from", None, None),
         ("truth_period_s", "s (sim time) between truth samples kept; 0 = all", 0.0, 3600.0),
         ("truth_tolerance_s", "s, largest gap to interpolate truth over", 0.0, 3600.0),
         ("truth_wait_s", "s (wall) an estimate waits for truth at its stamp", 0.0, 60.0),
@@ -778,7 +820,17 @@ class DashboardNode(Node):
         self._subscribe(
             AttitudeEstimate, "/attitude/estimate", stream, conv.dashboard_estimate, m.add_estimate
         )
-        self._subscribe_truth(float(cfg["truth_period_s"]), stream)
+        self._stream_qos = stream
+        self._truth_subscribed = False
+        self._truth_bags: str | None = None
+        source = str(cfg["truth_source"])
+        if source not in ("auto", "bag", "topic", "none"):
+            raise ConfigError(f"truth_source must be auto, bag, topic or none, not {source!r}")
+        self._want_truth_topic = source == "topic"
+        self._started = time.monotonic()
+        self._truth_timer = self.create_timer(
+            0.5, self._check_truth_source, clock=RosClock(clock_type=ClockType.STEADY_TIME)
+        )
         self._subscribe(
             CorrectedAttitude, "/attitude/corrected", qos, conv.dashboard_corrected, m.add_corrected
         )
@@ -805,7 +857,7 @@ class DashboardNode(Node):
         )  # fmt: skip
         self._subscribe(
             PlaybackState, str(cfg["playback_state_topic"]), LATCHED_QOS,
-            conv.dashboard_playback, lambda v: m.add("playback", v),
+            conv.dashboard_playback, self._on_playback,
         )  # fmt: skip
         self._subscribe(
             Clock, "/clock", CLOCK_QOS, conv.dashboard_clock,
@@ -852,13 +904,65 @@ class DashboardNode(Node):
 
         self.create_subscription(msg_type, topic, callback, qos)
 
-    def _subscribe_truth(self, period_s: float, qos: QoSProfile) -> None:
-        """Raw /truth/attitude, thinned to one sample per ``period_s`` of sim time.
+    def _check_truth_source(self) -> None:
+        """Subscribe to /truth/attitude when asked to, or in ``auto`` when no player
+        named a readable bag within ``truth_wait_s`` + 2 s (runs on the executor)."""
+        source = str(self.config["truth_source"])
+        waited = time.monotonic() - self._started > float(self.config["truth_wait_s"]) + 2.0
+        if self._want_truth_topic or (source == "auto" and self._truth_bags is None and waited):
+            self._subscribe_truth()
+        if self._truth_subscribed or source in ("bag", "none"):
+            self._truth_timer.cancel()
+
+    def _on_playback(self, item: dict[str, Any]) -> None:
+        self.model.add("playback", item)
+        source = str(self.config["truth_source"])
+        if source in ("auto", "bag") and item["bag"] and item["bag"] != self._truth_bags:
+            self._truth_bags = item["bag"]
+            self.model.truth_expected = True
+            threading.Thread(
+                target=self._load_truth, args=(item["bag"],), name="dashboard-truth", daemon=True
+            ).start()
+
+    def _load_truth(self, bags: str) -> None:
+        """Read the truth of the bag(s) being played (a thread); fall back to the topic."""
+        from gnc_replay.io.truth import read_truth
+
+        stamps, quats, dv = [], [], {}
+        for path in bags.split(","):
+            try:
+                truth = read_truth(Path(path))
+            except Exception as exc:  # BagError, or whatever a bag without truth raises
+                with contextlib.suppress(Exception):  # the node may be shutting down
+                    self.get_logger().info(f"dashboard: no truth from {path} ({exc})")
+                continue
+            stamps.append(truth.stamp_ns)
+            quats.append(truth.attitude)
+            dv.update(truth.dv_icrf)
+        t = np.concatenate(stamps) if stamps else np.zeros(0, dtype=np.int64)
+        q = np.concatenate(quats) if quats else np.zeros((0, 4))
+        order = np.argsort(t, kind="stable")
+        self.model.add("truth_bag", (t[order], q[order], dv))
+        if t.shape[0] >= 2:
+            with contextlib.suppress(Exception):
+                self.get_logger().info(f"dashboard: {t.shape[0]} truth attitudes from the bag")
+        elif str(self.config["truth_source"]) == "auto":
+            self._want_truth_topic = True  # the executor thread subscribes (timer)
+        else:
+            self.model.truth_expected = False
+
+    def _subscribe_truth(self) -> None:
+        """Raw /truth/attitude, thinned to one sample per ``truth_period_s`` of sim time.
 
         Truth comes at every IRU sample (8 Hz); the stamp is read from the first bytes
         of the CDR buffer and the rest is decoded only for the samples kept.
         """
-        period_ns = int(period_s * NS)
+        if self._truth_subscribed:
+            return
+        self._truth_subscribed = True
+        self.model.truth_expected = True
+        qos = self._stream_qos
+        period_ns = int(float(self.config["truth_period_s"]) * NS)
         last: list[int] = []
         logger = self.get_logger()
         add = self.model.add_truth
