@@ -148,8 +148,7 @@ def truth_document(res: SimResult) -> dict[str, Any]:
         ),
         "iru": res.iru.as_dict(),
         "iru_bias_at_suspend_start_rad_s": [
-            res.iru_bias[min(s.k_start, res.iru_bias.shape[0] - 1)].tolist()
-            for s in res.suspends
+            res.iru_bias[min(s.k_start, res.iru_bias.shape[0] - 1)].tolist() for s in res.suspends
         ],
         "sru": {
             "sigma_rad": res.fixes.sigma.tolist(),
@@ -198,8 +197,11 @@ def write(res: SimResult, path: Path | str, storage: str | None = None) -> dict[
 
     # truth document
     doc = json.dumps(truth_document(res), sort_keys=True)
-    add("/truth/iru_parameters", stamps[0], ser(T["std_msgs/msg/String"](data=doc),
-                                                "std_msgs/msg/String"))
+    add(
+        "/truth/iru_parameters",
+        stamps[0],
+        ser(T["std_msgs/msg/String"](data=doc), "std_msgs/msg/String"),
+    )
     # truth attitude (every state) and rate (every interval, decimated)
     # Components rounded to multiples of 2^-36 (1.5e-11, ~10^4 below the IRU quantum):
     # the low mantissa bits are noise that compression cannot pack.
@@ -219,19 +221,19 @@ def write(res: SimResult, path: Path | str, storage: str | None = None) -> dict[
         add("/truth/dv", s, ser(msg, "geometry_msgs/msg/Vector3Stamped"))
     # IRU packets
     per = int(scn.config["timing"]["samples_per_packet"])
-    for seq, a in enumerate(range(0, tl.n, per)):
-        b = min(tl.n, a + per)
-        d = res.delta_meas[a:b]
+    for seq, a0 in enumerate(range(0, tl.n, per)):
+        b0 = min(tl.n, a0 + per)
+        deltas = res.delta_meas[a0:b0]
         msg = T["gnc_msgs/msg/IruPacket"](
-            header=header(int(stamps[b])),
+            header=header(int(stamps[b0])),
             seq=seq,
             unit_id=res.iru.unit_id,
             sample_interval=dt,
-            stamp_ns=np.ascontiguousarray(stamps[a + 1 : b + 1], dtype=np.int64),
-            rate=np.ascontiguousarray((d / dt).ravel()),
-            delta_angle=np.ascontiguousarray(d.ravel()),
+            stamp_ns=np.ascontiguousarray(stamps[a0 + 1 : b0 + 1], dtype=np.int64),
+            rate=np.ascontiguousarray((deltas / dt).ravel()),
+            delta_angle=np.ascontiguousarray(deltas.ravel()),
         )
-        add("/iru/rates", stamps[b], ser(msg, "gnc_msgs/msg/IruPacket"))
+        add("/iru/rates", stamps[b0], ser(msg, "gnc_msgs/msg/IruPacket"))
     # SRU
     fx = res.fixes
     for seq in range(fx.k.size):
@@ -285,7 +287,8 @@ def write(res: SimResult, path: Path | str, storage: str | None = None) -> dict[
     on = res.propulsion.pulses
     ids = np.array([t["id"] for t in scn.propulsion["rcs"]["thrusters"]], dtype=np.uint8)
     fired = np.flatnonzero(np.any(on > 0.0, axis=1))
-    for seq, k in enumerate(fired):
+    for seq, kf in enumerate(fired.tolist()):
+        k = int(kf)
         j = np.flatnonzero(on[k] > 0.0)
         msg = T["gnc_msgs/msg/ThrusterPulses"](
             header=header(int(stamps[k])),
@@ -295,7 +298,8 @@ def write(res: SimResult, path: Path | str, storage: str | None = None) -> dict[
             on_time=on[k, j].copy(),
         )
         add("/thrusters/pulses", stamps[k], ser(msg, "gnc_msgs/msg/ThrusterPulses"))
-    for seq, a in enumerate(res.propulsion.accel):
+    for seq, acc in enumerate(res.propulsion.accel):
+        a = acc
         s = int(stamps[a.k + 1])
         msg = T["gnc_msgs/msg/AccelCounts"](
             header=header(s),
@@ -316,8 +320,11 @@ def write(res: SimResult, path: Path | str, storage: str | None = None) -> dict[
         for name, typ in TOPICS:
             if name in used or name.startswith("/truth/") or name in ("/iru/rates",):
                 bag.add_topic(name, typ)
-        declared = {name for name, _ in TOPICS if name in used or name.startswith("/truth/")
-                    or name == "/iru/rates"}
+        declared = {
+            name
+            for name, _ in TOPICS
+            if name in used or name.startswith("/truth/") or name == "/iru/rates"
+        }
         for stamp, _, _, topic, data in entries:
             bag.write_raw(topic, stamp, data)
             counts[topic] = counts.get(topic, 0) + 1

@@ -33,7 +33,7 @@ import yaml
 from scipy.optimize import least_squares
 
 from gnc_replay.core import frames
-from gnc_replay.sim import scenario, simulate
+from gnc_replay.sim import params, scenario, simulate
 
 #: Earth seen from Saturn, mid-2017 (Saturn at RA ≈ 265°, Dec ≈ −22°): ASSUMPTION, ±2°.
 EARTH_RA_DEG = 84.5
@@ -45,7 +45,13 @@ POST_S = 300.0
 REVS: dict[int, tuple[str, str, list[float], list[float] | None, list[float] | None]] = {
     272: ("A", "2:33:42", [-1.93, 0.89, -1.07], [-0.0076, 0.026, -0.029], [-6.0e-8, 0.0, -4.0e-8]),
     285: ("A", "2:39:56", [-0.61, 0.06, 1.03], [-0.0065, 0.026, -0.03], [2.0e-8, 8.0e-8, 1.0e-8]),
-    273: ("B", "4:58:02", [-0.65, -0.40, 19.78], [-0.003, 0.026, -0.027], [8.5e-9, -6.6e-8, -5.0e-9]),
+    273: (
+        "B",
+        "4:58:02",
+        [-0.65, -0.40, 19.78],
+        [-0.003, 0.026, -0.027],
+        [8.5e-9, -6.6e-8, -5.0e-9],
+    ),
     284: ("B", "4:57:38", [-0.14, -0.02, 19.53], [-0.003, 0.026, -0.028], [9.3e-9, 0.0, 0.0]),
     274: ("C", "3:04:32", [0.40, 0.35, 0.06], None, None),
     275: ("C", "3:04:32", [0.5, 0.22, -0.53], None, None),
@@ -88,10 +94,21 @@ def _segments(group: str, dur: float, p: list[float]) -> list[dict[str, Any]]:
         spin = max(600.0, spin_frac * dur)
         return [
             {"kind": "hold", "duration_s": PRE_S, "control": "rcs"},
-            {"kind": "slew", "axis": [0, 0, 1], "angle_rad": float(z_turn), "rate_rad_s": 3.0e-3,
-             "control": "rcs", "hold_after_s": 60.0},
-            {"kind": "spin", "axis": [1, 0, 0], "rate_rad_s": 4.5e-3, "duration_s": float(spin),
-             "control": "rcs"},
+            {
+                "kind": "slew",
+                "axis": [0, 0, 1],
+                "angle_rad": float(z_turn),
+                "rate_rad_s": 3.0e-3,
+                "control": "rcs",
+                "hold_after_s": 60.0,
+            },
+            {
+                "kind": "spin",
+                "axis": [1, 0, 0],
+                "rate_rad_s": 4.5e-3,
+                "duration_s": float(spin),
+                "control": "rcs",
+            },
             {"kind": "hold", "duration_s": POST_S + dur, "control": "rcs"},
         ]
     if group == "B":
@@ -105,22 +122,35 @@ def _segments(group: str, dur: float, p: list[float]) -> list[dict[str, Any]]:
     a1, a2, a3 = p[:3]
     return [
         {"kind": "hold", "duration_s": PRE_S + 120.0},
-        {"kind": "slew", "axis": [1, 0, 0], "angle_rad": float(a1), "rate_rad_s": 3.0e-3,
-         "hold_after_s": 60.0},
-        {"kind": "slew", "axis": [0, 1, 0], "angle_rad": float(a2), "rate_rad_s": 3.0e-3,
-         "hold_after_s": 60.0},
-        {"kind": "slew", "axis": [0, 0, 1], "angle_rad": float(a3), "rate_rad_s": 3.0e-3,
-         "hold_after_s": 60.0},
+        {
+            "kind": "slew",
+            "axis": [1, 0, 0],
+            "angle_rad": float(a1),
+            "rate_rad_s": 3.0e-3,
+            "hold_after_s": 60.0,
+        },
+        {
+            "kind": "slew",
+            "axis": [0, 1, 0],
+            "angle_rad": float(a2),
+            "rate_rad_s": 3.0e-3,
+            "hold_after_s": 60.0,
+        },
+        {
+            "kind": "slew",
+            "axis": [0, 0, 1],
+            "angle_rad": float(a3),
+            "rate_rad_s": 3.0e-3,
+            "hold_after_s": 60.0,
+        },
         {"kind": "hold", "duration_s": POST_S + dur},
     ]
 
 
 def _trim(data: dict[str, Any], dur: float) -> None:
     """Cut the final hold so the timeline ends POST_S after the reacquisition."""
-    used = sum(
-        scenario._basic(s, scenario.params.sensors_config(), 0.125, "").duration_s
-        for s in data["segments"][:-1]
-    )
+    cfg = params.sensors_config()
+    used = float(sum(scenario._basic(s, cfg, 0.125, "").duration_s for s in data["segments"][:-1]))
     data["segments"][-1]["duration_s"] = max(60.0, PRE_S + dur + POST_S - used)
 
 
@@ -158,7 +188,8 @@ def _model(data: dict[str, Any]) -> np.ndarray:
     d = dict(data)
     d["timing"] = {"iru_rate_hz": 1.0, "samples_per_packet": 1, "attitude_period_s": 2.0}
     scn = scenario.parse(d, "", d["name"], d["name"])
-    return simulate.model_reacquisition(scn)[0] * 1e3
+    out: np.ndarray = simulate.model_reacquisition(scn)[0] * 1e3
+    return out
 
 
 def solve(rev: int) -> tuple[list[float], float, np.ndarray]:
@@ -166,11 +197,14 @@ def solve(rev: int) -> tuple[list[float], float, np.ndarray]:
     group, dur_text, table, _, _ = REVS[rev]
     target = np.asarray(table)
     if group == "C":
-        p, roll = [], 0.0
+        p: list[float] = []
+        roll = 0.0
         return p, roll, _model(build(rev, p, roll))
     if group == "B":
+
         def res_b(x: np.ndarray) -> np.ndarray:
-            return (_model(build(rev, [], float(x[0]))) - target)[:2]
+            out: np.ndarray = (_model(build(rev, [], float(x[0]))) - target)[:2]
+            return out
 
         best = min(
             (least_squares(res_b, [r0], bounds=([-180.0], [180.0])) for r0 in (-120, 0, 120)),
@@ -179,14 +213,18 @@ def solve(rev: int) -> tuple[list[float], float, np.ndarray]:
         roll = float(best.x[0])
         return [], roll, _model(build(rev, [], roll))
     if group == "A":
+
         def res_a(x: np.ndarray) -> np.ndarray:
-            return _model(build(rev, [x[0], x[1]], x[2])) - target
+            out: np.ndarray = _model(build(rev, [x[0], x[1]], x[2])) - target
+            return out
 
         starts = [(z, f, r) for z in (-1.0, 1.0) for f in (0.5, 0.8) for r in (-90.0, 90.0)]
         lo, hi = [-math.pi, 0.3, -180.0], [math.pi, 0.9, 180.0]
     else:
+
         def res_a(x: np.ndarray) -> np.ndarray:
-            return _model(build(rev, list(x), 0.0)) - target
+            out: np.ndarray = _model(build(rev, list(x), 0.0)) - target
+            return out
 
         cap = min(2.5, 0.3 * (hms(dur_text) - 400.0) * 3.0e-3)
         starts = [(s1, s2, s3) for s1 in (-1.0, 1.0) for s2 in (-1.0, 1.0) for s3 in (-1.0, 1.0)]

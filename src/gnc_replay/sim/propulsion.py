@@ -130,10 +130,14 @@ class Thrusters:
         used: set[int] = set()
         for i in unc:
             for j in unc:
-                if j > i and i not in used and j not in used:
-                    if np.linalg.norm(tpn[i] + tpn[j]) < 1e-9:
-                        pairs.append((i, j))
-                        used.update((i, j))
+                if (
+                    j > i
+                    and i not in used
+                    and j not in used
+                    and np.linalg.norm(tpn[i] + tpn[j]) < 1e-9
+                ):
+                    pairs.append((i, j))
+                    used.update((i, j))
         return pairs
 
 
@@ -193,7 +197,7 @@ def rcs_burn_width(thr: Thrusters, n_thrusters: int, mass: float, dv: float) -> 
     """On-time (s) of ``n_thrusters`` held open so that onboard Roth eq. 1 gives ``dv``."""
     target = dv * mass / (n_thrusters * thr.thrust)
     lo, hi = 0.0, target + 10.0
-    for _ in range(100):
+    for _ in range(48):
         mid = 0.5 * (lo + hi)
         if float(thr.effective_width(mid, thr.tau_rise, thr.tau_fall)) < target:
             lo = mid
@@ -322,8 +326,11 @@ def simulate_propulsion(
         w, _ = nnls(a_mat, h)
         for col, width in enumerate(w):
             if width > 1e-6:
+                # NNLS gives the effective width (impulse / T); the commanded on-time is
+                # shorter by the rise/tail-off term of Roth eq. 1.
+                on_time = rcs_burn_width(thr, 1, thr.thrust, float(width))
                 for j in members[col]:
-                    pulses.add(k, j, float(width), dt)
+                    pulses.add(k, j, on_time, dt)
 
     # 1. RCS slews: angular impulse of the commanded rate change over each interval.
     dw = np.diff(omega_cmd, axis=0)
@@ -354,14 +361,16 @@ def simulate_propulsion(
             unc = np.flatnonzero(~thr.coupled)
             w = rcs_burn_width(thr, unc.size, mass_ob, seg.dv_m_s)
             full = int(w // dt)
-            for j in unc:
+            for jj in unc.tolist():
+                j = int(jj)
                 pulses.on[a : a + full, j] = dt
                 if a + full < b:
                     pulses.on[a + full, j] = w - full * dt
         elif seg.kind == "burn" and seg.engine == "main_engine":
             accel.extend(
-                _me_burn(a, b, seg, u_nom, u_true, s_axis, k_sf, me_cfg, true, prop, dt, rng,
-                         impulses)
+                _me_burn(
+                    a, b, seg, u_nom, u_true, s_axis, k_sf, me_cfg, true, prop, dt, rng, impulses
+                )
             )
     # True impulses of the RCS pulses (contiguous pulses merged, Roth eq. 1 per pulse).
     on = pulses.on
@@ -372,11 +381,7 @@ def simulate_propulsion(
         start = 0
         while start < ks.size:
             end = start
-            while (
-                end + 1 < ks.size
-                and ks[end + 1] == ks[end] + 1
-                and on[ks[end], j] >= dt - 1e-9
-            ):
+            while end + 1 < ks.size and ks[end + 1] == ks[end] + 1 and on[ks[end], j] >= dt - 1e-9:
                 end += 1
             width = float(on[ks[start : end + 1], j].sum())
             eff = float(thr.effective_width(width, thr.tau_rise, thr.tau_fall))
@@ -386,9 +391,9 @@ def simulate_propulsion(
     impulses.sort(key=lambda x: x[0])
     # Mass: RCS and main-engine propellant, in time order.
     burn = np.zeros(n)
-    for k, imp, src in impulses:
+    for k_imp, imp, src in impulses:
         isp = thr.isp if src == "rcs" else float(me_cfg["isp_s"])
-        burn[k] += float(np.linalg.norm(imp)) / (isp * G0)
+        burn[int(k_imp)] += float(np.linalg.norm(imp)) / (isp * G0)
     mass = true.mass0 - np.concatenate(([0.0], np.cumsum(burn)))
     return Propulsion(pulses=on, impulses=impulses, accel=accel, mass=mass)
 

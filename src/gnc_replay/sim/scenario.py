@@ -318,9 +318,9 @@ def _basic(raw: dict[str, Any], cfg: dict[str, Any], dt_s: float, where: str) ->
     raise ConfigError(f"{where}: unknown segment kind {kind!r}")
 
 
-def expand(raw: dict[str, Any], cfg: dict[str, Any], prop: dict[str, Any], rng_dv: float) -> list[
-    dict[str, Any]
-]:
+def expand(
+    raw: dict[str, Any], cfg: dict[str, Any], prop: dict[str, Any], rng_dv: float
+) -> list[dict[str, Any]]:
     """Expand a maneuver macro into basic segment mappings.
 
     ``rcs_maneuver`` (Roth et al. 2008 §III-B, Fig. 5): roll and yaw wind turns in RWA;
@@ -376,12 +376,23 @@ def expand(raw: dict[str, Any], cfg: dict[str, Any], prop: dict[str, Any], rng_d
             seg(kind="slew", axis=y, angle_deg=yaw, rate_rad_s=rate, phase="yaw_turn"),
             seg(kind="hold", duration_s=settle, phase="yaw_turn"),
             seg(kind="hold", duration_s=15.0, control="rcs", phase="burn"),
-            seg(kind="burn", engine="rcs", dv_m_s=float(raw["dv_m_s"]), control="rcs",
-                phase="burn"),
-            seg(kind="firing", duration_s=delay, dv_m_s=0.4 * post * 1e-3, control="rcs",
-                phase="post_burn"),
-            seg(kind="firing", duration_s=60.0, dv_m_s=0.6 * post * 1e-3, control="rcs",
-                phase="deadband_tightening"),
+            seg(
+                kind="burn", engine="rcs", dv_m_s=float(raw["dv_m_s"]), control="rcs", phase="burn"
+            ),
+            seg(
+                kind="firing",
+                duration_s=delay,
+                dv_m_s=0.4 * post * 1e-3,
+                control="rcs",
+                phase="post_burn",
+            ),
+            seg(
+                kind="firing",
+                duration_s=60.0,
+                dv_m_s=0.6 * post * 1e-3,
+                control="rcs",
+                phase="deadband_tightening",
+            ),
             seg(kind="hold", duration_s=60.0, phase="yaw_unwind"),
             seg(kind="slew", axis=y, angle_deg=-yaw, rate_rad_s=rate, phase="yaw_unwind"),
             seg(kind="hold", duration_s=settle, phase="roll_unwind"),
@@ -396,31 +407,73 @@ def expand(raw: dict[str, Any], cfg: dict[str, Any], prop: dict[str, Any], rng_d
         return [
             seg(kind="slew", axis=z, angle_deg=roll, rate_rad_s=rate, phase="roll_turn"),
             seg(kind="hold", duration_s=settle, phase="roll_turn"),
-            seg(kind="firing", duration_s=300.0, dv_m_s=float(raw.get("spin_down_dv_mm_s", 1.0))
-                * 1e-3, control="rcs", phase="wheel_spin_down"),
-            seg(kind="firing", duration_s=120.0,
-                dv_m_s=float(phases["me_deadband_tightening_dv_mm_s"]) * 1e-3, control="rcs",
-                phase="deadband_tightening"),
-            seg(kind="slew", axis=y, angle_deg=yaw, rate_rad_s=rate, control="rcs",
-                phase="yaw_turn"),
+            seg(
+                kind="firing",
+                duration_s=300.0,
+                dv_m_s=float(raw.get("spin_down_dv_mm_s", 1.0)) * 1e-3,
+                control="rcs",
+                phase="wheel_spin_down",
+            ),
+            seg(
+                kind="firing",
+                duration_s=120.0,
+                dv_m_s=float(phases["me_deadband_tightening_dv_mm_s"]) * 1e-3,
+                control="rcs",
+                phase="deadband_tightening",
+            ),
+            seg(
+                kind="slew", axis=y, angle_deg=yaw, rate_rad_s=rate, control="rcs", phase="yaw_turn"
+            ),
             seg(kind="hold", duration_s=settle, control="rcs", phase="yaw_turn"),
-            seg(kind="slew", axis=off_axis, angle_deg=off_deg, rate_rad_s=off_rate,
-                control="rcs", phase="offset_turn"),
+            seg(
+                kind="slew",
+                axis=off_axis,
+                angle_deg=off_deg,
+                rate_rad_s=off_rate,
+                control="rcs",
+                phase="offset_turn",
+            ),
             seg(kind="hold", duration_s=60.0, control="rcs", phase="offset_turn"),
-            seg(kind="burn", engine="main_engine", dv_m_s=float(raw["dv_m_s"]),
-                control="main_engine", phase="burn"),
+            seg(
+                kind="burn",
+                engine="main_engine",
+                dv_m_s=float(raw["dv_m_s"]),
+                control="main_engine",
+                phase="burn",
+            ),
             seg(kind="hold", duration_s=60.0, control="rcs", phase="offset_unwind"),
-            seg(kind="slew", axis=off_axis, angle_deg=-off_deg, rate_rad_s=off_rate,
-                control="rcs", phase="offset_unwind"),
+            seg(
+                kind="slew",
+                axis=off_axis,
+                angle_deg=-off_deg,
+                rate_rad_s=off_rate,
+                control="rcs",
+                phase="offset_unwind",
+            ),
             seg(kind="hold", duration_s=60.0, control="rcs", phase="yaw_unwind"),
-            seg(kind="slew", axis=y, angle_deg=-yaw, rate_rad_s=rate, control="rcs",
-                phase="yaw_unwind"),
-            seg(kind="firing", duration_s=120.0,
-                dv_m_s=float(raw.get("post_maneuver_dv_mm_s", 0.8)) * 1e-3, control="rcs",
-                phase="post_burn"),
+            seg(
+                kind="slew",
+                axis=y,
+                angle_deg=-yaw,
+                rate_rad_s=rate,
+                control="rcs",
+                phase="yaw_unwind",
+            ),
+            seg(
+                kind="firing",
+                duration_s=120.0,
+                dv_m_s=float(raw.get("post_maneuver_dv_mm_s", 0.8)) * 1e-3,
+                control="rcs",
+                phase="post_burn",
+            ),
             seg(kind="hold", duration_s=900.0, control="rcs", phase="post_burn"),
-            seg(kind="firing", duration_s=300.0, dv_m_s=float(raw.get("spin_up_dv_mm_s", 1.0))
-                * 1e-3, control="rcs", phase="wheel_bias"),
+            seg(
+                kind="firing",
+                duration_s=300.0,
+                dv_m_s=float(raw.get("spin_up_dv_mm_s", 1.0)) * 1e-3,
+                control="rcs",
+                phase="wheel_bias",
+            ),
             seg(kind="slew", axis=z, angle_deg=-roll, rate_rad_s=rate, phase="roll_unwind"),
             seg(kind="hold", duration_s=settle, phase="roll_unwind"),
         ]
@@ -469,7 +522,7 @@ def parse_epoch(value: Any, where: str) -> int:
         raise ConfigError(f"{where}: epoch_utc {value!r} is not ISO-8601") from exc
     if stamp.tzinfo is None:
         stamp = stamp.replace(tzinfo=dt.UTC)
-    return int(round(stamp.timestamp())) * 1_000_000_000
+    return round(stamp.timestamp()) * 1_000_000_000
 
 
 @dataclass(frozen=True)

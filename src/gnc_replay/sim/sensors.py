@@ -266,12 +266,14 @@ def onboard_estimator(
     valid_state = fixes.state[fixes.valid]
     valid_q = fixes.q[fixes.valid]
     invalid_k = fixes.k[~fixes.valid]
-    boundaries = [*valid_k.tolist(), n] if (valid_k.size == 0 or valid_k[-1] != n) else list(
-        valid_k.tolist()
+    boundaries = (
+        [*valid_k.tolist(), n]
+        if (valid_k.size == 0 or valid_k[-1] != n)
+        else list(valid_k.tolist())
     )
     start = 0
-    for i, kb in enumerate(boundaries):
-        kb = int(kb)
+    for i, kb_raw in enumerate(boundaries):
+        kb = int(kb_raw)
         seg = delta_meas[start:kb] - b[None, :] * dt
         hist = frames.integrate(q, seg)
         q_out[start + 1 : kb + 1] = hist[1:]

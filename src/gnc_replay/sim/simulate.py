@@ -124,7 +124,9 @@ def run(scn: Scenario, seed: int | None = None) -> SimResult:
     """Simulate a scenario (``seed`` overrides the scenario's)."""
     seed = scn.seed if seed is None else int(seed)
     streams = np.random.SeedSequence(seed).spawn(6)
-    rng_iru, rng_sru, rng_ob, rng_lc, rng_jit, rng_prop = (np.random.default_rng(s) for s in streams)
+    rng_iru, rng_sru, rng_ob, rng_lc, rng_jit, rng_prop = (
+        np.random.default_rng(s) for s in streams
+    )
     true = TrueProp.from_scenario(scn.truth, scn.propulsion)
     segs = settle_segments(scn.segments, settle_burns(scn.segments, scn.propulsion, true, scn.dt))
     tl = build_timeline(scn, segs)
@@ -146,9 +148,7 @@ def run(scn: Scenario, seed: int | None = None) -> SimResult:
     jitter = rwa_jitter(scn, tl, rng_jit)
     q_true, phi_true = true_attitude(tl, delta_track + lc.delta + jitter)
     # Pass 2: the IRU measures the truth.
-    raw = phi_true + sensors.error_increments(
-        iru, noise, phi_true, q_true[1:], tl.suspend_mask, dt
-    )
+    raw = phi_true + sensors.error_increments(iru, noise, phi_true, q_true[1:], tl.suspend_mask, dt)
     delta_meas = sensors.quantize(raw, iru.quantum)
     fixes = sensors.sru_fixes(q_true, fix_every, windows, cfg["sru"], rng_sru)
     onboard = sensors.onboard_estimator(

@@ -83,7 +83,7 @@ def build_timeline(scn: Scenario, segments: tuple[Segment, ...]) -> Timeline:
     counts = np.array([round(s.duration_s / dt_s) for s in segments], dtype=np.int64)
     seg_start = np.concatenate(([0], np.cumsum(counts)))
     n = int(seg_start[-1])
-    t = np.arange(n + 1) * dt_s
+    t: Array = np.arange(n + 1, dtype=np.float64) * dt_s
     phi = np.zeros((n, 3))
     omega = np.zeros((n + 1, 3))
     seg_of = np.repeat(np.arange(len(segments)), counts)
@@ -272,11 +272,10 @@ def true_attitude(tl: Timeline, delta: Array) -> tuple[Array, Array]:
     return q_true, phi
 
 
-def settle_segments(segments: tuple[Segment, ...], durations: dict[int, float]) -> tuple[
-    Segment, ...
-]:
+def settle_segments(
+    segments: tuple[Segment, ...], durations: dict[int, float]
+) -> tuple[Segment, ...]:
     """Replace the durations of the segments named in ``durations`` (index → s)."""
     return tuple(
-        replace(s, duration_s=durations[i]) if i in durations else s
-        for i, s in enumerate(segments)
+        replace(s, duration_s=durations[i]) if i in durations else s for i, s in enumerate(segments)
     )

@@ -1,0 +1,160 @@
+"""The simulator's verbs: ``simulate``, ``make-bags``, ``info``, ``import``."""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import sys
+import time
+from pathlib import Path
+
+from gnc_replay.errors import GncReplayError
+
+EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_PARTIAL = 0, 1, 2, 3
+
+_REPO = Path(__file__).resolve().parents[3]
+SCENARIO_DIR = _REPO / "config" / "scenarios"
+
+#: The shipped bags (``make bags``): one per Burk group, an RCS and a main-engine
+#: maneuver; both storage formats. ``--all`` adds every other scenario.
+SHIPPED: tuple[str, ...] = (
+    "rev272_group_a",
+    "rev273_group_b",
+    "rev274_group_c",
+    "rev283_group_d",
+    "rcs_tcm_otm482",
+    "me_maneuver_otm480",
+)
+
+
+def simulate_add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Arguments of ``simulate``."""
+    parser.add_argument("scenario", type=Path, help="scenario YAML (config/scenarios/*.yaml)")
+    parser.add_argument("-o", "--output", type=Path, required=True, help="bag directory to create")
+    parser.add_argument(
+        "--storage",
+        choices=("sqlite3", "mcap"),
+        default=None,
+        help="bag storage (default: the scenario's, else mcap)",
+    )
+    parser.add_argument("--seed", type=int, default=None, help="random seed (default: scenario)")
+    parser.add_argument("--force", action="store_true", help="replace an existing bag")
+
+
+def _one(
+    scenario_path: Path, output: Path, storage: str | None, seed: int | None, force: bool
+) -> str:
+    from gnc_replay.sim import bagout, scenario, simulate
+
+    scn = scenario.load(scenario_path)
+    if output.exists() and force:
+        shutil.rmtree(output)
+    t0 = time.perf_counter()
+    res = simulate.run(scn, seed)
+    counts = bagout.write(res, output, storage)
+    lines = [
+        f"{output}: {scn.name}, {scn.duration_s / 3600:.2f} h, seed {res.seed}, "
+        f"{sum(counts.values())} messages, {time.perf_counter() - t0:.1f} s"
+    ]
+    for s in res.suspends:
+        th = s.theta_fix * 1e3
+        lines.append(
+            f"  {s.suspend_id}: theta_reacq [{th[0]:+.3f} {th[1]:+.3f} {th[2]:+.3f}] mrad"
+            f" after {(s.k_reacq - s.k_start) * res.timeline.dt:.0f} s,"
+            f" rotation {s.total_rotation:.2f} rad"
+        )
+    for d in res.dv:
+        lines.append(f"  {d.event_id}: true dV {1e3 * float((d.dv_icrf**2).sum() ** 0.5):.3f} mm/s")
+    return "\n".join(lines)
+
+
+def simulate_run(args: argparse.Namespace) -> int:
+    """``gnc-replay simulate``."""
+    try:
+        print(_one(args.scenario, args.output, args.storage, args.seed, args.force))
+    except GncReplayError as exc:
+        print(f"gnc-replay simulate: {exc}", file=sys.stderr)
+        return EXIT_FAILED
+    return EXIT_OK
+
+
+def make_bags_add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Arguments of ``make-bags``."""
+    parser.add_argument("directory", type=Path, help="where the bags go (e.g. bags)")
+    parser.add_argument(
+        "--all",
+        action="store_true",
+        help="every scenario in config/scenarios, not only the shipped ones",
+    )
+    parser.add_argument("--only", nargs="*", default=None, help="just these scenario names")
+
+
+def make_bags_run(args: argparse.Namespace) -> int:
+    """``gnc-replay make-bags``: regenerate bags bit for bit (existing ones replaced)."""
+    names = list(SHIPPED)
+    if args.all:
+        names += sorted(p.stem for p in SCENARIO_DIR.glob("*.yaml") if p.stem not in SHIPPED)
+    if args.only:
+        names = [n for n in names if n in args.only] or list(args.only)
+    args.directory.mkdir(parents=True, exist_ok=True)
+    try:
+        for name in names:
+            path = SCENARIO_DIR / f"{name}.yaml"
+            print(_one(path, args.directory / name, None, None, True), flush=True)
+    except GncReplayError as exc:
+        print(f"gnc-replay make-bags: {exc}", file=sys.stderr)
+        return EXIT_FAILED
+    return EXIT_OK
+
+
+def info_add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Arguments of ``info``."""
+    parser.add_argument("bag", type=Path, help="bag directory")
+
+
+def info_run(args: argparse.Namespace) -> int:
+    """``gnc-replay info``."""
+    from gnc_replay.sim.info import describe
+
+    try:
+        print(describe(args.bag))
+    except GncReplayError as exc:
+        print(f"gnc-replay info: {exc}", file=sys.stderr)
+        return EXIT_FAILED
+    return EXIT_OK
+
+
+def import_add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Arguments of ``import``."""
+    parser.add_argument("table", type=Path, help="telemetry CSV (layout in docs/simulator.md)")
+    parser.add_argument("-o", "--output", type=Path, required=True, help="bag directory to create")
+    parser.add_argument("--storage", choices=("sqlite3", "mcap"), default="mcap")
+    parser.add_argument("--samples-per-packet", type=int, default=8)
+
+
+def import_run(args: argparse.Namespace) -> int:
+    """``gnc-replay import``: exit 0 clean, 3 when rows were dropped, 1 when none kept."""
+    from gnc_replay.sim.csvimport import import_csv
+
+    try:
+        report = import_csv(args.table, args.output, args.storage, args.samples_per_packet)
+    except GncReplayError as exc:
+        print(f"gnc-replay import: {exc}", file=sys.stderr)
+        return EXIT_FAILED
+    for problem in report.problems:
+        print(problem, file=sys.stderr)
+    print(report.summary())
+    if report.kept_total == 0:
+        print("gnc-replay import: no valid rows", file=sys.stderr)
+        return EXIT_FAILED
+    if report.dropped_total:
+        print(f"gnc-replay import: {report.dropped_total} bad rows left out", file=sys.stderr)
+        return EXIT_PARTIAL
+    return EXIT_OK
+
+
+def main_args(argv: list[str]) -> int:
+    """Run ``gnc-replay`` with ``argv`` in-process (for tests)."""
+    from gnc_replay.cli import main
+
+    return main(argv)
