@@ -20,6 +20,7 @@ reported with file and line and left out; the rest is imported.
 from __future__ import annotations
 
 import csv
+import decimal
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -202,8 +203,9 @@ def read_table(path: Path) -> tuple[dict[str, list[tuple[int, dict[str, Any]]]],
                 raise BadRow(f"unknown stream {fields[0]!r}")
             if len(fields) < 2:
                 raise BadRow("no time")
-            t = _num(fields[1], "time")
-            stamp = round(t * 1e9)
+            _num(fields[1], "time")
+            # exact decimal seconds -> ns (a float would lose the last digits)
+            stamp = int(decimal.Decimal(fields[1].strip()) * 1_000_000_000)
             if stream in last and stamp <= last[stream]:
                 raise BadRow(f"time {fields[1]} is not after the previous {stream} row")
             parsed = _parse(stream, [x.strip() for x in fields[2:]])
