@@ -14,7 +14,9 @@ EventsExecutor in one process. Cases, interleaved, medians of repeats:
   (``gnc-replay node dashboard``) on the same private domain.
 
 Printed: wall time per case, messages/s, the slowdown ratio against the goal (≤ 1.10)
-and the dashboard's cost per message it receives (µs). A bare acking subscriber does
+and the dashboard's extra wall time per message it receives over ROS (µs; with the
+default ``truth_source: auto`` it reads the truth from the bag file in a thread, which is
+included in the extra time). A bare acking subscriber does
 no work, so this is the harshest ratio the dashboard can get; against the real graph
 (EKF ~35-80 µs per IRU sample) the same absolute cost is a smaller fraction.
 
@@ -187,15 +189,12 @@ def main() -> None:
             for mode in ("bare", "dashboard", "dashboard-process")
         }
         med = interleaved(cases, repeats=args.repeats)
-    print(
-        f"bag: {args.seconds} s, {total} messages ({total // 12 * 9} of them on dashboard topics)"
-    )
+    seen = total // 12 * 2  # estimate + SRU per bag second; truth comes from the bag file
+    print(f"bag: {args.seconds} s, {total} messages ({seen} to the dashboard over ROS)")
     for mode, t in med.items():
         print(
             f"  {mode:18s} {t:7.3f} s  {total / t:8.0f} msg/s  {args.seconds / t:7.0f} x real time"
         )
-    seen = total // 12 * 9  # truth 8 + estimate 1 per second; SRU is one more
-    seen += total // 12
     for mode in ("dashboard", "dashboard-process"):
         extra_us = (med[mode] - med["bare"]) / seen * 1e6
         print(f"  {mode}: {extra_us:.1f} us per message the dashboard receives")

@@ -278,3 +278,15 @@ def test_playback_controls_drive_the_player(ros: RosHarness, bridge: FoxgloveBri
         assert any(request_id in b for b in states)
     finally:
         client.close()
+
+
+def test_layout_names_only_bridged_topics() -> None:
+    import re
+
+    from gnc_replay.params import config_directory, node_defaults
+
+    layout = json.loads((config_directory() / "foxglove_layout.json").read_text())
+    text = json.dumps(layout["configById"])
+    topics = set(re.findall(r'"(/[a-z_/]+)[.\"]', text))
+    bridged = set(node_defaults("foxglove_bridge", "dashboard.yaml")["topics"])
+    assert topics and topics <= bridged, topics - bridged
