@@ -523,8 +523,13 @@ def test_filter_never_goes_nan(
 
 # --------------------------------------------------------------------------- Grand Finale
 
+_ROOT = Path(__file__).resolve().parents[2]
+#: The Grand Finale suspends shipped as bags (bags/<scenario>); each is re-simulated from its
+#: scenario (the bags are regenerated bit for bit from them), so truth is at hand.
 SCENARIOS = sorted(
-    (Path(__file__).resolve().parents[2] / "config" / "scenarios").glob("rev*_group_*.yaml")
+    p
+    for p in (_ROOT / "config" / "scenarios").glob("rev*_group_*.yaml")
+    if (_ROOT / "bags" / p.stem).exists()
 )
 
 
