@@ -64,11 +64,14 @@ ekf:
 
     # --- merge buffer and bad input -------------------------------------------------------
     # IRU samples wait this long (s, bag time) for fixes stamped before them [Issue5:
-    # stamp-ordered merge]. ASSUMPTION: 2 s (two [Sensors] SRU periods).
-    merge_latency_s: 2.0
-    # A fix stamped more than this ahead of the newest IRU sample (or /clock) is "future"
-    # and rejected, s. ASSUMPTION 2 s.
-    max_fix_lead_s: 2.0
+    # stamp-ordered merge]. It must cover the largest skew between the IRU and SRU streams
+    # as they reach this node: under --max the player keeps up to max_in_flight (32 in
+    # `gnc-replay run`) unacknowledged messages per topic, i.e. 32 s of 1 Hz packets and
+    # fixes, so 40 s keeps the result independent of arrival order. Costs only latency.
+    merge_latency_s: 40.0
+    # A fix stamped more than this ahead of the newest IRU sample is "future" and rejected,
+    # s. Same skew bound as merge_latency_s (a valid fix may arrive before its IRU packet).
+    max_fix_lead_s: 40.0
     # IRU samples whose rate (or delta angle / interval) exceeds this, rad/s, are dropped as
     # implausible and bridged. ASSUMPTION: 0.5 rad/s, far above Cassini's fastest turns
     # (3.9 mrad/s in RWA [Burk17 Table 1]; RCS a few times that).
@@ -88,3 +91,6 @@ ekf:
     publish_rate_hz: 1.0
     # /diagnostics period, s (node clock). ASSUMPTION: 1 s (ROS diagnostics convention).
     diagnostics_period_s: 1.0
+    # --max flow control: acknowledge every N messages of each player topic to the player
+    # (gnc_msgs/Ack on /player/ack, docs/player.md); 0 = no acks (plain replay). [Issue4]
+    ack_every: 0

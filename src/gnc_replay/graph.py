@@ -10,10 +10,12 @@ import argparse
 import importlib
 import signal
 import sys
-from dataclasses import dataclass
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
-from gnc_replay.errors import ConfigError
+from gnc_replay.errors import ConfigError, GncReplayError
 
 
 @dataclass(frozen=True)
@@ -98,7 +100,7 @@ def node_run(args: argparse.Namespace) -> int:
     cls = node_class(args.name)
     ros_args = list(getattr(args, "ros_args", []) or [])
     rclpy.init(args=[sys.argv[0], *ros_args], domain_id=env.domain_id)
-    signal.signal(signal.SIGTERM, lambda *_: rclpy.try_shutdown())
+    signal.signal(signal.SIGTERM, lambda *_: rclpy.utilities.try_shutdown())
     node = None
     executor = SingleThreadedExecutor()
     try:
@@ -113,11 +115,378 @@ def node_run(args: argparse.Namespace) -> int:
         pass
     finally:
         if node is not None:
-            finalize = getattr(node, "finalize", None)
-            if callable(finalize):
-                finalize()
+            flush = getattr(node, "flush", None)
+            if callable(flush):
+                flush()
             executor.remove_node(node)
             node.destroy_node()
         executor.shutdown()
-        rclpy.try_shutdown()
+        rclpy.utilities.try_shutdown()
     return 0
+
+
+# --- gnc-replay run ---------------------------------------------------------------------
+
+#: Downstream nodes of the graph, in the order they are created.
+PIPELINE = ("ekf", "reacquisition", "delta_v")
+#: Flow control under --max: downstream nodes ack every ACK_EVERY messages per topic and
+#: the player keeps at most MAX_IN_FLIGHT unacknowledged ones (so two streams can skew by
+#: at most that many messages at a node: the EKF's merge latency covers it, config/ekf.yaml).
+ACK_EVERY = 8
+MAX_IN_FLIGHT = 32
+REPO = Path(__file__).resolve().parents[2]
+
+
+def default_bags() -> list[Path]:
+    """The bags shipped in the repository's ``bags/`` (the embedded default of ``run``)."""
+    root = REPO / "bags"
+    found = (
+        sorted(p for p in root.iterdir() if (p / "metadata.yaml").exists()) if root.is_dir() else []
+    )
+    if not found:
+        raise ConfigError(f"no bags in {root}; run 'make bags' or name a bag")
+    return found
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Arguments of ``gnc-replay run``."""
+    parser.add_argument("bags", nargs="*", type=Path, help="bags (default: the shipped bags/)")
+    parser.add_argument(
+        "-o",
+        "--output",
+        type=Path,
+        default=Path("out"),
+        help="output directory; each bag's products go to OUTDIR/<bag>/",
+    )
+    pace = parser.add_mutually_exclusive_group()
+    pace.add_argument(
+        "-r",
+        "--rate",
+        type=float,
+        default=None,
+        help="replay at this rate (1 = real time) instead of --max",
+    )
+    pace.add_argument(
+        "--max", action="store_true", help="as fast as the graph takes it, lossless (the default)"
+    )
+    parser.add_argument(
+        "--merge", action="store_true", help="merge all bags into one replay in time order"
+    )
+    parser.add_argument(
+        "--processes",
+        action="store_true",
+        help="each node in its own process (as a deployment would run them)",
+    )
+    parser.add_argument(
+        "--executor",
+        choices=("events", "single"),
+        default="events",
+        help="executor of the composed graph (default: events)",
+    )
+    parser.add_argument("--dashboard", action="store_true", help="serve the ops dashboard")
+    parser.add_argument("--foxglove", action="store_true", help="serve the Foxglove bridge")
+    parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    parser.add_argument(
+        "--network", action="store_true", help="use the ROS_* discovery settings of the environment"
+    )
+
+
+@dataclass
+class ReplayResult:
+    """Outcome of one replay unit (a bag, or the merged bags)."""
+
+    name: str
+    bags: list[Path]
+    out: Path
+    sent: int = 0
+    damaged: bool = False
+    problems: list[str] = field(default_factory=list)
+    rejected: dict[str, int] = field(default_factory=dict)
+    wall_s: float = 0.0
+    bag_span_s: float = 0.0
+
+
+def _executor(kind: str, context: Any) -> Any:
+    from rclpy.executors import SingleThreadedExecutor
+
+    if kind == "events":
+        import contextlib
+
+        from rclpy.experimental.events_executor import EventsExecutor
+
+        # EventsExecutor enables faulthandler on sys.stderr, which needs a real descriptor.
+        with contextlib.redirect_stderr(sys.__stderr__ or sys.stderr):
+            return EventsExecutor(context=context)
+    return SingleThreadedExecutor(context=context)
+
+
+def _spin_until_quiet(executor: Any, quiet_s: float = 0.3, limit_s: float = 60.0) -> None:
+    """Spin until the executor has had nothing to do for ``quiet_s`` (or ``limit_s``)."""
+    deadline = time.monotonic() + limit_s
+    idle_since = time.monotonic()
+    while time.monotonic() < deadline:
+        t0 = time.monotonic()
+        executor.spin_once(timeout_sec=0.05)
+        if time.monotonic() - t0 < 0.045:
+            idle_since = time.monotonic()
+        elif time.monotonic() - idle_since >= quiet_s:
+            return
+
+
+def _downstream_overrides(name: str, out: Path, acks: bool) -> list[Any]:
+    from rclpy.parameter import Parameter
+
+    values: dict[str, Any] = {"use_sim_time": True}
+    if acks:
+        values["ack_every"] = ACK_EVERY
+    if name == "reacquisition":
+        values["output_dir"] = str(out / "attitude")
+    elif name == "delta_v":
+        values["output_dir"] = str(out / "dv")
+    return [Parameter(k, value=v) for k, v in values.items()]
+
+
+def _player_overrides(bags: list[Path], args: argparse.Namespace, ackers: int) -> list[Any]:
+    from rclpy.parameter import Parameter
+
+    values: dict[str, Any] = {
+        "bags": [str(b) for b in bags],
+        "exclude_regex": "^/truth/",
+        "clock_hz": 40.0,
+        "merge": bool(args.merge),
+        "progress": True,
+    }
+    if args.rate is None:
+        values.update(max=True, ackers=ackers, max_in_flight=MAX_IN_FLIGHT, ack_wait_timeout=60.0)
+    else:
+        values["rate"] = float(args.rate)
+    return [Parameter(k, value=v) for k, v in values.items()]
+
+
+def _replay_in_process(unit: ReplayResult, args: argparse.Namespace, domain_id: int) -> None:
+    import rclpy
+    from rclpy.context import Context
+
+    context = Context()
+    rclpy.init(context=context, domain_id=domain_id)
+    executor = _executor(args.executor, context)
+    nodes: list[Any] = []
+    acks = args.rate is None
+    try:
+        for name in PIPELINE:
+            node = node_class(name)(
+                context=context,
+                parameter_overrides=_downstream_overrides(name, unit.out, acks),
+            )
+            nodes.append(node)
+            executor.add_node(node)
+        extras = [n for n, on in (("dashboard", args.dashboard), ("foxglove", args.foxglove)) if on]
+        for name in extras:
+            node = node_class(name)(context=context)
+            nodes.append(node)
+            executor.add_node(node)
+        ackers = sum(1 for n in nodes if getattr(n, "_ack", None) is not None)
+        player = node_class("player")(
+            context=context, parameter_overrides=_player_overrides(unit.bags, args, ackers)
+        )
+        executor.add_node(player)
+        started = time.monotonic()
+        while not player.done.is_set():
+            executor.spin_once(timeout_sec=0.1)
+        _spin_until_quiet(executor)
+        unit.wall_s = time.monotonic() - started
+        unit.sent = int(player.messages_sent)
+        unit.damaged = bool(player.damaged)
+        unit.problems += _damage(player)
+        unit.bag_span_s = sum(s.duration_ns for s in player.segments) / 1e9
+        for node in nodes:  # upstream first: the EKF's last estimates reach the others
+            flush = getattr(node, "flush", None)
+            if callable(flush):
+                flush()
+                _spin_until_quiet(executor, quiet_s=0.2)
+        for node in nodes:
+            for key, value in _rejections(node).items():
+                unit.rejected[f"{node.get_name()}.{key}"] = value
+        nodes.append(player)
+    finally:
+        for node in reversed(nodes):
+            executor.remove_node(node)
+            node.destroy_node()
+        executor.shutdown()
+        if context.ok():
+            rclpy.shutdown(context=context)
+
+
+def _damage(player: Any) -> list[str]:
+    """The player's problems that mean damaged input (not mere notices)."""
+    from gnc_replay.io.bag_reader import is_damage
+
+    return [str(p) for p in player.problems if is_damage(p)]
+
+
+def _rejections(node: Any) -> dict[str, int]:
+    """Counts of input a node rejected (whatever counters it keeps)."""
+    out: dict[str, int] = {}
+    for attr in ("bad_counts", "counts"):
+        value = getattr(node, attr, None)
+        if isinstance(value, dict):
+            out.update({str(k): int(v) for k, v in value.items() if int(v)})
+    rejected = getattr(node, "rejected", 0)
+    if isinstance(rejected, int) and rejected:
+        out["rejected"] = rejected
+    return out
+
+
+def _replay_processes(unit: ReplayResult, args: argparse.Namespace, domain_id: int) -> None:
+    import os
+    import subprocess
+
+    import rclpy
+    from rclpy.context import Context
+
+    env = dict(
+        os.environ,
+        GNC_REPLAY_DOMAIN_ID=str(domain_id),
+        ROS_DOMAIN_ID=str(domain_id),
+        ROS_AUTOMATIC_DISCOVERY_RANGE=os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"],
+    )
+    acks = args.rate is None
+    children: list[tuple[str, subprocess.Popen[bytes]]] = []
+    for name in PIPELINE:
+        cmd = [sys.executable, "-m", "gnc_replay.cli", "node", name, "--ros-args"]
+        for p in _downstream_overrides(name, unit.out, acks):
+            value = str(p.value).lower() if isinstance(p.value, bool) else p.value
+            cmd += ["-p", f"{p.name}:={value}"]
+        if args.network:
+            cmd.insert(5, "--network")
+        children.append((name, subprocess.Popen(cmd, env=env)))
+    context = Context()
+    rclpy.init(context=context, domain_id=domain_id)
+    executor = _executor(args.executor, context)
+    player = None
+    try:
+        player = node_class("player")(
+            context=context,
+            parameter_overrides=_player_overrides(
+                unit.bags, args, len(PIPELINE) - 1 if acks else 0
+            ),
+        )
+        executor.add_node(player)
+        started = time.monotonic()
+        while not player.done.is_set():
+            executor.spin_once(timeout_sec=0.1)
+            if any(c.poll() is not None for _, c in children):
+                unit.problems.append("a node process exited during the replay")
+                break
+        _spin_until_quiet(executor, quiet_s=1.0)
+        unit.wall_s = time.monotonic() - started
+        unit.sent = int(player.messages_sent)
+        unit.damaged = bool(player.damaged)
+        unit.problems += _damage(player)
+        unit.bag_span_s = sum(s.duration_ns for s in player.segments) / 1e9
+    finally:
+        import signal as _signal
+
+        for _, child in children:  # SIGINT: each node flushes its products, then exits
+            if child.poll() is None:
+                child.send_signal(_signal.SIGINT)
+        for name, child in children:
+            try:
+                child.wait(timeout=120)
+            except subprocess.TimeoutExpired:
+                child.kill()
+                unit.problems.append(f"node process {name} did not stop; killed")
+        if player is not None:
+            executor.remove_node(player)
+            player.destroy_node()
+        executor.shutdown()
+        if context.ok():
+            rclpy.shutdown(context=context)
+
+
+def run(args: argparse.Namespace) -> int:
+    """``gnc-replay run``: replay each bag through the graph, write products and summary."""
+    from gnc_replay import report, rosenv
+    from gnc_replay.io import products
+
+    env = rosenv.configure(network=args.network or None)
+    bags = [Path(b) for b in args.bags] or default_bags()
+    missing = [b for b in bags if not b.exists()]
+    if missing:
+        raise ConfigError(f"no such bag: {', '.join(map(str, missing))}")
+    out_root = Path(args.output)
+    products.check_writable(out_root)
+    units = (
+        [ReplayResult("merged", bags, out_root / "merged")]
+        if args.merge
+        else [
+            ReplayResult(
+                b.stem if b.is_file() else b.name,
+                [b],
+                out_root / (b.stem if b.is_file() else b.name),
+            )
+            for b in bags
+        ]
+    )
+    summaries = []
+    exit_code = 0
+    for unit in units:
+        products.check_writable(unit.out)
+        for sub in ("attitude", "dv", "plots"):  # products of this run only
+            old = unit.out / sub
+            if old.is_dir():
+                for f in old.iterdir():
+                    if f.is_file():
+                        f.unlink()
+        print(f"== {unit.name}: {', '.join(map(str, unit.bags))} -> {unit.out}", file=sys.stderr)
+        try:
+            (_replay_processes if args.processes else _replay_in_process)(unit, args, env.domain_id)
+        except GncReplayError as exc:
+            unit.problems.append(str(exc))
+        t0 = time.monotonic()
+        summary = report.summarize(unit.name, unit.bags[0], unit.out, plots=not args.no_plots)
+        summary.problems += unit.problems + [f"{k}: {v}" for k, v in sorted(unit.rejected.items())]
+        manifest = products.Manifest(
+            config={
+                "mode": "processes" if args.processes else "in-process",
+                "executor": args.executor,
+                "rate": args.rate or "max",
+                "domain_id": env.domain_id,
+                "merge": bool(args.merge),
+            },
+            products=summary.products,
+            skipped=summary.problems,
+            timings={
+                "replay_wall": unit.wall_s,
+                "bag_span": unit.bag_span_s,
+                "summary": time.monotonic() - t0,
+            },
+        )
+        for b in unit.bags:
+            manifest.add_input(b)
+        for cfg in sorted((REPO / "config").glob("*.yaml")):
+            manifest.add_input(cfg)
+        manifest.write(unit.out / "manifest.json")
+        products.write_json(
+            unit.out / "summary.json",
+            {"summary": summary.as_dict(), "manifest": str(unit.out / "manifest.json")},
+        )
+        summaries.append(summary)
+        speed = unit.bag_span_s / unit.wall_s if unit.wall_s > 0 else float("nan")
+        print(
+            f"   {unit.sent} messages in {unit.wall_s:.1f} s ({speed:.0f}x real time)",
+            file=sys.stderr,
+        )
+        if not unit.sent and not summary.suspends and not summary.dv_events:
+            exit_code = max(exit_code, 1)
+        elif unit.damaged or unit.problems or unit.rejected:
+            exit_code = 3 if exit_code != 1 else 1
+    products.write_json(out_root / "summary.json", {"bags": [s.as_dict() for s in summaries]})
+    print(report.format_tables(summaries))
+    print(f"\nproducts: {out_root}/ (summary.json, manifest.json, attitude/, dv/, plots/)")
+    if exit_code == 3:
+        first = next(p for s in summaries for p in s.problems)
+        print(f"gnc-replay run: input damaged or partial: {first}", file=sys.stderr)
+    elif exit_code == 1:
+        print("gnc-replay run: nothing useful could be produced", file=sys.stderr)
+    return exit_code

@@ -1217,13 +1217,20 @@ class ReacqPipeline:
         if self._pending:
             keep_from = min(p.start_ns for p in self._pending)
         else:
-            g = self._hist_gyro
-            # Keep the current gyro-only run (and the sample before it).
+            g, t = self._hist_gyro, self._hist_t
+            retain = int(3600 * NS_PER_S)
+            # Keep the last gyro-only run (and the sample before it) while it is running or
+            # ended less than an hour of data ago: its reacquisition event comes from
+            # another node and may arrive after later history samples.
             k = len(g)
+            while k > 0 and not g[k - 1]:
+                k -= 1
+            run_end = k
             while k > 0 and g[k - 1]:
                 k -= 1
-            keep_from = self._hist_t[k - 1] if k > 0 and self._hist_t else self.latest_ns
-            keep_from = min(keep_from, self.latest_ns - int(3600 * NS_PER_S))
+            recent = run_end > 0 and self.latest_ns - t[run_end - 1] < retain
+            keep_from = (t[k - 1] if k > 0 else t[0]) if recent else self.latest_ns
+            keep_from = min(keep_from, self.latest_ns - retain)
         margin = int(10 * NS_PER_S)
         cut = keep_from - margin
 

@@ -52,7 +52,7 @@ def read_truth(bag: Path) -> Truth:
     dv: dict[str, np.ndarray] = {}
     try:
         conns = [c for c in reader.connections if c.topic in (TRUTH_ATTITUDE, TRUTH_DV)]
-        for conn, _, raw in reader.messages(connections=conns):
+        for conn, _, raw in reader.messages(connections=conns) if conns else ():
             msg: Any = reader.deserialize(raw, conn.msgtype)
             if conn.topic == TRUTH_ATTITUDE:
                 stamps.append(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)

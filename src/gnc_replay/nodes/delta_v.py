@@ -139,7 +139,7 @@ class DeltaVNode(Node):
         if topic != "/attitude/estimate":  # the others come from the player too
             player_topics.append(topic)
         self._ack = flow.acknowledger(self, player_topics, v["ack_every"])
-        for msg_type, name, callback in (
+        for msg_type, name, on_msg in (
             (ThrusterPulses, "/thrusters/pulses", self._on_pulses),
             (AccelCounts, "/accel/counts", self._on_accel),
             (AacsMode, "/aacs/mode", self._on_mode),
@@ -153,9 +153,8 @@ class DeltaVNode(Node):
                 ),
             ),
         ):
-            self.create_subscription(
-                msg_type, name, flow.acking(self._ack, name, callback), SENSOR_QOS
-            )
+            callback = flow.acking(self._ack, name, on_msg) if name in player_topics else on_msg
+            self.create_subscription(msg_type, name, callback, SENSOR_QOS)
         self.create_timer(float(v["diagnostics_period_s"]), self.publish_diagnostics)
         for kind, xs in dv.configured_crossovers(self.config).items():
             text = "; ".join(c.describe() for c in xs)

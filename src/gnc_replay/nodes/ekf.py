@@ -31,6 +31,7 @@ from gnc_replay.core import mekf
 from gnc_replay.core import telemetry as tm
 from gnc_replay.errors import ConfigError, SampleRejected
 from gnc_replay.nodes import conversions as cv
+from gnc_replay.nodes import flow
 
 #: Sensor streams: reliable and deep enough for a burst of packets between spins.
 SENSOR_QOS = QoSProfile(
@@ -48,7 +49,7 @@ EVENT_QOS = QoSProfile(
 )
 
 _CALIBRATION_CHOICES = ("off", "on", "auto")
-_INT_PARAMETERS = ("max_consecutive_rejections", "max_gap_samples")
+_INT_PARAMETERS = ("max_consecutive_rejections", "max_gap_samples", "ack_every")
 
 # name, description, low, high (None: no range)
 _PARAMETERS: tuple[tuple[str, str, float | None, float | None], ...] = (
@@ -67,13 +68,14 @@ _PARAMETERS: tuple[tuple[str, str, float | None, float | None], ...] = (
     ("suspend_gap_s", "gap in valid fixes treated as a suspend, s", 1.0, 1e7),
     ("fix_timeout_s", "no accepted fix for this long means gyro-only, s", 0.0, 1e7),
     ("merge_latency_s", "IRU samples wait this long for earlier fixes, s (bag time)", 0.0, 3600.0),
-    ("max_fix_lead_s", "fixes further ahead of IRU / clock are rejected, s", 0.0, 3600.0),
+    ("max_fix_lead_s", "fixes further ahead of the newest IRU sample are rejected, s", 0.0, 3600.0),
     ("max_rate", "IRU rates above this are implausible and dropped, rad/s", 1e-6, 1e3),
     ("max_gap_samples", "IRU gaps longer than this many samples are reported", 1, 1000000),
     ("max_bridge_s", "IRU gaps longer than this are not bridged, s", 0.0, 1e7),
     ("time_jump_s", "backwards time jump that resets the filter, s", 0.0, 1e7),
     ("publish_rate_hz", "/attitude/estimate rate in bag time, Hz (<= 0: every sample)", -1.0, 1e3),
     ("diagnostics_period_s", "/diagnostics period, s (node clock)", 0.01, 3600.0),
+    ("ack_every", "acknowledge every N player messages for --max flow control (0: off)", 0, 4096),
 )
 
 
@@ -144,9 +146,16 @@ class EkfNode(Node):
             ReacquisitionEvent, "/attitude/reacquisition", EVENT_QOS
         )
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_subscription(IruPacket, "/iru/rates", self._on_iru, SENSOR_QOS)
-        self.create_subscription(SruFix, "/sru/attitude", self._on_sru, SENSOR_QOS)
-        self.create_subscription(AacsMode, "/aacs/mode", self._on_mode, SENSOR_QOS)
+        topics = (
+            (IruPacket, "/iru/rates", self._on_iru),
+            (SruFix, "/sru/attitude", self._on_sru),
+            (AacsMode, "/aacs/mode", self._on_mode),
+        )
+        self._ack = flow.acknowledger(self, [t for _, t, _ in topics], int(values["ack_every"]))
+        for msg_type, topic, callback in topics:
+            self.create_subscription(
+                msg_type, topic, flow.acking(self._ack, topic, callback), SENSOR_QOS
+            )
         self._diag_timer = self.create_timer(
             float(values["diagnostics_period_s"]), self.publish_diagnostics
         )
@@ -190,15 +199,6 @@ class EkfNode(Node):
             fix = cv.sru_from_msg(msg)
         except SampleRejected as exc:
             self._bad(mekf.BadInput(stamp, "fix_rejected", str(exc)))
-            return
-        now = self._clock_ns()
-        if (
-            fix.valid
-            and now is not None
-            and fix.stamp_ns > now + self.config.max_fix_lead_s * tm.NS_PER_S
-        ):
-            ahead = (fix.stamp_ns - now) / tm.NS_PER_S
-            self._bad(mekf.BadInput(stamp, "fix_future", f"fix {ahead:.3f} s ahead of /clock"))
             return
         self._fixes += 1
         self._emit(self.filter.add_fix(fix))

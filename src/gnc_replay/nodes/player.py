@@ -41,6 +41,8 @@ from builtin_interfaces.msg import Time
 from gnc_msgs.msg import Ack, PlaybackState
 from gnc_msgs.srv import Burst, GetRate, IsPaused, PlayNext, Seek, SetRate
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import Clock as RosClock
+from rclpy.clock_type import ClockType
 from rclpy.duration import Duration
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -328,7 +330,12 @@ class Acknowledger:
         self._every = max(1, every)
         self._counts = dict.fromkeys(topics, 0)
         self._name = node.get_fully_qualified_name()
-        self._timer: Any = node.create_timer(0.05, self._greet) if auto_hello else None
+        # A steady clock: under use_sim_time a ROS-time timer would wait for a /clock that
+        # only starts once the player plays, i.e. once it has heard this hello.
+        steady = RosClock(clock_type=ClockType.STEADY_TIME)
+        self._timer: Any = (
+            node.create_timer(0.05, self._greet, clock=steady) if auto_hello else None
+        )
 
     def _greet(self) -> None:
         if self._pub.get_subscription_count() > 0 and self._timer is not None:

@@ -1,0 +1,238 @@
+"""The run's summary: products read back from disk, graded against truth when present.
+
+Works the same for the in-process and the multi-process graph, because it reads only what
+the nodes wrote (``attitude/*.json`` + ``*.csv`` from the reacquisition node,
+``dv/dv_events.json`` from the ΔV node) and the bag itself (onboard history and truth).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from rosbags.highlevel import AnyReader
+
+from gnc_replay.core import evaluation, frames
+from gnc_replay.io import ck, products
+from gnc_replay.io.bags import typestore
+from gnc_replay.io.truth import Truth, read_truth
+
+NS = 1_000_000_000
+
+
+@dataclass
+class BagSummary:
+    """What one replay produced."""
+
+    name: str
+    bag: str
+    suspends: list[dict[str, Any]] = field(default_factory=list)
+    dv_events: list[dict[str, Any]] = field(default_factory=list)
+    products: list[str] = field(default_factory=list)
+    problems: list[str] = field(default_factory=list)
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-ready mapping (the per-bag part of summary.json)."""
+        return {
+            "name": self.name,
+            "bag": self.bag,
+            "suspends": self.suspends,
+            "dv_events": self.dv_events,
+            "products": sorted(self.products),
+            "problems": self.problems,
+        }
+
+
+def read_onboard(bag: Path) -> tuple[np.ndarray, np.ndarray]:
+    """``/aacs/attitude`` of a bag: (N,) stamps ns and (N, 4) attitudes, J2000 → body."""
+    stamps: list[int] = []
+    quats: list[tuple[float, float, float, float]] = []
+    reader = AnyReader([Path(bag)], default_typestore=typestore())
+    reader.open()
+    try:
+        conns = [c for c in reader.connections if c.topic == "/aacs/attitude"]
+        for conn, _, raw in reader.messages(connections=conns) if conns else ():
+            msg: Any = reader.deserialize(raw, conn.msgtype)
+            stamps.append(msg.header.stamp.sec * NS + msg.header.stamp.nanosec)
+            q = msg.attitude
+            quats.append((q.x, q.y, q.z, q.w))
+    finally:
+        reader.close()
+    order = np.argsort(np.asarray(stamps, dtype=np.int64), kind="stable")
+    return (
+        np.asarray(stamps, dtype=np.int64)[order],
+        np.asarray(quats, dtype=np.float64).reshape(-1, 4)[order],
+    )
+
+
+def _suspend_entry(
+    name: str,
+    report: dict[str, Any],
+    csv_path: Path,
+    truth: Truth | None,
+    onboard: tuple[np.ndarray, np.ndarray] | None,
+    plot_dir: Path | None,
+    plots: list[str],
+) -> dict[str, Any]:
+    start_ns = int(report["suspend_start_ns"])
+    end_ns = int(report["suspend_end_ns"])
+    entry: dict[str, Any] = {
+        "rev": report.get("suspend_id", name),
+        "bag": name,
+        "start": start_ns / NS,
+        "end": end_ns / NS,
+        "duration_s": (end_ns - start_ns) / NS,
+        "suspend_ended": bool(report.get("suspend_ended", True)),
+        "reacq_error_body_rad": report.get("reacq_error_body"),
+        "reacq_sigma_body_rad": report.get("reacq_sigma_body"),
+        "method": report.get("method"),
+        "scale_factors": report.get("scale_factors"),
+        "drift_rate_j2000_rad_s": report.get("drift_rate_j2000"),
+        "fit_residual_rad": report.get("fit_residual"),
+        "random_walk_contribution_rad": report.get("random_walk_contribution"),
+        "total_rotation_rad": report.get("total_rotation"),
+        "csv": str(csv_path),
+    }
+    if truth is None or not truth.has_attitude or onboard is None:
+        return entry
+    t_ns, q_cor, sigma = ck.read_csv(csv_path)
+    corrected = evaluation.attitude_error_stats(t_ns, q_cor, truth.stamp_ns, truth.attitude, sigma)
+    on_t, on_q = onboard
+    sel = (on_t >= t_ns[0]) & (on_t <= t_ns[-1])
+    uncorrected = evaluation.attitude_error_stats(
+        on_t[sel], on_q[sel], truth.stamp_ns, truth.attitude
+    )
+    entry.update(
+        uncorrected_rms_rad=uncorrected.rms_rad,
+        uncorrected_max_rad=uncorrected.max_rad,
+        corrected_rms_rad=corrected.rms_rad,
+        corrected_max_rad=corrected.max_rad,
+        corrected_rms_axis_rad=corrected.rms_axis_rad.tolist(),
+        corrected_within_1sigma=corrected.within_1sigma.tolist(),
+        corrected_to_uncorrected=corrected.rms_rad / uncorrected.rms_rad
+        if uncorrected.rms_rad > 0
+        else None,
+    )
+    if plot_dir is not None:
+        q_true, _ = evaluation.interpolate_attitude(truth.stamp_ns, truth.attitude, t_ns)
+        q_unc, _ = evaluation.interpolate_attitude(on_t[sel], on_q[sel], t_ns)
+        e_unc = frames.attitude_error(q_true, q_unc)
+        e_cor = frames.attitude_error(q_true, q_cor)
+        path = products.plot_suspend_errors(
+            plot_dir / f"{entry['rev']}_attitude_error.png",
+            str(entry["rev"]),
+            (t_ns - t_ns[0]) / NS,
+            e_unc,
+            e_cor,
+            sigma,
+            frames.rotate_to_j2000(q_true, e_unc),
+            frames.rotate_to_j2000(q_true, e_cor),
+        )
+        plots.append(str(path))
+    return entry
+
+
+def _dv_entry(event: dict[str, Any], truth: Truth | None) -> dict[str, Any]:
+    entry = {
+        "id": event["event_id"],
+        "kind": event["kind"],
+        "start": event["start_ns"] / NS,
+        "end": event["end_ns"] / NS,
+        "dv_icrf_m_s": event["dv_icrf_m_s"],
+        "magnitude_m_s": event["magnitude_m_s"],
+        "ra_deg": event["ra_deg"],
+        "dec_deg": event["dec_deg"],
+        "covariance_icrf": event["covariance_icrf_m2_s2"],
+        "flagged": event.get("flagged", False),
+        "flag_reason": event.get("flag_reason", ""),
+    }
+    if truth is not None and event["event_id"] in truth.dv_icrf:
+        true = truth.dv_icrf[event["event_id"]]
+        entry["truth_dv_icrf_m_s"] = true.tolist()
+        err = np.asarray(event["dv_icrf_m_s"]) - true
+        cov = np.reshape(event["covariance_icrf_m2_s2"], (3, 3))
+        entry["error_m_s"] = float(np.linalg.norm(err))
+        try:
+            entry["nees"] = float(err @ np.linalg.solve(cov, err))
+        except np.linalg.LinAlgError:
+            entry["nees"] = None
+    return entry
+
+
+def summarize(name: str, bag: Path, out: Path, plots: bool = True) -> BagSummary:
+    """Read the products of one replay in ``out`` and grade them against the bag's truth."""
+    summary = BagSummary(name=name, bag=str(bag))
+    truth: Truth | None = None
+    onboard = None
+    try:
+        truth = read_truth(bag)
+        onboard = read_onboard(bag)
+    except Exception as exc:  # a damaged bag still has products worth summarizing
+        summary.problems.append(f"truth not read: {exc}")
+    plot_dir = out / "plots" if plots else None
+    plot_paths: list[str] = []
+    for report_path in sorted((out / "attitude").glob("*.json")):
+        report = json.loads(report_path.read_text())
+        csv_path = report_path.with_suffix(".csv")
+        if "suspend_start_ns" not in report or not csv_path.exists():
+            continue
+        summary.suspends.append(
+            _suspend_entry(name, report, csv_path, truth, onboard, plot_dir, plot_paths)
+        )
+        summary.products += [str(p) for p in sorted(out.glob(f"attitude/{report_path.stem}.*"))]
+    dv_path = out / "dv" / "dv_events.json"
+    if dv_path.exists():
+        events = json.loads(dv_path.read_text())
+        summary.dv_events = [_dv_entry(e, truth) for e in events]
+        summary.products += [str(p) for p in sorted((out / "dv").iterdir())]
+        if plots and summary.dv_events:
+            plot_paths.append(
+                str(products.plot_dv_events(out / "plots" / "dv_events.png", summary.dv_events))
+            )
+    summary.products += plot_paths
+    return summary
+
+
+def format_tables(summaries: list[BagSummary]) -> str:
+    """Human-readable tables: one line per suspend and per ΔV event."""
+    lines = []
+    rows = [s for b in summaries for s in b.suspends]
+    if rows:
+        lines.append(
+            f"{'suspend':<14}{'dur h':>6} {'method':<22}{'|θ_reacq| mrad':>15}"
+            f"{'ε x,y,z (%)':>26}{'uncorr rms':>12}{'corr rms':>10}{'ratio':>7}"
+        )
+        for s in rows:
+            theta = s["reacq_error_body_rad"] or [float("nan")] * 3
+            eps = s["scale_factors"] or [float("nan")] * 3
+            mag = float(np.linalg.norm([np.nan if v is None else v for v in theta])) * 1e3
+            unc = s.get("uncorrected_rms_rad")
+            cor = s.get("corrected_rms_rad")
+            ratio = s.get("corrected_to_uncorrected")
+            lines.append(
+                f"{s['rev']:<14}{s['duration_s'] / 3600:>6.2f} {s['method']!s:<22}{mag:>15.3f}"
+                + "{:>26}".format(", ".join(f"{100 * v:+.4f}" for v in eps))
+                + (f"{unc * 1e3:>9.3f} mr" if unc is not None else f"{'-':>12}")
+                + (f"{cor * 1e3:>7.3f} mr" if cor is not None else f"{'-':>10}")
+                + (f"{100 * ratio:>6.1f}%" if ratio is not None else f"{'-':>7}")
+            )
+    events = [(b.name, e) for b in summaries for e in b.dv_events]
+    if events:
+        lines.append("")
+        lines.append(
+            f"{'dV event':<16}{'kind':<22}{'|dV| mm/s':>11}{'RA deg':>9}{'Dec deg':>9}"
+            f"{'1σ mm/s':>9}{'truth mm/s':>12}{'err mm/s':>10}"
+        )
+        for _, e in events:
+            sig = 1e3 * float(np.sqrt(max(0.0, np.trace(np.reshape(e["covariance_icrf"], (3, 3))))))
+            truth = e.get("truth_dv_icrf_m_s")
+            tmag = f"{1e3 * float(np.linalg.norm(truth)):>12.2f}" if truth else f"{'-':>12}"
+            err = f"{1e3 * e['error_m_s']:>10.3f}" if "error_m_s" in e else f"{'-':>10}"
+            lines.append(
+                f"{e['id']:<16}{e['kind']:<22}{1e3 * e['magnitude_m_s']:>11.2f}"
+                f"{e['ra_deg']:>9.3f}{e['dec_deg']:>9.3f}{sig:>9.3f}{tmag}{err}"
+            )
+    return "\n".join(lines)
