@@ -327,7 +327,7 @@ def _damage(player: Any) -> list[str]:
 def _rejections(node: Any) -> dict[str, int]:
     """Counts of input a node rejected (whatever counters it keeps)."""
     out: dict[str, int] = {}
-    for attr in ("bad_counts", "counts"):
+    for attr in ("bad_counts", "rejections"):
         value = getattr(node, attr, None)
         if isinstance(value, dict):
             out.update({str(k): int(v) for k, v in value.items() if int(v)})
@@ -444,7 +444,10 @@ def run(args: argparse.Namespace) -> int:
         except GncReplayError as exc:
             unit.problems.append(str(exc))
         t0 = time.monotonic()
-        summary = report.summarize(unit.name, unit.bags[0], unit.out, plots=not args.no_plots)
+        try:
+            summary = report.summarize(unit.name, unit.bags[0], unit.out, plots=not args.no_plots)
+        except GncReplayError as exc:
+            summary = report.BagSummary(unit.name, str(unit.bags[0]), problems=[str(exc)])
         summary.problems += unit.problems + [f"{k}: {v}" for k, v in sorted(unit.rejected.items())]
         manifest = products.Manifest(
             config={

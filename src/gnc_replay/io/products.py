@@ -231,6 +231,7 @@ def plot_dv_events(path: Path, events: list[dict[str, Any]]) -> Path:
     ax.grid(alpha=0.3, which="both")
     fig.tight_layout()
     try:
+        path.parent.mkdir(parents=True, exist_ok=True)
         fig.savefig(path, dpi=90, metadata={"Software": None})
     except OSError as exc:
         raise OutputError(f"cannot write {path}: {exc}") from exc

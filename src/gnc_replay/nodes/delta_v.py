@@ -128,6 +128,8 @@ class DeltaVNode(Node):
         self._pending: list[tuple[int, int]] = []
         self.events: list[dv.DvEvent] = []
         self.counts: dict[str, int] = {}
+        #: input rejected or products lost, by kind (a subset of ``counts``' meaning)
+        self.rejections: dict[str, int] = {}
         self.last_problem = ""
         self._event_seq = 0
 
@@ -171,11 +173,13 @@ class DeltaVNode(Node):
         self.set_parameters([Parameter("use_sim_time", value=bool(defaults["use_sim_time"]))])
 
     # ------------------------------------------------------------------ callbacks
-    def _count(self, key: str, n: int = 1) -> None:
+    def _count(self, key: str, n: int = 1, rejected: bool = False) -> None:
         self.counts[key] = self.counts.get(key, 0) + n
+        if rejected:
+            self.rejections[key] = self.rejections.get(key, 0) + n
 
     def _malformed(self, exc: SampleRejected) -> None:
-        self._count("malformed")
+        self._count("malformed", rejected=True)
         self.last_problem = str(exc)
         self.get_logger().warning(f"delta_v: rejected: {exc}")
 
@@ -275,12 +279,14 @@ class DeltaVNode(Node):
                 modes, pulses, accel, att, self.config, start_ns=start_ns, end_ns=end_ns
             )
         except GncReplayError as exc:
-            self._count("compute_failed")
+            self._count("compute_failed", rejected=True)
             self.last_problem = f"event {start_ns}-{end_ns}: {exc}"
             self.get_logger().error(f"delta_v: {self.last_problem}")
             return
         for key, n in res.counts.items():
             self._count(key, n)
+        for r in res.rejections:
+            self.rejections[r.kind.value] = self.rejections.get(r.kind.value, 0) + 1
         for r in res.rejections[:5]:
             self.get_logger().warning(f"delta_v: rejected {r.where}: {r.message}")
         if res.rejections:
@@ -332,7 +338,7 @@ class DeltaVNode(Node):
                 dv_cli.small_forces_records(records), self.output_dir / "small_forces.csv", "csv"
             )
         except (OSError, GncReplayError) as exc:
-            self._count("output_failed")
+            self._count("output_failed", rejected=True)
             self.last_problem = f"cannot write products: {exc}"
             self.get_logger().error(f"delta_v: {self.last_problem}")
 

@@ -12,6 +12,7 @@ of the clock or of the data stamps resets the filter and says so. All maths is i
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from typing import Any
@@ -140,6 +141,7 @@ class EkfNode(Node):
         self._update_rate_hz = 0.0
         self._last_clock_ns: int | None = None
         self.reacquisitions: list[mekf.Reacquisition] = []
+        self._suspend_names: list[tuple[int, str]] = []
 
         self.pub_estimate = self.create_publisher(AttitudeEstimate, "/attitude/estimate", 100)
         self.pub_reacq = self.create_publisher(
@@ -209,6 +211,8 @@ class EkfNode(Node):
         except SampleRejected as exc:
             self._bad(mekf.BadInput(cv.time_to_ns(msg.header.stamp), "mode_rejected", str(exc)))
             return
+        if mode.phase == tm.Phase.SID_SUSPEND and mode.event_id:
+            self._suspend_names.append((mode.stamp_ns, mode.event_id))
         if self._calibration != "auto" or mode.gyro_calibration == self.filter.calibration:
             return
         self.get_logger().info(
@@ -244,7 +248,7 @@ class EkfNode(Node):
         for est in result.estimates:
             self._est_seq += 1
             self.pub_estimate.publish(cv.estimate_to_msg(est, self._est_seq))
-        for r in result.reacquisitions:
+        for r in map(self._named, result.reacquisitions):
             self._reacq_seq += 1
             self.reacquisitions.append(r)
             self.pub_reacq.publish(cv.reacquisition_to_msg(r, self._reacq_seq))
@@ -263,6 +267,16 @@ class EkfNode(Node):
             self.get_logger().warning(f"ekf: reset: {reset.reason}")
         if result.bad_inputs or result.resets:
             self.publish_diagnostics()
+
+    def _named(self, r: mekf.Reacquisition) -> mekf.Reacquisition:
+        """Name a suspend after the AACS event (SID_SUSPEND phase) that announced it."""
+        margin = round(self.config.suspend_gap_s * tm.NS_PER_S)
+        names = [
+            name
+            for stamp, name in self._suspend_names
+            if r.suspend_start_ns - margin <= stamp <= r.suspend_end_ns
+        ]
+        return dataclasses.replace(r, suspend_id=names[-1]) if names else r
 
     def diagnostics(self) -> DiagnosticStatus:
         """Current diagnostic status (what /diagnostics carries)."""
