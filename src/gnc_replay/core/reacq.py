@@ -981,6 +981,51 @@ def _backward_smooth(
 # ------------------------------------------------------------------ streaming pipeline
 
 
+def propagation_bias(
+    stamp_ns: ArrayLike,
+    attitude: ArrayLike,
+    iru_stamp_ns: ArrayLike,
+    iru_delta_angle: ArrayLike,
+) -> Array:
+    """Rate bias (body, rad/s) the gyro-only history removed from the IRU delta angles.
+
+    The onboard estimator propagates ``Δφ_IRU − b̂ Δt`` with its bias estimate b̂ frozen
+    through the suspend; the IRU packets carry the raw Δφ_IRU. Comparing the history's
+    body increments between consecutive samples with the IRU's over the same intervals
+    gives b̂ = Σ(φ_IRU − φ_hist) / ΣΔt. The quantization remainder is carried by the IRU,
+    so over a suspend of hours b̂ is known to ~1e-11 rad/s. The first interval is left
+    out: it may start at the star-aided sample anchoring the suspend. (For an EKF
+    history that also removes estimated scale factors this is the mean of both.)
+
+    Args:
+        stamp_ns: (N,) history stamps, UTC POSIX ns, increasing.
+        attitude: (N, 4) history, J2000 → body.
+        iru_stamp_ns: (K,) end of each IRU interval, ns, increasing.
+        iru_delta_angle: (K, 3) body delta angles, rad.
+
+    Returns:
+        (3,) rad/s; zeros when fewer than two intervals lie inside the IRU span.
+    """
+    t = np.asarray(stamp_ns, dtype=np.int64).reshape(-1)
+    q = frames.as_quat(attitude).reshape(-1, 4)
+    it = np.asarray(iru_stamp_ns, dtype=np.int64).reshape(-1)
+    dphi = np.asarray(iru_delta_angle, dtype=np.float64).reshape(-1, 3)
+    if it.size < 2:
+        return np.zeros(3)
+    inside = (t >= it[0]) & (t <= it[-1])
+    t, q = t[inside], q[inside]
+    if t.size < 3:
+        return np.zeros(3)
+    t, q = t[1:], q[1:]
+    cum = frames.integrate(frames.identity(), dphi[1:])
+    q_iru = _interp_quat(it, cum, t)
+    phi_iru = body_increments(q_iru)
+    phi_hist = body_increments(q)
+    span = float(t[-1] - t[0]) / NS_PER_S
+    out: Array = np.sum(phi_iru - phi_hist, axis=0) / span
+    return out
+
+
 def gyro_rotation(
     iru_stamp_ns: ArrayLike, iru_delta_angle: ArrayLike, from_ns: int, to_ns: ArrayLike
 ) -> Array:
@@ -1177,6 +1222,7 @@ class ReacqPipeline:
                 it,
                 idl,
                 self.config,
+                bias=propagation_bias(t, q, it, idl),
             )
         else:  # no fix kept: the event's own fix, with a nominal SRU-class noise
             theta = frames.attitude_error(p.fix_attitude, q[-1])

@@ -1,0 +1,108 @@
+"""Accuracy of the reacquisition back-correction against simulator truth (issue 6).
+
+The four Grand Finale scenarios shipped as bags (one per Burk group) are simulated
+in-process at the full IRU rate and fed to the pipeline as the node would
+(``bench/reacq_accuracy.py`` has the harness and prints the table for all 14 revs).
+Thresholds are issue 6's goals where the method reaches them, and otherwise the
+documented reachable level (docs/reacquisition.md) with a margin, so a regression fails.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gnc_replay.core import reacq as rq
+from gnc_replay.sim import scenario, simulate
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "bench"))
+import reacq_accuracy as ra
+
+SHIPPED = ["272", "273", "274", "283"]
+
+
+@pytest.fixture(scope="module")
+def config() -> rq.ReacqConfig:
+    return ra.node_config()
+
+
+@pytest.fixture(scope="module")
+def suite(
+    config: rq.ReacqConfig,
+) -> dict[str, tuple[simulate.SimResult, rq.SuspendProduct, ra.Row]]:
+    out = {}
+    for path in ra.scenario_paths(SHIPPED):
+        res = simulate.run(scenario.load(path))
+        (product,) = ra.run_pipeline(res, config)
+        out[path.name[3:6]] = (res, product, ra.grade(res, product, config))
+    return out
+
+
+def test_propagation_bias_is_the_onboard_bias_estimate(suite: dict) -> None:
+    """The bias the onboard history removed is recovered from history vs IRU packets."""
+    for res, product, _ in suite.values():
+        hist = product.model.history
+        stamps = res.stamp_ns(np.arange(res.timeline.n + 1))
+        b = rq.propagation_bias(hist.stamp_ns, hist.attitude, stamps[1:], res.delta_meas)
+        k = res.suspends[0].k_start
+        # The HRG bias is ~2e-7 rad/s; the estimate is good to the quantum / T.
+        assert np.max(np.abs(b - res.onboard.bias[k])) < 1e-10
+
+
+def test_theta_reacq_matches_truth_within_its_sigma(suite: dict) -> None:
+    """θ_reacq from 5 min of fixes, back-propagated with the *bias-corrected* gyro.
+
+    Without the bias the back-propagation is off by b·Δt (~2e-7 rad/s x minutes, 15-25
+    µrad per axis, 5-10 σ): this failed before the bias was removed.
+    """
+    z = []
+    for res, product, _ in suite.values():
+        meas = product.fit.reacq
+        assert meas is not None and meas.n_fixes >= 250
+        err = meas.theta - res.suspends[0].theta_true
+        sig = np.sqrt(np.diag(meas.covariance))
+        z.append(err / sig)
+        assert np.all(np.abs(err) < 4 * sig + 2e-6)
+    # Honest as a whole: the normalized errors have about unit scatter.
+    assert 0.3 < float(np.sqrt(np.mean(np.square(z)))) < 2.0
+
+
+def test_slewing_and_quiescent_groups_reach_the_goals(suite: dict) -> None:
+    """Group B (5 h Z roll) and C (quiescent) meet issue 6's goals near the noise floor."""
+    for rev in ("273", "274"):
+        row = suite[rev][2]
+        assert row.corrected_rms <= ra.GOAL_ABS_RAD
+        assert row.ratio <= ra.GOAL_RATIO[row.group]
+        # Within 2x of what the gyro noise alone leaves (ARW bridge + measurement).
+        assert row.corrected_rms < 2.0 * row.noise_floor
+    assert suite["274"][1].fit.method is rq.Method.LINEAR_INTERPOLATION
+    assert suite["273"][1].fit.method is rq.Method.SCALE_FACTOR_DRIFT
+
+
+def test_group_a_and_d_reachable_levels(suite: dict) -> None:
+    """Groups A and D: one 3-vector cannot separate ε from the drift (docs/reacquisition.md).
+
+    Rev 272 meets the 5 % ratio but not 0.04 mrad; Rev 283 (ε_x −0.0356 %, 1.6σ from
+    the prior) meets neither. The thresholds guard the documented levels.
+    """
+    a, d = suite["272"][2], suite["283"][2]
+    assert a.ratio <= ra.GOAL_RATIO["A"]
+    assert a.corrected_rms < 70e-6
+    assert d.ratio < 0.20
+    assert d.corrected_rms < 200e-6
+    # Far better than no correction at all, and never worse on any axis.
+    for row in (a, d):
+        assert np.all(row.rms_axis < 0.3 * row.uncorrected_rms)
+
+
+def test_bands_are_not_overconfident(suite: dict) -> None:
+    """The 1σ band: errors within 2x the band's own RMS, pooled coverage near 68 %."""
+    rows = [r for _, _, r in suite.values()]
+    for row in rows:
+        assert row.corrected_rms < 2.0 * row.model_floor
+        assert row.model_floor >= 0.9 * row.noise_floor
+    pooled = float(np.mean(ra.coverage(rows)))
+    assert 0.45 < pooled < 0.9
