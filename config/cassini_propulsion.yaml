@@ -168,7 +168,11 @@ gates_model:
       proportional_pointing_mrad: 6.666666666666667
 
 # Accuracy of dV computed from telemetry, compared with navigation reconstructions.
+# This section is Roth's Cassini model ("roth08", the default); telemetry_accuracy_models
+# below holds named alternatives (selected with the delta_v parameter
+# telemetry_accuracy_model or --telemetry-model), each overriding keys of this section.
 telemetry_accuracy:
+  name: roth08
   main_engine:
     # [Roth08 Table 2] (56 ME maneuvers, OTM025-OTM156). Biases are navigation minus
     # telemetry. The 5.63 mm/s magnitude bias is a systematic error of the Cassini
@@ -222,3 +226,46 @@ maneuver_phases:
   # 20 mrad to 2 mrad.
   me_deadband_mrad_before: 20.0
   me_deadband_mrad_after: 2.0
+
+# Named alternatives to telemetry_accuracy (each overrides its keys, per kind and key).
+telemetry_accuracy_models:
+  simulator:
+    # Calibrated on gnc_replay.sim: Roth eq. 4-5 (`gnc-replay dv-accuracy`, sigma_ODP = 0,
+    # simulator truth as the navigation solution) over seeds 1000-1015 of
+    # me_maneuver_otm480, rcs_tcm_otm482 and wheel_bias, with the true RCS thrust, mass and
+    # accelerometer scale drawn from their stated uncertainties
+    # (`python test/e2e/test_dv_montecarlo.py --calibrate DIR`; docs/delta_v.md). The
+    # simulator lacks the error sources behind Roth's numbers (the flawed ME magnitude
+    # record, thruster misalignments, plume effects), so against its truth Roth's model is
+    # inflated; this one is what the Monte-Carlo NEES test uses. Not a Cassini model.
+    apply_biases: true
+    main_engine:
+      # nav - tel = +0.136 % +- 0.044 % of the burn (n = 16): the accelerometer scale error
+      # (drawn N(-0.095 %, 0.03 %)) plus the misaligned thrust's projection on the sensing
+      # axis (Roth eq. 2 divides by the nominal z_pre-aim); proportional, so as a fraction.
+      magnitude_bias_mm_s: 0.0
+      magnitude_bias_pct: 0.136
+      # ASSUMPTION: 0.2 mm/s floor (0.04 mm/s DN, k_bias residual) with the 0.044 %
+      # scatter; one magnitude (2.5 m/s) cannot separate the two terms.
+      magnitude_sigma_mm_s: 0.2
+      magnitude_sigma_pct: 0.044
+      # RA/Dec biases (-0.005 / +0.002 deg) are within their standard errors: not applied;
+      # sigmas are the RMS.
+      ra_normalized_bias_deg: 0.0
+      ra_normalized_sigma_deg: 0.021
+      dec_bias_deg: 0.0
+      dec_sigma_deg: 0.0125
+    rcs_maneuver:
+      # The fit gives biases +0.0165 / -0.022 deg with 0.0002 deg scatter: one geometry's
+      # systematic (the simulator's truth applies a held-open pulse at its mid-pulse
+      # attitude; the core rotates each interval's share with its own), so the RMS is
+      # the sigma and no bias is applied.
+      ra_normalized_bias_deg: 0.0
+      ra_normalized_sigma_deg: 0.017
+      dec_bias_deg: 0.0
+      dec_sigma_deg: 0.022
+    rcs_other:
+      # Wheel biases (n = 32): 0.0004 deg, the onboard attitude's knowledge. The magnitude
+      # keeps the >= 2 % thrust calibration (the drawn thrust and mass give 1.77 %).
+      ra_normalized_sigma_deg: 0.00042
+      dec_sigma_deg: 0.00041

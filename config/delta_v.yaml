@@ -30,6 +30,10 @@ delta_v:
     # "" = the file's defaults (goodson_ml for ME, goodson_table2_rcs for RCS maneuvers).
     gates_main_engine: ""
     gates_rcs: ""
+    # Telemetry-accuracy model (config/cassini_propulsion.yaml): "" = roth08, Roth's Cassini
+    # Tables 2/4 and §III-C (the default); "simulator" = calibrated on simulated runs of
+    # gnc_replay.sim (telemetry_accuracy_models.simulator, docs/delta_v.md).
+    telemetry_accuracy_model: ""
     # Propulsion config file; "" = config/cassini_propulsion.yaml.
     propulsion_config: ""
     # Directory for dv_events.json and small_forces.csv ("" = none). [Issue7]

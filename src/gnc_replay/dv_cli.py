@@ -181,11 +181,21 @@ def _add_config_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--gates-rcs", default=None, metavar="MODEL", help="a-priori Gates model of RCS maneuvers"
     )
+    p.add_argument(
+        "--telemetry-model",
+        default=None,
+        metavar="MODEL",
+        help="telemetry-accuracy model (roth08 = Roth's Cassini tables, the default; "
+        "simulator = calibrated on simulated runs)",
+    )
 
 
 def _config(args: argparse.Namespace) -> dv.PropulsionConfig:
     return dv.load_propulsion_config(
-        args.config, gates_main_engine=args.gates_main_engine, gates_rcs=args.gates_rcs
+        args.config,
+        gates_main_engine=args.gates_main_engine,
+        gates_rcs=args.gates_rcs,
+        telemetry_model=getattr(args, "telemetry_model", None),
     )
 
 

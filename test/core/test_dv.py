@@ -747,3 +747,40 @@ def test_event_to_dict_is_json_ready() -> None:
         assert d["event_id"] == e.event_id
         assert_allclose(d["dv_icrf_m_s"], e.dv_icrf)
         assert len(d["covariance_icrf_m2_s2"]) == 9
+
+
+def test_named_telemetry_accuracy_models() -> None:
+    """Roth's model is the default ("roth08"); "simulator" overrides per kind and key; its
+    proportional ME magnitude bias is applied to the telemetry estimate."""
+    assert CFG.telemetry.name == "roth08"
+    assert set(CFG.telemetry.names) >= {"roth08", "simulator"}
+    me = CFG.telemetry.by_kind[dv.EventKind.MAIN_ENGINE_MANEUVER]
+    assert me.magnitude_fixed == pytest.approx(6.47e-3) and me.magnitude_fraction == 0.0
+    assert not CFG.telemetry.apply_biases
+    sim = dv.load_propulsion_config(telemetry_model="simulator")
+    assert sim.telemetry.name == "simulator" and sim.telemetry.apply_biases
+    sme = sim.telemetry.by_kind[dv.EventKind.MAIN_ENGINE_MANEUVER]
+    assert sme.magnitude_fraction == pytest.approx(0.044e-2)
+    assert sme.magnitude_bias_fraction == pytest.approx(0.136e-2)
+    assert math.degrees(sme.ra) == pytest.approx(0.021)
+    # keys the alternative does not name are the default's
+    assert (
+        sim.telemetry.propulsion_model_sigma_fraction
+        == CFG.telemetry.propulsion_model_sigma_fraction
+    )
+    rcs = sim.telemetry.by_kind[dv.EventKind.RCS_MANEUVER]
+    assert (
+        rcs.magnitude_fraction
+        == CFG.telemetry.by_kind[dv.EventKind.RCS_MANEUVER].magnitude_fraction
+    )
+    assert dv.load_propulsion_config(telemetry_model="roth08").telemetry == CFG.telemetry
+    with pytest.raises(ConfigError, match="telemetry accuracy model 'nope'"):
+        dv.load_propulsion_config(telemetry_model="nope")
+    tel = np.array([0.0, 0.0, 2.5])
+    u_roth = dv.event_uncertainty(tel, dv.EventKind.MAIN_ENGINE_MANEUVER, CFG)
+    u_sim = dv.event_uncertainty(tel, dv.EventKind.MAIN_ENGINE_MANEUVER, sim)
+    assert np.linalg.norm(u_roth.dv_icrf) == pytest.approx(2.5)
+    assert np.linalg.norm(u_sim.dv_icrf) == pytest.approx(2.5 * 1.00136)
+    assert math.sqrt(u_sim.covariance_icrf[2, 2]) == pytest.approx(
+        math.hypot(0.2e-3, 2.5 * 1.00136 * 0.044e-2)
+    )

@@ -58,6 +58,7 @@ IntArray = NDArray[np.int64]
 BoolArray = NDArray[np.bool_]
 
 CONFIG_FILE = "cassini_propulsion.yaml"
+DEFAULT_TELEMETRY_MODEL = "roth08"
 
 
 # --- configuration -------------------------------------------------------------------
@@ -138,7 +139,8 @@ class AxisSigmas:
     """A telemetry-accuracy model of one event kind, 1σ (SI; angles rad).
 
     Magnitude sigma is ``√(fixed² + (y·fraction)²)``; pointing sigmas are angles (RA
-    normalized, i.e. arc length). Biases are navigation − telemetry.
+    normalized, i.e. arc length). Biases are navigation − telemetry; the magnitude bias is
+    ``magnitude_bias + magnitude_bias_fraction·|ΔV_tel|``.
     """
 
     magnitude_fixed: float
@@ -148,6 +150,7 @@ class AxisSigmas:
     magnitude_bias: float = 0.0
     ra_bias: float = 0.0
     dec_bias: float = 0.0
+    magnitude_bias_fraction: float = 0.0
 
 
 class EventKind(IntEnum):
@@ -168,11 +171,22 @@ class Source(IntEnum):
 
 @dataclass(frozen=True)
 class TelemetryAccuracyConfig:
-    """Telemetry accuracy per event kind (Roth Tables 2, 4 and §III-C)."""
+    """Telemetry accuracy per event kind (Roth Tables 2, 4 and §III-C).
+
+    Attributes:
+        by_kind: sigmas and biases per event kind.
+        apply_biases: add the biases to the telemetry estimate.
+        propulsion_model_sigma_fraction: Roth §III-C propulsion-model 1σ (thrust).
+        name: the model's name (``telemetry_accuracy.name`` or a key of
+            ``telemetry_accuracy_models``).
+        names: every model name the file offers.
+    """
 
     by_kind: Mapping[EventKind, AxisSigmas]
     apply_biases: bool = False
     propulsion_model_sigma_fraction: float = 0.017
+    name: str = DEFAULT_TELEMETRY_MODEL
+    names: tuple[str, ...] = (DEFAULT_TELEMETRY_MODEL,)
 
 
 @dataclass(frozen=True)
@@ -249,6 +263,7 @@ def parse_propulsion_config(
     source: str = "",
     gates_main_engine: str | None = None,
     gates_rcs: str | None = None,
+    telemetry_model: str | None = None,
 ) -> PropulsionConfig:
     """Build a :class:`PropulsionConfig` from the YAML mapping (see the file for units).
 
@@ -257,10 +272,13 @@ def parse_propulsion_config(
         source: file name for messages.
         gates_main_engine: override of ``gates_model.main_engine`` (a model name).
         gates_rcs: override of ``gates_model.rcs``.
+        telemetry_model: telemetry-accuracy model: ``None``/"" or the name of
+            ``telemetry_accuracy`` (Roth's, "roth08") for that section, else a key of
+            ``telemetry_accuracy_models`` whose values override it (per kind, per key).
 
     Raises:
         ConfigError: on a missing or out-of-range value, a bad thruster table, or an
-            unknown Gates model name.
+            unknown Gates or telemetry model name.
     """
     w = source or "propulsion config"
     sc = _get(data, "spacecraft", w)
@@ -335,8 +353,7 @@ def parse_propulsion_config(
             raise ConfigError(
                 f"{w}: Gates model '{name}' for {kind.name} is not one of {sorted(models)}"
             )
-    ta = _get(data, "telemetry_accuracy", w)
-    tw = f"{w}.telemetry_accuracy"
+    ta, tw, tname, tnames = _telemetry_section(data, w, telemetry_model)
     me_t = _get(ta, "main_engine", tw)
     rm_t = _get(ta, "rcs_maneuver", tw)
     ro_t = _get(ta, "rcs_other", tw)
@@ -355,12 +372,13 @@ def parse_propulsion_config(
     by_kind = {
         EventKind.MAIN_ENGINE_MANEUVER: AxisSigmas(
             magnitude_fixed=_num(me_t, "magnitude_sigma_mm_s", tw, positive=True) * 1e-3,
-            magnitude_fraction=0.0,
+            magnitude_fraction=_opt(me_t, "magnitude_sigma_pct", tw) * 1e-2,
             ra=rad(_num(me_t, "ra_normalized_sigma_deg", tw, positive=True)),
             dec=rad(_num(me_t, "dec_sigma_deg", tw, positive=True)),
             magnitude_bias=_num(me_t, "magnitude_bias_mm_s", tw) * 1e-3,
             ra_bias=rad(_num(me_t, "ra_normalized_bias_deg", tw)),
             dec_bias=rad(_num(me_t, "dec_bias_deg", tw)),
+            magnitude_bias_fraction=_opt(me_t, "magnitude_bias_pct", tw) * 1e-2,
         ),
         EventKind.RCS_MANEUVER: AxisSigmas(
             magnitude_fixed=0.0,
@@ -385,9 +403,38 @@ def parse_propulsion_config(
             by_kind,
             bool(ta.get("apply_biases", False)),
             _num(ta, "propulsion_model_sigma_fraction", tw, positive=True),
+            tname,
+            tnames,
         ),
         source=source,
     )
+
+
+def _opt(d: Mapping[str, Any], key: str, where: str) -> float:
+    return _num(d, key, where) if isinstance(d, Mapping) and key in d else 0.0
+
+
+def _telemetry_section(
+    data: Mapping[str, Any], w: str, name: str | None
+) -> tuple[Mapping[str, Any], str, str, tuple[str, ...]]:
+    """The telemetry-accuracy section of model ``name`` (see parse_propulsion_config)."""
+    base = _get(data, "telemetry_accuracy", w)
+    default = str(base.get("name", DEFAULT_TELEMETRY_MODEL))
+    alts = data.get("telemetry_accuracy_models") or {}
+    if not isinstance(alts, Mapping):
+        raise ConfigError(f"{w}.telemetry_accuracy_models is not a mapping")
+    names = (default, *(str(k) for k in alts))
+    if not name or name == default:
+        return base, f"{w}.telemetry_accuracy", default, names
+    if name not in alts:
+        raise ConfigError(f"{w}: telemetry accuracy model '{name}' is not one of {list(names)}")
+    merged: dict[str, Any] = dict(base)
+    for key, value in (alts[name] or {}).items():
+        if isinstance(value, Mapping) and isinstance(merged.get(key), Mapping):
+            merged[key] = {**merged[key], **value}
+        else:
+            merged[key] = value
+    return merged, f"{w}.telemetry_accuracy_models.{name}", name, names
 
 
 def load_propulsion_config(
@@ -395,6 +442,7 @@ def load_propulsion_config(
     *,
     gates_main_engine: str | None = None,
     gates_rcs: str | None = None,
+    telemetry_model: str | None = None,
 ) -> PropulsionConfig:
     """Read ``config/cassini_propulsion.yaml`` (or ``path``).
 
@@ -409,7 +457,11 @@ def load_propulsion_config(
     if not isinstance(data, Mapping):
         raise ConfigError(f"{p} is not a YAML mapping")
     return parse_propulsion_config(
-        data, source=str(p), gates_main_engine=gates_main_engine, gates_rcs=gates_rcs
+        data,
+        source=str(p),
+        gates_main_engine=gates_main_engine,
+        gates_rcs=gates_rcs,
+        telemetry_model=telemetry_model,
     )
 
 
@@ -1199,7 +1251,7 @@ def event_uncertainty(
     model = config.telemetry.by_kind[kind]
     t_mag, t_ra, t_dec = _mag_ra_dec(tel)
     if config.telemetry.apply_biases:
-        t_mag += model.magnitude_bias
+        t_mag += model.magnitude_bias + model.magnitude_bias_fraction * t_mag
         t_dec += model.dec_bias
         t_ra += model.ra_bias / max(math.cos(t_dec), 1e-9)
     gates = config.gates.get(kind)

@@ -73,6 +73,10 @@ _STRINGS = (
     ("attitude_topic", f"attitude source: one of {', '.join(ATTITUDE_TOPICS)}"),
     ("gates_main_engine", "a-priori Gates model of ME maneuvers ('' = config default)"),
     ("gates_rcs", "a-priori Gates model of RCS maneuvers ('' = config default)"),
+    (
+        "telemetry_accuracy_model",
+        "telemetry-accuracy model ('' = roth08, Roth's Cassini tables; simulator: calibrated)",
+    ),
     ("propulsion_config", "propulsion config file ('' = config/cassini_propulsion.yaml)"),
     ("output_dir", "directory for dv_events.json and small_forces.csv ('' = none)"),
 )
@@ -112,6 +116,7 @@ class DeltaVNode(Node):
             v["propulsion_config"] or None,
             gates_main_engine=v["gates_main_engine"] or None,
             gates_rcs=v["gates_rcs"] or None,
+            telemetry_model=v["telemetry_accuracy_model"] or None,
         )
         self.max_gap_s = float(v["attitude_max_gap_s"])
         self.settle_ns = round(float(v["settle_s"]) * tm.NS_PER_S)
