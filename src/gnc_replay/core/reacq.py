@@ -43,6 +43,7 @@ passes of numpy.
 
 from __future__ import annotations
 
+import bisect
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from enum import IntEnum
@@ -1086,6 +1087,10 @@ class ReacqPipeline:
         self._hist_t: list[int] = []
         self._hist_q: list[Array] = []
         self._hist_gyro: list[bool] = []
+        # The last gyro-only run of the history, kept as it grows so that _prune needs no
+        # walk over it: stamps of its first and last samples (None: no gyro-only sample yet).
+        self._run_first_ns: int | None = None
+        self._run_last_ns: int | None = None
         self._iru_t: list[int] = []
         self._iru_d: list[Array] = []
         self._fix_t: list[int] = []
@@ -1103,9 +1108,14 @@ class ReacqPipeline:
         stamp_ns = int(stamp_ns)
         if self._hist_t and stamp_ns <= self._hist_t[-1]:
             return
+        gyro = bool(gyro_only)
+        if gyro:
+            if not (self._hist_gyro and self._hist_gyro[-1]):
+                self._run_first_ns = stamp_ns  # a new gyro-only run starts here
+            self._run_last_ns = stamp_ns
         self._hist_t.append(stamp_ns)
         self._hist_q.append(frames.normalize(attitude))
-        self._hist_gyro.append(bool(gyro_only))
+        self._hist_gyro.append(gyro)
         self.latest_ns = max(self.latest_ns, stamp_ns)
 
     def add_iru(self, stamp_ns: ArrayLike, delta_angle: ArrayLike) -> None:
@@ -1263,19 +1273,23 @@ class ReacqPipeline:
         if self._pending:
             keep_from = min(p.start_ns for p in self._pending)
         else:
-            g, t = self._hist_gyro, self._hist_t
+            t = self._hist_t
             retain = int(3600 * NS_PER_S)
             # Keep the last gyro-only run (and the sample before it) while it is running or
             # ended less than an hour of data ago: its reacquisition event comes from
-            # another node and may arrive after later history samples.
-            k = len(g)
-            while k > 0 and not g[k - 1]:
-                k -= 1
-            run_end = k
-            while k > 0 and g[k - 1]:
-                k -= 1
-            recent = run_end > 0 and self.latest_ns - t[run_end - 1] < retain
-            keep_from = (t[k - 1] if k > 0 else t[0]) if recent else self.latest_ns
+            # another node and may arrive after later history samples. Pruning drops from
+            # the front, so the run's last sample is still held iff t[0] <= its stamp, and
+            # the run's first held sample is the first stamp >= the run's first stamp.
+            last = self._run_last_ns
+            recent = (
+                last is not None and bool(t) and t[0] <= last and self.latest_ns - last < retain
+            )
+            if recent:
+                assert self._run_first_ns is not None
+                k = bisect.bisect_left(t, self._run_first_ns)
+                keep_from = t[k - 1] if k > 0 else t[0]
+            else:
+                keep_from = self.latest_ns
             keep_from = min(keep_from, self.latest_ns - retain)
         margin = int(10 * NS_PER_S)
         cut = keep_from - margin
