@@ -10,6 +10,7 @@ import argparse
 import importlib
 import signal
 import sys
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -96,11 +97,20 @@ def node_run(args: argparse.Namespace) -> int:
     env = rosenv.configure(network=args.network or None)
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
 
     cls = node_class(args.name)
     ros_args = list(getattr(args, "ros_args", []) or [])
-    rclpy.init(args=[sys.argv[0], *ros_args], domain_id=env.domain_id)
-    signal.signal(signal.SIGTERM, lambda *_: rclpy.utilities.try_shutdown())
+    # Our own SIGINT/SIGTERM handling: stop spinning, flush with a live context (products
+    # and last messages go out), then shut down. rclpy's handler would kill the context first.
+    rclpy.init(
+        args=[sys.argv[0], *ros_args],
+        domain_id=env.domain_id,
+        signal_handler_options=SignalHandlerOptions.NO,
+    )
+    stop = threading.Event()
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda *_: stop.set())
     node = None
     executor = SingleThreadedExecutor()
     try:
@@ -110,14 +120,17 @@ def node_run(args: argparse.Namespace) -> int:
             f"gnc-replay node {args.name}: domain {env.domain_id}, discovery {env.discovery_range}",
             file=sys.stderr,
         )
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
+        while not stop.is_set() and rclpy.utilities.ok():
+            executor.spin_once(timeout_sec=0.1)
+    except ExternalShutdownException:
         pass
     finally:
         if node is not None:
             flush = getattr(node, "flush", None)
             if callable(flush):
                 flush()
+                for _ in range(5):  # let the last messages leave
+                    executor.spin_once(timeout_sec=0.02)
             executor.remove_node(node)
             node.destroy_node()
         executor.shutdown()
@@ -202,6 +215,7 @@ class ReplayResult:
     damaged: bool = False
     problems: list[str] = field(default_factory=list)
     rejected: dict[str, int] = field(default_factory=dict)
+    details: list[str] = field(default_factory=list)
     wall_s: float = 0.0
     bag_span_s: float = 0.0
 
@@ -218,6 +232,49 @@ def _executor(kind: str, context: Any) -> Any:
         with contextlib.redirect_stderr(sys.__stderr__ or sys.stderr):
             return EventsExecutor(context=context)
     return SingleThreadedExecutor(context=context)
+
+
+class _Guarded:
+    """An executor whose ``spin_once`` survives a callback that raises.
+
+    A node callback that raises on some input (a bug the input exposed) must not end the
+    replay and lose every product: the error is recorded as a problem of the unit (so the
+    run exits 3 and the manifest lists it), printed once per kind on stderr, and the
+    replay goes on with the next message.
+    """
+
+    def __init__(self, executor: Any, unit: ReplayResult) -> None:
+        self.executor = executor
+        self.unit = unit
+        self.errors: dict[str, int] = {}
+
+    def spin_once(self, timeout_sec: float) -> None:
+        try:
+            self.executor.spin_once(timeout_sec=timeout_sec)
+        except Exception as exc:
+            self.record("a callback", exc)
+
+    def call(self, what: str, fn: Any) -> None:
+        """Run ``fn()`` (a node's flush), recording instead of raising."""
+        try:
+            fn()
+        except Exception as exc:
+            self.record(what, exc)
+
+    def record(self, what: str, exc: BaseException) -> None:
+        import traceback
+
+        frames = traceback.extract_tb(exc.__traceback__)
+        at = f" at {Path(frames[-1].filename).name}:{frames[-1].lineno}" if frames else ""
+        key = f"{type(exc).__name__}{at}"
+        self.errors[key] = self.errors.get(key, 0) + 1
+        if self.errors[key] == 1:
+            line = (
+                f"internal error in {what} ({type(exc).__name__}{at}: {exc}); "
+                "that message was skipped, the replay went on"
+            )
+            self.unit.problems.append(line)
+            print(f"gnc-replay run: {self.unit.name}: {line}", file=sys.stderr)
 
 
 def _spin_until_quiet(executor: Any, quiet_s: float = 0.3, limit_s: float = 60.0) -> None:
@@ -290,23 +347,30 @@ def _replay_in_process(unit: ReplayResult, args: argparse.Namespace, domain_id: 
             context=context, parameter_overrides=_player_overrides(unit.bags, args, ackers)
         )
         executor.add_node(player)
+        guarded = _Guarded(executor, unit)
         started = time.monotonic()
         while not player.done.is_set():
-            executor.spin_once(timeout_sec=0.1)
-        _spin_until_quiet(executor)
+            guarded.spin_once(timeout_sec=0.1)
+        _spin_until_quiet(guarded)
         unit.wall_s = time.monotonic() - started
         unit.sent = int(player.messages_sent)
         unit.damaged = bool(player.damaged)
         unit.problems += _damage(player)
         unit.bag_span_s = sum(s.duration_ns for s in player.segments) / 1e9
+        unended = _unended_suspend(nodes[0], unit)
+        if unended:
+            unit.problems.append(unended)
         for node in nodes:  # upstream first: the EKF's last estimates reach the others
             flush = getattr(node, "flush", None)
             if callable(flush):
-                flush()
-                _spin_until_quiet(executor, quiet_s=0.2)
+                guarded.call(f"{node.get_name()}.flush", flush)
+                _spin_until_quiet(guarded, quiet_s=0.2)
         for node in nodes:
             for key, value in _rejections(node).items():
                 unit.rejected[f"{node.get_name()}.{key}"] = value
+            detail = _last_rejection(node)
+            if detail and _rejections(node):
+                unit.details.append(f"{node.get_name()} last rejected {detail}")
         nodes.append(player)
     finally:
         for node in reversed(nodes):
@@ -335,6 +399,33 @@ def _rejections(node: Any) -> dict[str, int]:
     if isinstance(rejected, int) and rejected:
         out["rejected"] = rejected
     return out
+
+
+def _unended_suspend(ekf: Any, unit: ReplayResult) -> str:
+    """A problem line when the replay ended inside a SID suspend (else "").
+
+    With no reacquisition fix there is no θ_reacq: the suspend cannot be back-corrected
+    and only the gyro-only history exists for it.
+    """
+    filt = getattr(ekf, "filter", None)
+    if not getattr(filt, "_in_suspend", False):
+        return ""
+    start = getattr(filt, "_suspend_start", None)
+    since = f" (started at t={start} ns)" if isinstance(start, int) else ""
+    return (
+        f"{unit.bags[-1]}: the bag ends inside a SID suspend{since}: no reacquisition fix, "
+        "so that suspend has no theta_reacq and no corrected attitude"
+    )
+
+
+def _last_rejection(node: Any) -> str:
+    """The last rejection a node described (topic, seq and reason), or ""."""
+    text = getattr(node, "last_problem", None)
+    if isinstance(text, str) and text:
+        return text
+    bad = getattr(node, "_last_bad", None)
+    detail = getattr(bad, "detail", None)
+    return detail if isinstance(detail, str) else ""
 
 
 def _replay_processes(unit: ReplayResult, args: argparse.Namespace, domain_id: int) -> None:
@@ -448,7 +539,14 @@ def run(args: argparse.Namespace) -> int:
             summary = report.summarize(unit.name, unit.bags[0], unit.out, plots=not args.no_plots)
         except GncReplayError as exc:
             summary = report.BagSummary(unit.name, str(unit.bags[0]), problems=[str(exc)])
-        summary.problems += unit.problems + [f"{k}: {v}" for k, v in sorted(unit.rejected.items())]
+        # The input's own damage first (it is what the last stderr line names), then what
+        # the nodes rejected, then what the summary could not do.
+        summary.problems = (
+            unit.problems
+            + [f"{k}: {v}" for k, v in sorted(unit.rejected.items())]
+            + unit.details
+            + summary.problems
+        )
         manifest = products.Manifest(
             config={
                 "mode": "processes" if args.processes else "in-process",
@@ -488,8 +586,26 @@ def run(args: argparse.Namespace) -> int:
     print(report.format_tables(summaries))
     print(f"\nproducts: {out_root}/ (summary.json, manifest.json, attitude/, dv/, plots/)")
     if exit_code == 3:
-        first = next(p for s in summaries for p in s.problems)
-        print(f"gnc-replay run: input damaged or partial: {first}", file=sys.stderr)
+        unit, first = next(
+            (u, p) for u, s in zip(units, summaries, strict=True) for p in s.problems
+        )
+        where = "" if str(unit.bags[0]) in first else f"{unit.bags[0]}: "
+        node = first.split(".", 1)[0]
+        more = next((d for d in unit.details if d.startswith(node + " ")), "")
+        print(
+            f"gnc-replay run: input damaged or partial: {where}{first}"
+            + (f" ({more})" if more else ""),
+            file=sys.stderr,
+        )
     elif exit_code == 1:
-        print("gnc-replay run: nothing useful could be produced", file=sys.stderr)
+        empty = [str(u.bags[0]) for u in units if not u.sent]
+        why = next(
+            (p for u in units for p in u.problems),
+            "no message could be replayed (the bag is empty or unreadable)",
+        )
+        print(
+            "gnc-replay run: nothing useful could be produced from "
+            f"{', '.join(empty) or 'the input'}: {why}",
+            file=sys.stderr,
+        )
     return exit_code

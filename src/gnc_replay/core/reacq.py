@@ -53,7 +53,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from gnc_replay.core import frames
-from gnc_replay.errors import ConfigError, EstimationError, InputError
+from gnc_replay.errors import ConfigError, EstimationError, InputError, SampleRejected
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -100,6 +100,9 @@ class ReacqConfig:
         reacq_max_fixes: at most this many fixes (the earliest) enter the estimate.
         field_magnitude_nt: background field for the magnetometer-equivalent error, nT
             (§II: ~20,000 nT at Saturn; 0.5 mrad then gives 10 nT).
+        joint_scale_factor_spread: (3,) 1σ of each suspend's scale factors about the
+            shared ones in :func:`fit_joint` (fractions); 0 = one shared set (Burk §III:
+            stable for years), > 0 = hierarchical: ε_m = ε̄ + δ_m, δ_m ~ N(0, spread²).
     """
 
     scale_factor_mean: Array = field(
@@ -115,14 +118,24 @@ class ReacqConfig:
     reacq_window: float = 300.0
     reacq_max_fixes: int = 600
     field_magnitude_nt: float = 20_000.0
+    joint_scale_factor_spread: Array = field(default_factory=lambda: np.zeros(3))
 
     def __post_init__(self) -> None:
-        for name in ("scale_factor_mean", "scale_factor_sigma", "drift_sigma"):
+        for name in (
+            "scale_factor_mean",
+            "scale_factor_sigma",
+            "drift_sigma",
+            "joint_scale_factor_spread",
+        ):
             value = np.asarray(getattr(self, name), dtype=np.float64).reshape(-1)
             if value.shape != (3,) or not np.all(np.isfinite(value)):
                 raise ConfigError(f"reacquisition: {name} must be 3 finite numbers")
             object.__setattr__(self, name, value)
-        if np.any(self.scale_factor_sigma < 0) or np.any(self.drift_sigma < 0):
+        if (
+            np.any(self.scale_factor_sigma < 0)
+            or np.any(self.drift_sigma < 0)
+            or np.any(self.joint_scale_factor_spread < 0)
+        ):
             raise ConfigError("reacquisition: prior sigmas must be >= 0")
         if not (
             self.misalignment_sigma >= 0
@@ -142,7 +155,12 @@ class ReacqConfig:
         """
         names = {f for f in cls.__dataclass_fields__}
         kwargs: dict[str, Any] = {k: v for k, v in values.items() if k in names}
-        for key in ("scale_factor_mean", "scale_factor_sigma", "drift_sigma"):
+        for key in (
+            "scale_factor_mean",
+            "scale_factor_sigma",
+            "drift_sigma",
+            "joint_scale_factor_spread",
+        ):
             if key in kwargs:
                 kwargs[key] = np.asarray(kwargs[key], dtype=np.float64)
         for key in ("misalignment_sigma", "angle_random_walk", "quiescent_threshold"):
@@ -658,6 +676,9 @@ def fit_joint(
     Burk §III: the scale factors were stable for years, so one set serves every suspend,
     with a drift rate and a random-walk angle per suspend. Quiescent suspends carry no
     scale-factor information and are interpolated linearly instead (their fits say so).
+    With ``config.joint_scale_factor_spread`` > 0 each suspend's scale factors may differ
+    from the shared ones by δ_m ~ N(0, spread²) (hierarchical); spread → ∞ gives back
+    the per-suspend fits, 0 one shared set.
 
     Args:
         models: one per suspend (same ``n_gyro``).
@@ -682,7 +703,10 @@ def fit_joint(
             out[i] = fit_suspend(m, r, config)
     if slewing:
         k = len(slewing)
-        dim = n_g + 6 * k
+        spread = config.joint_scale_factor_spread
+        n_d = 3 if np.any(spread > 0) else 0  # per-suspend deviations δ_m of ε
+        blk = 6 + n_d
+        dim = n_g + blk * k
         mean = np.zeros(dim)
         sig = np.zeros(dim)
         design = np.zeros((3 * k, dim))
@@ -693,19 +717,28 @@ def fit_joint(
             _check_reacq(m, r)
             mu_i, sig_i = _prior(config, m.duration, n_g)
             mean[:n_g], sig[:n_g] = mu_i[:n_g], sig_i[:n_g]
-            own = slice(n_g + 6 * slot, n_g + 6 * slot + 6)
+            own = slice(n_g + blk * slot, n_g + blk * slot + 6)
             mean[own], sig[own] = mu_i[n_g:], sig_i[n_g:]
+            dev = slice(own.stop, own.stop + n_d)
+            sig[dev] = spread[:n_d]
             h = m.end_design()
             rows = slice(3 * slot, 3 * slot + 3)
             design[rows, :n_g] = h[:, :n_g]
             design[rows, own] = h[:, n_g:]
+            design[rows, dev] = h[:, :n_d]
             y[rows] = r.theta
             noise[rows, rows] = r.covariance
         post, cov = _gaussian_update(mean, sig, design, y, noise)
         for slot, i in enumerate(slewing):
-            idx = np.r_[0:n_g, n_g + 6 * slot : n_g + 6 * slot + 6]
-            state = post[idx]
-            sub = cov[np.ix_(idx, idx)]
+            # z_m = L_m z: p = ε̄ (+ δ_m on the scale factors), then w_m, b_m.
+            lmap = np.zeros((n_g + 6, dim))
+            lmap[:n_g, :n_g] = np.eye(n_g)
+            first = n_g + blk * slot
+            lmap[n_g:, first : first + 6] = np.eye(6)
+            lmap[:n_d, first + 6 : first + 6 + n_d] = np.eye(n_d)
+            state = lmap @ post
+            sub = lmap @ cov @ lmap.T
+            sub = 0.5 * (sub + sub.T)
             m = models[i]
             with_drift, no_drift = _accum_end(m, state)
             out[i] = SuspendFit(
@@ -1044,6 +1077,14 @@ def gyro_rotation(
     at = np.asarray(to_ns, dtype=np.int64).reshape(-1)
     if t.size < 2:
         return frames.identity((at.size,))
+    # Only the samples spanning the request: the result then depends on the data, not on
+    # how much IRU history the caller happened to keep (byte-identical products).
+    lo = min(int(from_ns), int(at.min())) if at.size else int(from_ns)
+    hi = max(int(from_ns), int(at.max())) if at.size else int(from_ns)
+    first = max(0, int(np.searchsorted(t, lo, side="right")) - 1)
+    last = min(t.size, int(np.searchsorted(t, hi, side="left")) + 1)
+    if last - first >= 2:
+        t, dphi = t[first:last], dphi[first:last]
     cum = frames.integrate(frames.identity(), dphi[1:])
     q_to = _interp_quat(t, cum, at)
     q_from = _interp_quat(t, cum, np.array([from_ns], dtype=np.int64))[0]
@@ -1101,6 +1142,10 @@ class ReacqPipeline:
         self._unended_count = 0
         self.finished: list[SuspendProduct] = []
         self.latest_ns = -(2**62)
+        #: newest stamp seen per input stream: history, IRU, SRU
+        self._stream_ns = [-(2**62)] * 3
+        #: IRU samples left out as damaged (NaN, inf, more than 1 rad in one sample).
+        self.dropped_iru = 0
 
     # ------------------------------------------------------------------ inputs
     def add_history(self, stamp_ns: int, attitude: ArrayLike, gyro_only: bool) -> None:
@@ -1117,22 +1162,30 @@ class ReacqPipeline:
         self._hist_q.append(frames.normalize(attitude))
         self._hist_gyro.append(gyro)
         self.latest_ns = max(self.latest_ns, stamp_ns)
+        self._stream_ns[0] = max(self._stream_ns[0], stamp_ns)
 
     def add_iru(self, stamp_ns: ArrayLike, delta_angle: ArrayLike) -> None:
         """IRU samples (end of interval stamps, body delta angles), in stamp order."""
         t = np.asarray(stamp_ns, dtype=np.int64).reshape(-1)
         d = np.asarray(delta_angle, dtype=np.float64).reshape(-1, 3)
+        if d.shape[0] != t.shape[0]:
+            raise SampleRejected(f"{t.shape[0]} IRU stamps but {d.shape[0]} delta angles")
         for ti, di in zip(t.tolist(), d, strict=True):
             if self._iru_t and ti <= self._iru_t[-1]:
+                continue
+            if not (np.abs(di) <= 1.0).all():  # NaN/inf/huge (> 1 rad a sample): damage
+                self.dropped_iru += 1
                 continue
             self._iru_t.append(int(ti))
             self._iru_d.append(di)
         if t.size:
             self.latest_ns = max(self.latest_ns, int(t[-1]))
+            self._stream_ns[1] = max(self._stream_ns[1], int(t[-1]))
 
     def add_fix(self, stamp_ns: int, valid: bool, attitude: ArrayLike, sigma: ArrayLike) -> None:
         """An SRU output; only valid fixes are kept (sigma: (3,) 1σ body, rad)."""
         self.latest_ns = max(self.latest_ns, int(stamp_ns))
+        self._stream_ns[2] = max(self._stream_ns[2], int(stamp_ns))
         if not valid:
             return
         self._fix_t.append(int(stamp_ns))
@@ -1151,8 +1204,13 @@ class ReacqPipeline:
 
     # ------------------------------------------------------------------ outputs
     def advance(self, now_ns: int | None = None) -> list[SuspendProduct]:
-        """Finish suspends whose fix window has passed (data time ``now_ns`` or latest)."""
-        now = self.latest_ns if now_ns is None else int(now_ns)
+        """Finish suspends whose fix window has passed.
+
+        Args:
+            now_ns: data time; by default the time every input stream (history, IRU, SRU)
+                has reached, so the result never depends on which stream arrived first.
+        """
+        now = min(self._stream_ns) if now_ns is None else int(now_ns)
         window = int(self.config.reacq_window * NS_PER_S)
         done = [p for p in self._pending if now >= p.end_ns + window]
         out = [self._finish(p) for p in sorted(done, key=lambda p: p.end_ns)]

@@ -338,7 +338,12 @@ class Acknowledger:
         )
 
     def _greet(self) -> None:
-        if self._pub.get_subscription_count() > 0 and self._timer is not None:
+        # Hello only once the player hears us AND our subscriptions see its publishers:
+        # otherwise it could start before the first messages can reach us.
+        ready = self._pub.get_subscription_count() > 0 and all(
+            self._node.count_publishers(topic) > 0 for topic in self._counts
+        )
+        if ready and self._timer is not None:
             self._timer.cancel()
             self._node.destroy_timer(self._timer)
             self._timer = None

@@ -64,7 +64,12 @@ CORRECTED_QOS = QoSProfile(
 )
 
 _SOURCES = ("onboard", "ekf")
-_VECTOR_PARAMETERS = ("scale_factor_mean", "scale_factor_sigma", "drift_sigma")
+_VECTOR_PARAMETERS = (
+    "scale_factor_mean",
+    "scale_factor_sigma",
+    "drift_sigma",
+    "joint_scale_factor_spread",
+)
 _INT_PARAMETERS = ("reacq_max_fixes", "chunk_size", "ack_every")
 _STRING_PARAMETERS = ("source", "output_dir")
 _BOOL_PARAMETERS = ("joint_fit",)
@@ -84,6 +89,12 @@ _PARAMETERS: tuple[tuple[str, str, float | None, float | None], ...] = (
     ("angle_random_walk", "gyro angle random walk, rad/sqrt(s)", 0.0, 1e-3),
     ("quiescent_threshold", "total rotation below which to interpolate linearly, rad", 0.0, 1e3),
     ("joint_fit", "also fit all suspends jointly at shutdown (shared scale factors)", None, None),
+    (
+        "joint_scale_factor_spread",
+        "joint fit: 1-sigma of per-suspend scale factors about the shared (0: shared)",
+        None,
+        None,
+    ),
     ("reacq_window", "s of fixes after reacquisition used for theta_reacq", 1e-3, 86400.0),
     ("reacq_max_fixes", "at most this many fixes for theta_reacq", 1, 1000000),
     ("field_magnitude_nt", "field for the magnetometer-equivalent error, nT", 1e-3, 1e7),
@@ -249,12 +260,6 @@ class ReacquisitionNode(Node):
     def _emit(self, product: rq.SuspendProduct, suffix: str = "") -> None:
         fit, cor = product.fit, product.corrected
         self.products.append(product)
-        stamp = int(cor.stamp_ns[-1])
-        for chunk in cv.reacq_corrected_to_msgs(cor, self._chunk_seq + 1, self.chunk_size):
-            self._chunk_seq += 1
-            self.pub_corrected.publish(chunk)
-        self._fit_seq += 1
-        self.pub_fit.publish(cv.reacq_fit_to_msg(fit, self._fit_seq, stamp, self.source))
         rep = product.report
         self.get_logger().info(
             f"reacquisition: {fit.suspend_id}{suffix} {fit.method.name.lower()}"
@@ -264,6 +269,7 @@ class ReacquisitionNode(Node):
             f"({rep.mag_corrected_1sigma_nt:.2f} nT at {rep.field_magnitude_nt:g} nT)"
         )
         if self.output_dir is None:
+            self._publish(product)
             return
         report = rep.to_dict()
         report["source"] = self.source
@@ -281,8 +287,21 @@ class ReacquisitionNode(Node):
             )
         except GncReplayError as exc:
             self.get_logger().error(f"reacquisition: products of {fit.suspend_id}: {exc}")
-            return
-        self.written.append(written)
+        else:
+            self.written.append(written)
+        self._publish(product)
+
+    def _publish(self, product: rq.SuspendProduct) -> None:
+        """Publish the corrected chunks and the fit (after the files: those come first)."""
+        fit, cor = product.fit, product.corrected
+        if not self.context.ok():
+            return  # shutting down: the files are written, nobody is listening
+        stamp = int(cor.stamp_ns[-1])
+        for chunk in cv.reacq_corrected_to_msgs(cor, self._chunk_seq + 1, self.chunk_size):
+            self._chunk_seq += 1
+            self.pub_corrected.publish(chunk)
+        self._fit_seq += 1
+        self.pub_fit.publish(cv.reacq_fit_to_msg(fit, self._fit_seq, stamp, self.source))
 
     def flush(self) -> None:
         """Finish everything (end of a replay): pending, unended and, if asked, joint fits."""
