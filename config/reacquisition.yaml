@@ -54,6 +54,11 @@ reacquisition:
     # made as they end; with joint_fit the products are rewritten from the joint fit when the
     # node shuts down or on the last suspend. [Issue6]
     joint_fit: false
+    # Hierarchical joint fit: 1-sigma of each suspend's scale factors about the shared set
+    # (fractions, body X Y Z); 0 = one shared set (Burk17 sec. III). ASSUMPTION: 0. On the
+    # simulated suite (whose truth is Burk's per-rev fitted values, X -0.0356 ... -0.003 %)
+    # no spread beats the per-suspend fits overall (docs/reacquisition.md).
+    joint_scale_factor_spread: [0.0, 0.0, 0.0]
 
     # --- theta_reacq from several fixes ([Issue6], beyond Burk) -----------------------------
     # Seconds of SRU fixes after reacquisition propagated back to the first fix with the gyro.

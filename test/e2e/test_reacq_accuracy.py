@@ -9,6 +9,7 @@ documented reachable level (docs/reacquisition.md) with a margin, so a regressio
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 from pathlib import Path
 
@@ -106,3 +107,29 @@ def test_bands_are_not_overconfident(suite: dict) -> None:
         assert row.model_floor >= 0.9 * row.noise_floor
     pooled = float(np.mean(ra.coverage(rows)))
     assert 0.45 < pooled < 0.9
+
+
+def test_hierarchical_joint_fit_between_shared_and_per_suspend(
+    suite: dict, config: rq.ReacqConfig
+) -> None:
+    """spread 0: one shared ε; spread > 0: per-suspend ε, continuous at 0."""
+    slewing = [suite[r][1] for r in ("272", "273", "283")]
+    models = [p.model for p in slewing]
+    reacqs = [p.fit.reacq for p in slewing]
+    shared = rq.fit_joint(models, reacqs, config)
+    eps = np.array([f.scale_factors for f in shared])
+    assert np.ptp(eps, axis=0).max() == 0.0
+    tiny = dataclasses.replace(config, joint_scale_factor_spread=np.full(3, 1e-12))
+    near = rq.fit_joint(models, reacqs, tiny)
+    for a, b in zip(shared, near, strict=True):
+        np.testing.assert_allclose(a.state, b.state, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(a.sigma, b.sigma, rtol=1e-6, atol=1e-15)
+    wide = dataclasses.replace(config, joint_scale_factor_spread=np.array([1e-4, 1e-5, 1e-5]))
+    hier = rq.fit_joint(models, reacqs, wide)
+    eps_h = np.array([f.scale_factors for f in hier])
+    assert np.ptp(eps_h[:, 0]) > 1e-6  # X differs per suspend (Rev 283's −0.0356 %)
+    for f_h, f_s in zip(hier, shared, strict=True):
+        assert f_h.method is rq.Method.JOINT
+        assert np.all(f_h.sigma[:3] >= f_s.sigma[:3] * (1 - 1e-9))  # less pooling, wider
+        # θ_reacq is still matched within its noise.
+        assert f_h.fit_residual < 30e-6
