@@ -381,6 +381,24 @@ def _replay_in_process(unit: ReplayResult, args: argparse.Namespace, domain_id: 
             rclpy.shutdown(context=context)
 
 
+def _accounting(player: Any, executor: Any, timeout_s: float = 5.0) -> list[str]:
+    """Every message the player sent must be acknowledged by every node that acks its topic.
+
+    Spins until the final (tail) acknowledgements have arrived; returns the mismatches.
+    """
+    deadline = time.monotonic() + timeout_s
+    while True:
+        missing = [
+            f"{topic}: {node} processed {got} of {sent} messages"
+            for topic, (sent, acked) in sorted(player.delivery().items())
+            for node, got in sorted(acked.items())
+            if got != sent
+        ]
+        if not missing or time.monotonic() > deadline:
+            return missing
+        executor.spin_once(timeout_sec=0.05)
+
+
 def _damage(player: Any) -> list[str]:
     """The player's problems that mean damaged input (not mere notices)."""
     from gnc_replay.io.bag_reader import is_damage
@@ -471,6 +489,8 @@ def _replay_processes(unit: ReplayResult, args: argparse.Namespace, domain_id: i
                 break
         _spin_until_quiet(executor, quiet_s=1.0)
         unit.wall_s = time.monotonic() - started
+        if acks:
+            unit.problems += _accounting(player, executor)
         unit.sent = int(player.messages_sent)
         unit.damaged = bool(player.damaged)
         unit.problems += _damage(player)

@@ -336,11 +336,25 @@ class Acknowledger:
         self._timer: Any = (
             node.create_timer(0.05, self._greet, clock=steady) if auto_hello else None
         )
+        # Counts not yet acknowledged go out within 0.25 s, so the final tally of a replay
+        # reaches the player even when it is not a multiple of ``every``.
+        self._acked = dict(self._counts)
+        self._heard_ticks = 0
+        self._tail = node.create_timer(0.25, self._ack_tail, clock=steady)
+
+    def _ack_tail(self) -> None:
+        for topic, count in self._counts.items():
+            if count != self._acked[topic]:
+                self._send(topic, count)
 
     def _greet(self) -> None:
         # Hello only once the player hears us AND our subscriptions see its publishers:
         # otherwise it could start before the first messages can reach us.
-        ready = self._pub.get_subscription_count() > 0 and all(
+        # A topic the bag lacks never gets a publisher: give up waiting for it after 1 s.
+        if self._pub.get_subscription_count() == 0:
+            return
+        self._heard_ticks += 1
+        ready = self._heard_ticks > 20 or all(
             self._node.count_publishers(topic) > 0 for topic in self._counts
         )
         if ready and self._timer is not None:
@@ -355,6 +369,7 @@ class Acknowledger:
         return self._pub
 
     def _send(self, topic: str, count: int) -> None:
+        self._acked[topic] = count
         msg = Ack()
         msg.node = self._name
         msg.topic = topic
@@ -762,6 +777,13 @@ class PlayerNode(Node):
         per[node] = int(msg.count) + self._ack_base.get(key, 0)
         self._floor[topic] = min(per.values())
         self._wake()
+
+    def delivery(self) -> dict[str, tuple[int, dict[str, int]]]:
+        """Per output topic: messages sent, and what each acker acknowledged processing."""
+        out: dict[str, tuple[int, dict[str, int]]] = {}
+        for name, out_topic in ((n, o.output) for n, o in self.outputs.items()):
+            out[out_topic] = (self._sent[name], dict(self._acked.get(name, {})))
+        return out
 
     def ackers_known(self) -> set[str]:
         """Names of the downstream nodes that have acknowledged something."""
