@@ -128,6 +128,8 @@ class DeltaVNode(Node):
         self._accel: list[tm.AccelCounts] = []
         self._att_t: list[int] = []
         self._att_q: list[np.ndarray] = []
+        self._latest_att: int | None = None
+        self._pruned_cut: int | None = None
         self._open_start: int | None = None
         self._open_key: tuple[str, int | None] | None = None
         self._pending: list[tuple[int, int]] = []
@@ -221,6 +223,8 @@ class DeltaVNode(Node):
     def _add_attitude(self, stamp_ns: int, q: np.ndarray) -> None:
         self._att_t.append(stamp_ns)
         self._att_q.append(q)
+        if self._latest_att is None or stamp_ns > self._latest_att:
+            self._latest_att = stamp_ns
         self._process(final=False)
 
     def _on_estimate(self, msg: AttitudeEstimate) -> None:
@@ -255,7 +259,7 @@ class DeltaVNode(Node):
         return min(firsts) if firsts else None
 
     def _process(self, final: bool) -> None:
-        latest_att = max(self._att_t) if self._att_t else None
+        latest_att = self._latest_att
         while self._pending:
             start, end = self._pending[0]
             if not final and (latest_att is None or latest_att < end + self.settle_ns):
@@ -323,6 +327,11 @@ class DeltaVNode(Node):
         if oldest is None:
             return
         cut = oldest - self.history_ns
+        # the cut moves only when an event opens or is computed: prune then, not on every
+        # message (a per-message O(buffer) pass made replays quadratic)
+        if cut == self._pruned_cut:
+            return
+        self._pruned_cut = cut
         self._modes = [m for m in self._modes if m.stamp_ns >= cut] or self._modes[-1:]
         self._pulses = [p for p in self._pulses if p.stamp_ns >= cut]
         self._accel = [a for a in self._accel if a.stamp_ns >= cut]
