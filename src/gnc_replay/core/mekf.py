@@ -17,8 +17,9 @@ Propagation uses the IRU delta angles φ (body, rad) corrected as
 dynamics ``δθ̇ = −[ω×] δθ + δb + J(ω) δc + n`` are discretized per sample and composed over
 each run of samples in closed form (the per-sample transition is the attitude step itself,
 so the composite is built from the attitude history with a handful of vectorized passes);
-filterpy's ``predict`` and Joseph-form ``update`` do the covariance algebra, the quaternion
-reset after each update is ours.
+filterpy's Joseph-form ``update`` and the products of its ``predict`` (ΦPΦᵀ + Q, written out
+without its state and control terms) do the covariance algebra, the quaternion reset after
+each update is ours.
 
 In the 6-state filter the scale-factor and misalignment errors are not states, so their
 effect is added as process noise that grows with the rotation since the last fix: per body
@@ -44,7 +45,6 @@ from enum import IntEnum
 from typing import Any
 
 import numpy as np
-from filterpy.kalman import predict as kf_predict
 from filterpy.kalman import update as kf_update
 from numpy.typing import NDArray
 from scipy.stats import chi2
@@ -507,6 +507,15 @@ class Mekf:
             clean = bool(np.abs(rate).max() <= limit) and bool(
                 np.abs(phi).max() <= limit * 2.0 * self._interval
             )  # False for NaN too
+        floor = self._last_iru if self._last_iru is not None else np.iinfo(np.int64).min
+        if clean and int(t[0]) > floor and (len(t) == 1 or bool((t[1:] > t[:-1]).all())):
+            # the usual packet: plausible, finite and after the previous one (the masks
+            # below would keep every sample)
+            self._last_iru = int(t[-1])
+            self._pend_t = np.concatenate((self._pend_t, t))
+            self._pend_phi = np.concatenate((self._pend_phi, phi))
+            self._pend_rate = np.concatenate((self._pend_rate, rate))
+            return
         good = (
             np.ones(len(t), dtype=bool)
             if clean
@@ -606,7 +615,8 @@ class Mekf:
                 self._count(out, "fix_sigma", stamp, f"fix sigma {sigma.tolist()} rejected")
                 return
         self._last_sru = stamp
-        fix = replace(fix, quaternion=q, sigma=sigma)
+        if fix.valid:  # a status message's attitude and sigma are never used
+            fix = replace(fix, quaternion=q, sigma=sigma)
         self._push_event(stamp, _EV_FIX, fix)
 
     def set_calibration(self, on: bool, stamp_ns: int | None = None) -> StepResult:
@@ -705,10 +715,11 @@ class Mekf:
         cuts = set()
         # gaps: bridge with the mean rate of the samples on either side
         gap_idx = np.flatnonzero(dt_ns > 1.5 * nominal_ns)
-        extra = np.zeros((n, 3))
-        bridge_var = np.zeros(n)
+        extra: Array | None = np.zeros((n, 3)) if gap_idx.size else None
+        bridge_var: Array | None = np.zeros(n) if gap_idx.size else None
         lost_at: list[int] = []
         for i in gap_idx:
+            assert extra is not None and bridge_var is not None
             missing_s = (int(dt_ns[i]) - nominal_ns) / NS
             before = rate[i - 1] if i > 0 else self._prev_rate
             mean_rate = 0.5 * (before + rate[i])
@@ -752,8 +763,13 @@ class Mekf:
             if a in lost_at:
                 self._lost = True
                 self.initialized = False
+            # without a gap the bridge terms are zeros: "+ 0.0" is the same addition
             self._propagate(
-                t[a:b], phi[a:b] + extra[a:b], rate[a:b], dt_ns[a:b] / NS, bridge_var[a:b]
+                t[a:b],
+                phi[a:b] + (0.0 if extra is None else extra[a:b]),
+                rate[a:b],
+                dt_ns[a:b] / NS,
+                None if bridge_var is None else bridge_var[a:b],
             )
             if emit[b - 1] and self.initialized:
                 if hold and b == n and int(t[b - 1]) == limit:
@@ -761,7 +777,9 @@ class Mekf:
                 else:
                     out.estimates.append(self._estimate())
 
-    def _propagate(self, t: IntArray, phi_m: Array, rate: Array, dt: Array, bvar: Array) -> None:
+    def _propagate(
+        self, t: IntArray, phi_m: Array, rate: Array, dt: Array, bvar: Array | None
+    ) -> None:
         """Propagate attitude and covariance through one run of samples."""
         self._t_proc = int(t[-1])
         self._prev_rate = rate[-1].copy()
@@ -776,7 +794,7 @@ class Mekf:
         ).astype(np.float64)
         qs = _chain(self.q, phi)
         self.q = qs[-1]
-        rot = frames.to_matrix(qs)  # (K+1, 3, 3)
+        rot = _to_matrix(qs)  # (K+1, 3, 3)
         m = rot[-1] @ rot[1:].transpose(0, 2, 1)  # M_k = R_K R_{k+1}^T
         k = len(t)
         ns = self.n_states
@@ -826,10 +844,12 @@ class Mekf:
             inc = d2 * (tk**2 - np.concatenate(([self._since], tk[:-1])) ** 2)
             qtt += _I3 * float(inc.sum())
             self._since = float(tk[-1])
-        if bvar.any():
+        if bvar is not None and bvar.any():
             qtt += _sum_outer(m * np.sqrt(bvar)[:, None, None])
         q_mat[0:3, 0:3] = qtt
-        _, p = kf_predict(np.zeros(ns), self.P, phi_full, q_mat)
+        # filterpy.kalman.predict without its state and control terms: the same
+        # products in the same order, ΦPΦᵀ + Q
+        p = np.dot(np.dot(phi_full, self.P), phi_full.T) + q_mat
         self.P = 0.5 * (p + p.T)
 
     # ------------------------------------------------------------------ fixes
@@ -1058,6 +1078,32 @@ def _qerror(q_ref: Array, q_est: Array) -> Array:
     w = float(d[3])
     scale = 2.0 / w * (1.0 - s * s / (3.0 * w * w)) if s < 1e-8 else 2.0 * math.atan2(s, w) / s
     out: Array = d[:3] * scale
+    return out
+
+
+def _to_matrix(q: Array) -> Array:
+    """:func:`frames.to_matrix` of a short (K, 4) stack: the same expressions on floats."""
+    if q.shape[0] > 64:
+        return frames.to_matrix(q)
+    rows = []
+    for x, y, z, w in q.tolist():
+        xx, yy, zz = x * x, y * y, z * z
+        xy, xz, yz = x * y, x * z, y * z
+        wx, wy, wz = w * x, w * y, w * z
+        rows.append(
+            (
+                1 - 2 * (yy + zz),
+                2 * (xy - wz),
+                2 * (xz + wy),
+                2 * (xy + wz),
+                1 - 2 * (xx + zz),
+                2 * (yz - wx),
+                2 * (xz - wy),
+                2 * (yz + wx),
+                1 - 2 * (xx + yy),
+            )
+        )
+    out: Array = np.array(rows).reshape(-1, 3, 3)
     return out
 
 
