@@ -277,17 +277,15 @@ class _Guarded:
             print(f"gnc-replay run: {self.unit.name}: {line}", file=sys.stderr)
 
 
-def _spin_until_quiet(executor: Any, quiet_s: float = 0.3, limit_s: float = 60.0) -> None:
-    """Spin until the executor has had nothing to do for ``quiet_s`` (or ``limit_s``)."""
-    deadline = time.monotonic() + limit_s
-    idle_since = time.monotonic()
+def _spin_for(executor: Any, seconds: float) -> None:
+    """Spin for ``seconds`` of wall time: lets messages already sent be taken.
+
+    Used only after the player's messages are all acknowledged, for the last hops between
+    nodes (estimates, reacquisition events), which take milliseconds.
+    """
+    deadline = time.monotonic() + seconds
     while time.monotonic() < deadline:
-        t0 = time.monotonic()
-        executor.spin_once(timeout_sec=0.05)
-        if time.monotonic() - t0 < 0.045:
-            idle_since = time.monotonic()
-        elif time.monotonic() - idle_since >= quiet_s:
-            return
+        executor.spin_once(timeout_sec=0.02)
 
 
 def _downstream_overrides(name: str, out: Path, acks: bool) -> list[Any]:
@@ -351,7 +349,9 @@ def _replay_in_process(unit: ReplayResult, args: argparse.Namespace, domain_id: 
         started = time.monotonic()
         while not player.done.is_set():
             guarded.spin_once(timeout_sec=0.1)
-        _spin_until_quiet(guarded)
+        if acks:
+            unit.problems += _accounting(player, guarded)
+        _spin_for(guarded, 0.5)
         unit.wall_s = time.monotonic() - started
         unit.sent = int(player.messages_sent)
         unit.damaged = bool(player.damaged)
@@ -364,7 +364,7 @@ def _replay_in_process(unit: ReplayResult, args: argparse.Namespace, domain_id: 
             flush = getattr(node, "flush", None)
             if callable(flush):
                 guarded.call(f"{node.get_name()}.flush", flush)
-                _spin_until_quiet(guarded, quiet_s=0.2)
+                _spin_for(guarded, 0.3)
         for node in nodes:
             for key, value in _rejections(node).items():
                 unit.rejected[f"{node.get_name()}.{key}"] = value
@@ -487,10 +487,10 @@ def _replay_processes(unit: ReplayResult, args: argparse.Namespace, domain_id: i
             if any(c.poll() is not None for _, c in children):
                 unit.problems.append("a node process exited during the replay")
                 break
-        _spin_until_quiet(executor, quiet_s=1.0)
-        unit.wall_s = time.monotonic() - started
         if acks:
             unit.problems += _accounting(player, executor)
+        _spin_for(executor, 1.0)
+        unit.wall_s = time.monotonic() - started
         unit.sent = int(player.messages_sent)
         unit.damaged = bool(player.damaged)
         unit.problems += _damage(player)

@@ -545,6 +545,7 @@ class PlayerNode(Node):
         self.messages_sent = 0
         self.position_ns = self.segments[0].start_ns if self.segments else 0
         self.done = threading.Event()
+        self._closing = threading.Event()
         self.read_ahead_stats = ReadAheadStats()
         self._last_stamp: dict[str, int] = {}
 
@@ -785,6 +786,15 @@ class PlayerNode(Node):
             out[out_topic] = (self._sent[name], dict(self._acked.get(name, {})))
         return out
 
+    def _ackers_matched(self) -> bool:
+        """Every topic's publisher is matched to at least as many subscriptions as nodes
+        announced acking it (graph discovery runs ahead of matching: without this the
+        first messages could go to a subscription not yet connected)."""
+        for name, pub in self._topic_pubs.items():
+            if pub.get_subscription_count() < len(self._acked.get(name, {})):
+                return False
+        return True
+
     def ackers_known(self) -> set[str]:
         """Names of the downstream nodes that have acknowledged something."""
         return {node for per in self._acked.values() for node in per}
@@ -794,9 +804,13 @@ class PlayerNode(Node):
         return floor is None or self._sent[topic] - floor < self.options.max_in_flight
 
     def _spin_acks(self) -> None:
-        """Ack thread: the hidden flow node's executor, independent of the graph's."""
+        """Ack thread: the hidden flow node's executor, independent of the graph's.
+
+        It runs until the node is destroyed, so the final acknowledgements that arrive
+        after the last message was sent still count (see :meth:`delivery`).
+        """
         try:
-            while self.context.ok() and not self.done.is_set():
+            while self.context.ok() and not self._closing.is_set():
                 self._flow_exec.spin_once(timeout_sec=0.1)
         except Exception:  # context shut down under us
             pass
@@ -998,6 +1012,12 @@ class PlayerNode(Node):
             self.get_logger().warning(
                 f"--max: {len(self.ackers_known())} of {opts.ackers} acker(s) on "
                 f"{self.ack_topic} after {opts.ack_wait_timeout:.1f} s; playing anyway"
+            )
+        if opts.max and opts.ackers > 0 and not self._wait_until(
+            self._ackers_matched, opts.ack_wait_timeout
+        ):
+            self.get_logger().warning(
+                "--max: not every acker's subscription is matched to its topic; playing anyway"
             )
         if not self.segments:
             self.state = PlayState.FINISHED
@@ -1225,6 +1245,7 @@ class PlayerNode(Node):
             self._controls.stop = True
         self._wake()
         self._thread.join(timeout=10.0)
+        self._closing.set()
         self._ack_thread.join(timeout=10.0)
         self._flow_exec.remove_node(self._flow)
         self._flow.destroy_node()
