@@ -39,6 +39,11 @@ class TimeJumpError(InputError):
     """Time ran backwards where it must not (stamps out of order, a seek, a bag loop)."""
 
 
+class NumericError(GncReplayError, ValueError):
+    """A numerical routine got values it cannot work with (a quaternion of zero or
+    non-finite norm, an array of the wrong shape). Also a ValueError, as it used to be."""
+
+
 class EstimationError(GncReplayError):
     """An estimator cannot produce a result (singular system, not enough data)."""
 

@@ -23,6 +23,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from gnc_replay.errors import NumericError
+
 Array = NDArray[np.float64]
 
 _SMALL = 1e-8
@@ -32,7 +34,7 @@ def as_quat(q: ArrayLike) -> Array:
     """Return ``q`` as a float array of shape ``(..., 4)`` (x, y, z, w)."""
     arr = np.asarray(q, dtype=np.float64)
     if arr.shape[-1:] != (4,):
-        raise ValueError(f"quaternion must have 4 components (x, y, z, w), got shape {arr.shape}")
+        raise NumericError(f"quaternion must have 4 components (x, y, z, w), got shape {arr.shape}")
     return arr
 
 
@@ -47,12 +49,12 @@ def normalize(q: ArrayLike) -> Array:
     """Unit quaternion(s) with non-negative scalar part (one sign per rotation).
 
     Raises:
-        ValueError: when a quaternion has zero or non-finite norm.
+        NumericError: (a ValueError) when a quaternion has zero or non-finite norm.
     """
     arr = as_quat(q)
     n = np.linalg.norm(arr, axis=-1, keepdims=True)
     if not np.all(np.isfinite(n)) or np.any(n == 0.0):
-        raise ValueError("quaternion of zero or non-finite norm cannot be normalized")
+        raise NumericError("quaternion of zero or non-finite norm cannot be normalized")
     out = arr / n
     signed: Array = np.where(out[..., 3:4] < 0.0, -out, out)
     return signed
@@ -106,7 +108,7 @@ def from_matrix(r: ArrayLike) -> Array:
     """Unit quaternion of an attitude (rotation) matrix, scalar part ≥ 0."""
     m = np.asarray(r, dtype=np.float64)
     if m.shape[-2:] != (3, 3):
-        raise ValueError(f"rotation matrix must be 3x3, got shape {m.shape}")
+        raise NumericError(f"rotation matrix must be 3x3, got shape {m.shape}")
     flat = m.reshape(-1, 3, 3)
     out = np.empty((flat.shape[0], 4))
     tr = np.trace(flat, axis1=1, axis2=2)
@@ -143,7 +145,7 @@ def from_rotvec(theta: ArrayLike) -> Array:
     """Quaternion ``q(θ)`` of a rotation vector θ (rad): ``R(q(θ)) = exp([θ×])``."""
     v = np.asarray(theta, dtype=np.float64)
     if v.shape[-1:] != (3,):
-        raise ValueError(f"rotation vector must have 3 components, got shape {v.shape}")
+        raise NumericError(f"rotation vector must have 3 components, got shape {v.shape}")
     angle = np.linalg.norm(v, axis=-1, keepdims=True)
     half = 0.5 * angle
     small = angle < _SMALL
@@ -160,8 +162,9 @@ def to_rotvec(q: ArrayLike) -> Array:
     s = np.linalg.norm(vec, axis=-1, keepdims=True)
     angle = 2.0 * np.arctan2(s, a[..., 3:4])
     small = s < _SMALL
-    w = np.where(small, 1.0, a[..., 3:4])
-    scale = np.where(small, 2.0 / w * (1.0 - s**2 / (3.0 * w**2)), angle / np.where(small, 1.0, s))
+    # Small angles: the series with w = 1 (as before), written without w so that a
+    # half-turn (w = 0) no longer divides by zero in the branch np.where discards.
+    scale = np.where(small, 2.0 * (1.0 - s**2 / 3.0), angle / np.where(small, 1.0, s))
     rotvec: Array = vec * scale
     return rotvec
 

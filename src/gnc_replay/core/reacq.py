@@ -1186,8 +1186,9 @@ class ReacqPipeline:
         """An SRU output; only valid fixes are kept (sigma: (3,) 1σ body, rad)."""
         self.latest_ns = max(self.latest_ns, int(stamp_ns))
         self._stream_ns[2] = max(self._stream_ns[2], int(stamp_ns))
-        if not valid:
-            return
+        s = np.asarray(sigma, dtype=np.float64).reshape(-1)
+        if not valid or not (s.shape == (3,) and (s > 0.0).all() and (s <= 1.0).all()):
+            return  # a status message, or a fix whose sigma is damaged (0, NaN, huge)
         self._fix_t.append(int(stamp_ns))
         self._fix_q.append(frames.normalize(attitude))
         self._fix_s.append(np.asarray(sigma, dtype=np.float64).reshape(3))

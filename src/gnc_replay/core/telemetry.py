@@ -23,6 +23,9 @@ IntArray = NDArray[np.int64]
 UNIT_NORM_TOLERANCE = 1e-6
 
 NS_PER_S = 1_000_000_000
+#: Longest IRU sample interval accepted (s): Cassini's IRU runs at 8 Hz (0.125 s); anything
+#: beyond this is damage, not a slow gyro (and would overflow nanosecond arithmetic).
+MAX_SAMPLE_INTERVAL_S = 10.0
 
 
 class SidState(IntEnum):
@@ -116,7 +119,8 @@ class IruSamples:
         """Check shapes and consistency.
 
         Raises:
-            SampleRejected: on mismatched lengths or a non-positive interval.
+            SampleRejected: on mismatched lengths or an interval that is not in
+                (0, :data:`MAX_SAMPLE_INTERVAL_S`] s (NaN, inf, huge, zero, negative).
         """
         n = len(self)
         if self.rate.shape != (n, 3) or self.delta_angle.shape != (n, 3):
@@ -125,8 +129,12 @@ class IruSamples:
                 f"{self.delta_angle.shape}",
                 where,
             )
-        if not self.sample_interval > 0.0:
-            raise SampleRejected(f"IRU sample interval {self.sample_interval} s", where)
+        if not 0.0 < self.sample_interval <= MAX_SAMPLE_INTERVAL_S:
+            raise SampleRejected(
+                f"IRU sample interval {self.sample_interval} s is not in "
+                f"(0, {MAX_SAMPLE_INTERVAL_S:g}] s",
+                where,
+            )
 
 
 @dataclass(frozen=True)

@@ -74,6 +74,14 @@ def _where(topic: str, seq: int) -> str:
     return f"{topic} seq {seq}"
 
 
+def _check_interval(value: float, what: str, where: str) -> None:
+    """An interval (s) must be in (0, MAX_SAMPLE_INTERVAL_S]: NaN, inf, huge, 0 are damage."""
+    if not 0.0 < value <= tm.MAX_SAMPLE_INTERVAL_S:
+        raise SampleRejected(
+            f"{what} interval {value} s is not in (0, {tm.MAX_SAMPLE_INTERVAL_S:g}] s", where
+        )
+
+
 # --- sensors (IRU, SRU, onboard attitude) ------------------------------------------
 
 
@@ -141,8 +149,8 @@ def sru_from_msg(msg: SruFix, topic: str = "/sru/attitude") -> tm.SruFix:
     sigma = np.asarray(msg.sigma, dtype=np.float64)
     if msg.valid:
         q = tm.check_unit_quaternion(q, where)
-        if not (np.all(np.isfinite(sigma)) and np.all(sigma > 0.0)):
-            raise SampleRejected(f"fix sigma {sigma.tolist()} rad is not positive", where)
+        if not (sigma.shape == (3,) and np.all(sigma > 0.0) and np.all(sigma <= 1.0)):
+            raise SampleRejected(f"fix sigma {sigma.tolist()} rad is not in (0, 1] rad", where)
     return tm.SruFix(
         stamp_ns=time_to_ns(msg.header.stamp),
         state=state,
@@ -212,7 +220,8 @@ def pulses_from_msg(msg: ThrusterPulses, topic: str = "/thrusters/pulses") -> tm
     the configured geometry by the ΔV core.
 
     Raises:
-        SampleRejected: when ids and on-times differ in length.
+        SampleRejected: when ids and on-times differ in length, or the interval is not
+            in (0, 10] s.
     """
     ids = np.asarray(list(msg.thruster_ids), dtype=np.int64)
     on = _float_array(msg.on_time)
@@ -220,6 +229,7 @@ def pulses_from_msg(msg: ThrusterPulses, topic: str = "/thrusters/pulses") -> tm
         raise SampleRejected(
             f"{ids.shape[0]} thruster ids but {on.shape[0]} on-times", _where(topic, msg.seq)
         )
+    _check_interval(float(msg.interval), "control", _where(topic, msg.seq))
     return tm.ThrusterPulses(
         stamp_ns=time_to_ns(msg.header.stamp),
         interval=float(msg.interval),
@@ -245,13 +255,15 @@ def accel_from_msg(msg: AccelCounts, topic: str = "/accel/counts") -> tm.AccelCo
     """gnc_msgs/AccelCounts → :class:`AccelCounts`.
 
     Raises:
-        SampleRejected: on a non-finite interval, projection or thrust direction.
+        SampleRejected: on a non-finite interval, projection or thrust direction, or an
+            interval not in (0, 10] s.
     """
     direction = vector3_to_array(msg.thrust_direction)
     gimbal = np.asarray(msg.gimbal_angle, dtype=np.float64)
     values = np.concatenate((direction, gimbal, [msg.interval, msg.z_pre_aim, msg.delta_z]))
     if not np.all(np.isfinite(values)):
         raise SampleRejected("non-finite accelerometer field", _where(topic, msg.seq))
+    _check_interval(float(msg.interval), "accelerometer", _where(topic, msg.seq))
     return tm.AccelCounts(
         stamp_ns=time_to_ns(msg.header.stamp),
         interval=float(msg.interval),
