@@ -835,7 +835,8 @@ class Bag:
             raise BagError("bag mixes sqlite3 and mcap files", str(path))
         opened = [_open_file(p, bag.report) for p in files]
         bag._files = opened
-        bag.info = _merge_info(path, kinds.pop(), files, opened, meta, bag.report)
+        intact = not any(is_damage(p) for p in bag.problems)
+        bag.info = _merge_info(path, kinds.pop(), files, opened, meta, bag.report, intact)
         return bag
 
     def messages(
@@ -871,8 +872,14 @@ def _merge_info(
     opened: list[_Sqlite3File | _McapFile],
     meta: dict[str, Any] | None,
     report: Report,
+    intact: bool = True,
 ) -> BagInfo:
-    """Combine metadata.yaml (when present: its counts and times win) with the files."""
+    """Combine metadata.yaml (when present: its counts and times win) with the files.
+
+    When the storage files were read without damage (``intact``), metadata.yaml must agree
+    with them: a per-topic count or a type that differs is reported (the storage wins for
+    types; the larger count is kept for progress estimates).
+    """
     topics: dict[str, TopicInfo] = {}
     for f in opened:
         for t in f.topics:
@@ -911,6 +918,17 @@ def _merge_info(
                     serialization_format=tm.get("serialization_format", "cdr"),
                 )
             else:
+                if msgtype != old.msgtype:
+                    report(
+                        f"metadata.yaml says type {msgtype}, the storage {old.msgtype}; "
+                        "playing it as the storage's type",
+                        f"metadata.yaml: {name}",
+                    )
+                if intact and n != old.count:
+                    report(
+                        f"metadata.yaml says {n} message(s), the storage holds {old.count}",
+                        f"metadata.yaml: {name}",
+                    )
                 topics[name] = _replace(
                     old, count=max(n, old.count), offered_qos=qos or old.offered_qos
                 )

@@ -113,14 +113,30 @@ def info_add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def info_run(args: argparse.Namespace) -> int:
-    """``gnc-replay info``."""
-    from gnc_replay.sim.info import describe
+    """``gnc-replay info``: 0 clean, 3 damaged (problems on stderr), 1 unreadable."""
+    from gnc_replay.io.bag_reader import Bag, is_damage
+    from gnc_replay.sim.info import describe, describe_salvaged
 
     try:
-        print(describe(args.bag))
+        bag = Bag.open(args.bag)
     except GncReplayError as exc:
         print(f"gnc-replay info: {exc}", file=sys.stderr)
         return EXIT_FAILED
+    try:
+        text = describe(args.bag)
+    except GncReplayError:  # rosbags cannot open it: what the robust reader found
+        text = describe_salvaged(bag)
+    print(text)
+    damage = [p for p in bag.problems if is_damage(p)]
+    for problem in damage:
+        print(problem, file=sys.stderr)
+    if damage:
+        print(
+            f"gnc-replay info: bag damaged or inconsistent ({len(damage)} problem(s)); "
+            f"first: {damage[0]}",
+            file=sys.stderr,
+        )
+        return EXIT_PARTIAL
     return EXIT_OK
 
 

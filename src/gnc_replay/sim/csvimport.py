@@ -179,6 +179,17 @@ def _parse(stream: str, f: list[str]) -> dict[str, Any]:
     }
 
 
+#: Field delimiters accepted, per line, in order of preference.
+DELIMITERS = (",", ";", "\t")
+
+
+def _split(line: str) -> list[str]:
+    """One line's fields: delimited by ``,``, else ``;``, else tabs (tables pasted from
+    several tools mix them line by line); quoting as in the csv module."""
+    delimiter = next((d for d in DELIMITERS if d in line), ",")
+    return next(csv.reader([line], delimiter=delimiter), [])
+
+
 def read_table(path: Path) -> tuple[dict[str, list[tuple[int, dict[str, Any]]]], ImportReport]:
     """Parse and validate the rows: ``{stream: [(stamp_ns, fields)]}`` and the report.
 
@@ -189,10 +200,11 @@ def read_table(path: Path) -> tuple[dict[str, list[tuple[int, dict[str, Any]]]],
     rows: dict[str, list[tuple[int, dict[str, Any]]]] = {s: [] for s in STREAMS}
     last: dict[str, int] = {}
     try:
-        text = path.read_text(errors="replace").splitlines()
+        # utf-8-sig: a byte-order mark (spreadsheet exports) is not part of the first field
+        text = path.read_bytes().decode("utf-8-sig", errors="replace").splitlines()
     except OSError as exc:
         raise InputError(f"cannot read {exc}", str(path)) from exc
-    for lineno, fields in enumerate(csv.reader(text), start=1):
+    for lineno, fields in enumerate((_split(line) for line in text), start=1):
         if not fields or not "".join(fields).strip() or fields[0].lstrip().startswith("#"):
             continue
         stream = fields[0].strip().lower()

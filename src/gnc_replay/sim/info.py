@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import datetime as dt
 from pathlib import Path
+from typing import Any
 
 import yaml
 from rosbags.rosbag2 import Reader
@@ -70,4 +71,23 @@ def describe(path: Path | str) -> str:
         raise
     except Exception as exc:
         raise BagError(f"cannot read bag: {exc}", str(path)) from exc
+    return "\n".join(lines)
+
+
+def describe_salvaged(bag: Any) -> str:
+    """What a damaged bag still holds (a :class:`gnc_replay.io.bag_reader.Bag`): files,
+    storage, time span and per-topic counts as far as they could be read."""
+    info = bag.info
+    duration = max(0, info.end_ns - info.start_ns)
+    lines = [
+        f"Files:             {', '.join(f.name for f in info.files)}",
+        f"Storage id:        {info.storage.value} (damaged: read by salvage)",
+        f"Duration:          {duration // 1_000_000_000}.{duration % 1_000_000_000:09d}s",
+        f"Start:             {_fmt_time(info.start_ns)}",
+        f"End:               {_fmt_time(info.end_ns)}",
+        f"Messages:          {info.message_count} (as far as readable)",
+    ]
+    for i, t in enumerate(sorted(info.topics, key=lambda t: t.name)):
+        label = "Topic information: " if i == 0 else " " * 19
+        lines.append(f"{label}Topic: {t.name} | Type: {t.msgtype} | Count: {t.count}")
     return "\n".join(lines)
