@@ -162,9 +162,9 @@ def to_rotvec(q: ArrayLike) -> Array:
     s = np.linalg.norm(vec, axis=-1, keepdims=True)
     angle = 2.0 * np.arctan2(s, a[..., 3:4])
     small = s < _SMALL
-    # Small angles: the series with w = 1 (as before), written without w so that a
-    # half-turn (w = 0) no longer divides by zero in the branch np.where discards.
-    scale = np.where(small, 2.0 * (1.0 - s**2 / 3.0), angle / np.where(small, 1.0, s))
+    # Small angles: angle / s = 2 asin(s) / s = 2 (1 + s²/6 + ...), with no division by w
+    # (a half turn, w = 0, would divide by zero in the branch np.where discards).
+    scale = np.where(small, 2.0 * (1.0 + s**2 / 6.0), angle / np.where(small, 1.0, s))
     rotvec: Array = vec * scale
     return rotvec
 
