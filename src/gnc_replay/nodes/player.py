@@ -1,6 +1,6 @@
 """The player: the project's ``ros2 bag play``, with lossless ``--max`` and a progress line.
 
-Design (see ``docs/player.md``):
+Design (see the README, "The player"):
 
 * The bag's serialized CDR bytes are published as they are (``Publisher.publish(bytes)``);
   only a message's header stamp is peeked at, to report stamps running backwards.
@@ -481,7 +481,7 @@ class _Controls:
 
 
 class PlayerNode(Node):
-    """Replay bags like ``ros2 bag play`` (see the module docstring and docs/player.md).
+    """Replay bags like ``ros2 bag play`` (see the module docstring and the README, "The player").
 
     Args:
         bags: bag paths (override the ``bags`` parameter when given).

@@ -1,6 +1,6 @@
 """Scenario files: a timeline of motion segments, SID-suspend windows and ΔV events.
 
-A scenario YAML (``config/scenarios/*.yaml``, format in ``docs/simulator.md``) is parsed
+A scenario YAML (``config/scenarios/*.yaml``, format in the README, "Scenario format") is parsed
 into a :class:`Scenario`: basic :class:`Segment` s (hold, slew, spin, burn, firing) that
 each carry their AACS control mode, phase and event id, plus :class:`Suspend` windows.
 Maneuver macros (``rcs_maneuver``, ``me_maneuver``, ``wheel_bias``) expand into the phase
