@@ -32,7 +32,7 @@ delta_v:
     gates_rcs: ""
     # Telemetry-accuracy model (config/cassini_propulsion.yaml): "" = roth08, Roth's Cassini
     # Tables 2/4 and §III-C (the default); "simulator" = calibrated on simulated runs of
-    # gnc_replay.sim (telemetry_accuracy_models.simulator, README, "ΔV").
+    # gnc_replay.sim (telemetry_accuracy_models.simulator, README: ΔV).
     telemetry_accuracy_model: ""
     # Propulsion config file; "" = config/cassini_propulsion.yaml.
     propulsion_config: ""
@@ -41,5 +41,5 @@ delta_v:
     # /diagnostics period, s (wall time).
     diagnostics_period_s: 1.0
     # --max flow control: acknowledge every N messages of each player topic to the player
-    # (gnc_msgs/Ack on /player/ack, README, "The player"); 0 = no acks (plain replay). [Issue4]
+    # (gnc_msgs/Ack on /player/ack, README: The player); 0 = no acks (plain replay). [Issue4]
     ack_every: 0

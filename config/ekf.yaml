@@ -92,5 +92,5 @@ ekf:
     # /diagnostics period, s (node clock). ASSUMPTION: 1 s (ROS diagnostics convention).
     diagnostics_period_s: 1.0
     # --max flow control: acknowledge every N messages of each player topic to the player
-    # (gnc_msgs/Ack on /player/ack, README, "The player"); 0 = no acks (plain replay). [Issue4]
+    # (gnc_msgs/Ack on /player/ack, README: The player); 0 = no acks (plain replay). [Issue4]
     ack_every: 0

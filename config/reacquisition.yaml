@@ -57,7 +57,7 @@ reacquisition:
     # Hierarchical joint fit: 1-sigma of each suspend's scale factors about the shared set
     # (fractions, body X Y Z); 0 = one shared set (Burk17 sec. III). ASSUMPTION: 0. On the
     # simulated suite (whose truth is Burk's per-rev fitted values, X -0.0356 ... -0.003 %)
-    # no spread beats the per-suspend fits overall (README, "Reacquisition back-correction").
+    # no spread beats the per-suspend fits overall (README: Reacquisition).
     joint_scale_factor_spread: [0.0, 0.0, 0.0]
 
     # --- theta_reacq from several fixes ([Issue6], beyond Burk) -----------------------------
@@ -84,5 +84,5 @@ reacquisition:
     # 9 chunks; at 8 Hz 144).
     chunk_size: 1000
     # --max flow control: acknowledge every N messages of each player topic to the player
-    # (gnc_msgs/Ack on /player/ack, see README, "The player"); 0 = no acks (plain replay). [Issue4]
+    # (gnc_msgs/Ack on /player/ack, see README: The player); 0 = no acks (plain replay). [Issue4]
     ack_every: 0

@@ -74,7 +74,7 @@ def test_suspend_products_against_truth(default_run: tuple[int, Path], bag: str)
     assert suspend["method"] == ("linear_interpolation" if group == "c" else "scale_factor_drift")
     ratio = suspend["corrected_rms_rad"] / suspend["uncorrected_rms_rad"]
     # Burk's Rev 283 (Group D) cannot reach 5 %: one 3-vector does not separate its
-    # -0.0356 % X scale factor from drift (README, "Reacquisition back-correction"); guard today's level.
+    # -0.0356 % X scale factor from drift (README: Reacquisition); guard today's level.
     goal = 0.25 if rev == "rev283" else RATIO_GOAL[group]
     assert ratio <= goal, (rev, ratio)
     if group in ("b", "c"):

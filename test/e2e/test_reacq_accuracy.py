@@ -4,7 +4,7 @@ The four Grand Finale scenarios shipped as bags (one per Burk group) are simulat
 in-process at the full IRU rate and fed to the pipeline as the node would
 (``bench/reacq_accuracy.py`` has the harness and prints the table for all 14 revs).
 Thresholds are issue 6's goals where the method reaches them, and otherwise the
-documented reachable level (README, "Reacquisition back-correction") with a margin, so a regression fails.
+documented reachable level (README: Reacquisition) with a margin, so a regression fails.
 """
 
 from __future__ import annotations
@@ -84,7 +84,7 @@ def test_slewing_and_quiescent_groups_reach_the_goals(suite: dict) -> None:
 
 
 def test_group_a_and_d_reachable_levels(suite: dict) -> None:
-    """Groups A and D: one 3-vector cannot separate ε from the drift (README, "Reacquisition back-correction").
+    """Groups A and D: one 3-vector cannot separate ε from the drift (README: Reacquisition).
 
     Rev 272 meets the 5 % ratio but not 0.04 mrad; Rev 283 (ε_x −0.0356 %, 1.6σ from
     the prior) meets neither. The thresholds guard the documented levels.

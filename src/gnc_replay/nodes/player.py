@@ -1,6 +1,6 @@
 """The player: the project's ``ros2 bag play``, with lossless ``--max`` and a progress line.
 
-Design (see the README, "The player"):
+Design (see the README: The player):
 
 * The bag's serialized CDR bytes are published as they are (``Publisher.publish(bytes)``);
   only a message's header stamp is peeked at, to report stamps running backwards.
@@ -481,7 +481,7 @@ class _Controls:
 
 
 class PlayerNode(Node):
-    """Replay bags like ``ros2 bag play`` (see the module docstring and the README, "The player").
+    """Replay bags like ``ros2 bag play`` (see the module docstring and the README: The player).
 
     Args:
         bags: bag paths (override the ``bags`` parameter when given).
@@ -1013,8 +1013,10 @@ class PlayerNode(Node):
                 f"--max: {len(self.ackers_known())} of {opts.ackers} acker(s) on "
                 f"{self.ack_topic} after {opts.ack_wait_timeout:.1f} s; playing anyway"
             )
-        if opts.max and opts.ackers > 0 and not self._wait_until(
-            self._ackers_matched, opts.ack_wait_timeout
+        if (
+            opts.max
+            and opts.ackers > 0
+            and not self._wait_until(self._ackers_matched, opts.ack_wait_timeout)
         ):
             self.get_logger().warning(
                 "--max: not every acker's subscription is matched to its topic; playing anyway"
