@@ -1,0 +1,271 @@
+"""Whole-graph replay (player → EKF → reacquisition → ΔV) beside the player alone.
+
+Issue 8's benchmark. For each Grand Finale suite bag (``bags/rev27*``, ``bags/rev28*``),
+in the same run, interleaved, medians of ``--repeats`` rounds:
+
+* ``player``: the player alone under ``--max`` with the graph's own settings (truth
+  excluded, /clock at 40 Hz, at most ``graph.MAX_IN_FLIGHT`` in flight) feeding one
+  subscriber that takes every played topic and acks every ``graph.ACK_EVERY`` messages;
+* ``in-process``: ``gnc-replay run`` 's composed graph, all nodes on one executor;
+* ``processes``: ``gnc-replay run --processes``, one process per node (fewer repeats:
+  process start-up makes it the slowest case; its figure excludes the start-up).
+
+Each case is a fresh private ROS world on loopback. Prints × real time (bag span / wall)
+and messages/s (played messages / wall) per bag and case, then the ratios against the
+goals: the whole graph keeps ≥ 30 % of the player-alone rate, and a 5-hour suspend
+(rev273_group_b) replays in under 30 s (≥ 600 × real time). Products go to a temporary
+directory and are not summarized (``report.summarize`` and plots are not timed).
+
+``--quick``: only rev273_group_b, 3 repeats in-process, 1 multi-process (about 2 minutes
+on 2 cores once the graph meets its goal).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("MKL_NUM_THREADS", "1")
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from timing import interleaved
+
+REPO = Path(__file__).resolve().parents[1]
+SUITE = ("rev27*", "rev28*")
+SUSPEND_BAG = "rev273_group_b"
+GOAL_FRACTION = 0.30
+GOAL_SUSPEND_S = 30.0
+GOAL_SPEED = 600.0
+
+
+class Figure:
+    """One replay: messages played, wall time, bag span."""
+
+    def __init__(self, sent: int, wall_s: float, span_s: float) -> None:
+        self.sent, self.wall_s, self.span_s = sent, wall_s, span_s
+
+    @property
+    def speed(self) -> float:
+        """× real time."""
+        return self.span_s / self.wall_s
+
+    @property
+    def rate(self) -> float:
+        """Messages per second."""
+        return self.sent / self.wall_s
+
+
+def suite_bags() -> list[Path]:
+    root = REPO / "bags"
+    found = sorted({p for pat in SUITE for p in root.glob(pat) if (p / "metadata.yaml").exists()})
+    if not found:
+        raise SystemExit(f"no Grand Finale bags ({', '.join(SUITE)}) in {root}; run 'make bags'")
+    return found
+
+
+def graph_args(extra: list[str]) -> argparse.Namespace:
+    from gnc_replay import graph
+
+    parser = argparse.ArgumentParser()
+    graph.add_arguments(parser)
+    return parser.parse_args([*extra, "--no-plots"])
+
+
+def run_graph(bag: Path, processes: bool, domain_id: int, out: Path) -> Figure:
+    """The graph as ``gnc-replay run`` runs it (without the summary and plots)."""
+    from gnc_replay import graph
+
+    args = graph_args(["--processes"] if processes else [])
+    unit = graph.ReplayResult(bag.name, [bag], out / bag.name)
+    (graph._replay_processes if processes else graph._replay_in_process)(unit, args, domain_id)
+    if unit.problems or unit.rejected:
+        print(f"  warning: {bag.name}: {unit.problems} {unit.rejected}", file=sys.stderr)
+    return Figure(unit.sent, unit.wall_s, unit.bag_span_s)
+
+
+def played_topics(bag: Path) -> list[tuple[str, str]]:
+    """(topic, msgtype) the graph's player publishes from ``bag`` (truth excluded)."""
+    from rosbags.rosbag2 import Reader
+
+    with Reader(bag) as reader:
+        conns = {(c.topic, c.msgtype) for c in reader.connections}
+    return sorted((t, m) for t, m in conns if not t.startswith("/truth/"))
+
+
+def run_player(bag: Path, domain_id: int) -> Figure:
+    """The player alone with the graph's settings into one acking subscriber."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.node import Node
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    from gnc_replay import graph
+    from gnc_replay.nodes import player as player_mod
+
+    args = graph_args([])
+    topics = played_topics(bag)
+    context = Context()
+    rclpy.init(context=context, domain_id=domain_id)
+    executor = graph._executor(args.executor, context)
+    qos = QoSProfile(
+        depth=graph.MAX_IN_FLIGHT + 1,
+        history=HistoryPolicy.KEEP_LAST,
+        reliability=ReliabilityPolicy.RELIABLE,
+    )
+    sink = Node("sink", context=context)
+    player = None
+    try:
+        ack = player_mod.Acknowledger(sink, [t for t, _ in topics], every=graph.ACK_EVERY)
+        got = [0]
+
+        def subscriber(topic: str) -> Callable[[Any], None]:
+            def on_msg(_msg: Any) -> None:
+                got[0] += 1
+                ack.processed(topic)
+
+            return on_msg
+
+        for topic, msgtype in topics:
+            cls = player_mod._import_type(msgtype)
+            sink.create_subscription(cls, topic, subscriber(topic), qos)
+        executor.add_node(sink)
+        player = graph.node_class("player")(
+            context=context, parameter_overrides=graph._player_overrides([bag], args, 1)
+        )
+        executor.add_node(player)
+        started = time.monotonic()
+        while not player.done.is_set():
+            executor.spin_once(timeout_sec=0.1)
+        graph._spin_until_quiet(executor)
+        wall_s = time.monotonic() - started
+        sent = int(player.messages_sent)
+        span_s = sum(s.duration_ns for s in player.segments) / 1e9
+        # /clock and other player-made topics are not acked; every bag message must arrive.
+        if got[0] < sent - 0:
+            print(f"  warning: sink got {got[0]} of {sent} messages", file=sys.stderr)
+        return Figure(sent, wall_s, span_s)
+    finally:
+        for node in (player, sink):
+            if node is not None:
+                executor.remove_node(node)
+                node.destroy_node()
+        executor.shutdown()
+        if context.ok():
+            rclpy.shutdown(context=context)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help=f"only {SUSPEND_BAG}, fewer repeats")
+    parser.add_argument("--repeats", type=int, default=None, help="in-process rounds (3)")
+    parser.add_argument(
+        "--process-repeats", type=int, default=None, help="multi-process rounds (1 quick, 3)"
+    )
+    parser.add_argument("--no-processes", action="store_true", help="skip the multi-process case")
+    parser.add_argument("--bag", action="append", type=Path, help="bags instead of the suite")
+    opts = parser.parse_args(argv)
+
+    from gnc_replay import rosenv
+
+    env = rosenv.configure()
+    bags = [Path(b) for b in opts.bag] if opts.bag else suite_bags()
+    if opts.quick and not opts.bag:
+        bags = [b for b in bags if b.name == SUSPEND_BAG] or bags[:1]
+    repeats = opts.repeats or 3
+    p_repeats = 0 if opts.no_processes else (opts.process_repeats or (1 if opts.quick else 3))
+    print(
+        f"bags: {', '.join(b.name for b in bags)}; medians of {repeats} interleaved rounds "
+        f"({p_repeats} multi-process); executor events; --max, ack every 8, 32 in flight"
+    )
+    results: dict[str, dict[str, Figure]] = {}
+    t_all = time.monotonic()
+    with tempfile.TemporaryDirectory(prefix="bench_graph_") as tmp:
+        out = Path(tmp)
+        for bag in bags:
+            results[bag.name] = bench_bag(bag, repeats, p_repeats, env.domain_id, out)
+            show(bag.name, results[bag.name])
+    print(f"\nbenchmark wall time {time.monotonic() - t_all:.0f} s")
+    summary(results)
+    return 0
+
+
+def bench_bag(
+    bag: Path, repeats: int, p_repeats: int, domain_id: int, out: Path
+) -> dict[str, Figure]:
+    """Median figures of each case on one bag (player and in-process interleaved)."""
+    figs: dict[str, list[Figure]] = {"player": [], "in-process": [], "processes": []}
+
+    def case(name: str, fn: Callable[[], Figure]) -> Callable[[], float]:
+        def run() -> float:
+            f = fn()
+            figs[name].append(f)
+            print(f"  round: {bag.name} {name}: {f.wall_s:.1f} s", flush=True)
+            return f.wall_s
+
+        return run
+
+    interleaved(
+        {
+            "player": case("player", lambda: run_player(bag, domain_id)),
+            "in-process": case("in-process", lambda: run_graph(bag, False, domain_id, out)),
+        },
+        repeats=repeats,
+    )
+    proc = case("processes", lambda: run_graph(bag, True, domain_id, out))
+    for _ in range(p_repeats):
+        proc()
+    return {k: median_figure(v) for k, v in figs.items() if v}
+
+
+def median_figure(figs: list[Figure]) -> Figure:
+    """The figure of median wall time (messages and span are the same every round)."""
+    wall = statistics.median(f.wall_s for f in figs)
+    return Figure(figs[0].sent, wall, figs[0].span_s)
+
+
+def show(name: str, figs: dict[str, Figure]) -> None:
+    span = next(iter(figs.values())).span_s
+    print(f"\n{name}: {span / 3600:.2f} h of data")
+    print(f"  {'case':12s} {'messages':>9s} {'wall s':>8s} {'x real':>8s} {'msg/s':>8s}")
+    for case, f in figs.items():
+        print(f"  {case:12s} {f.sent:9d} {f.wall_s:8.1f} {f.speed:8.0f} {f.rate:8.0f}")
+
+
+def summary(results: dict[str, dict[str, Figure]]) -> None:
+    print("\nratios against the goals (issue 8):")
+    for name, figs in results.items():
+        alone = figs["player"]
+        for case in ("in-process", "processes"):
+            if case in figs:
+                r = figs[case].rate / alone.rate
+                ok = "ok" if r >= GOAL_FRACTION else "MISSED"
+                print(
+                    f"  {name:16s} {case:10s}: {r:5.2f} of the player-alone rate "
+                    f"(goal >= {GOAL_FRACTION:.2f}) {ok}"
+                )
+    for name, figs in results.items():
+        if name != SUSPEND_BAG:
+            continue
+        for case in ("in-process", "processes"):
+            if case in figs:
+                f = figs[case]
+                ok = "ok" if f.wall_s < GOAL_SUSPEND_S else "MISSED"
+                print(
+                    f"  5-h suspend {case:10s}: {f.wall_s:5.1f} s = {f.speed:4.0f} x real time "
+                    f"(goal < {GOAL_SUSPEND_S:.0f} s, >= {GOAL_SPEED:.0f} x): "
+                    f"{f.wall_s / GOAL_SUSPEND_S:.2f} of the limit {ok}"
+                )
+
+
+if __name__ == "__main__":
+    sys.exit(main())
