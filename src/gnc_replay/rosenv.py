@@ -90,6 +90,6 @@ def configure(network: bool | None = None, domain_id: int | None = None) -> RosE
     if not 0 <= domain_id <= 232:
         raise ConfigError(f"ROS domain id {domain_id} out of range 0..232")
     os.environ["ROS_DOMAIN_ID"] = str(domain_id)
-    # Child processes of a multi-process run share the parent's private domain.
-    os.environ["GNC_REPLAY_DOMAIN_ID"] = str(domain_id)
+    # Not exported as GNC_REPLAY_DOMAIN_ID: only the node processes of one multi-process
+    # run share a domain (graph.py passes it to them); every other run reserves its own.
     return RosEnvironment(domain_id=domain_id, discovery_range=rng, network=network)
