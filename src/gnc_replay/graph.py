@@ -82,6 +82,12 @@ def node_add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``gnc-replay node``."""
     parser.add_argument("name", choices=sorted(NODES), help="node to start")
     parser.add_argument(
+        "--executor",
+        choices=("events", "single"),
+        default="events",
+        help="rclpy executor (default: events, ~4x cheaper per message)",
+    )
+    parser.add_argument(
         "--network",
         action="store_true",
         help="use the ROS_* discovery settings of the environment "
@@ -96,7 +102,7 @@ def node_run(args: argparse.Namespace) -> int:
 
     env = rosenv.configure(network=args.network or None)
     import rclpy
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.executors import ExternalShutdownException
     from rclpy.signals import SignalHandlerOptions
 
     cls = node_class(args.name)
@@ -112,7 +118,7 @@ def node_run(args: argparse.Namespace) -> int:
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda *_: stop.set())
     node = None
-    executor = SingleThreadedExecutor()
+    executor = _executor(args.executor, None)
     try:
         node = cls()
         executor.add_node(node)
@@ -221,6 +227,7 @@ class ReplayResult:
 
 
 def _executor(kind: str, context: Any) -> Any:
+    """An rclpy executor: ``events`` (EventsExecutor) or ``single`` (SingleThreadedExecutor)."""
     from rclpy.executors import SingleThreadedExecutor
 
     if kind == "events":
@@ -462,7 +469,8 @@ def _replay_processes(unit: ReplayResult, args: argparse.Namespace, domain_id: i
     acks = args.rate is None
     children: list[tuple[str, subprocess.Popen[bytes]]] = []
     for name in PIPELINE:
-        cmd = [sys.executable, "-m", "gnc_replay.cli", "node", name, "--ros-args"]
+        cmd = [sys.executable, "-m", "gnc_replay.cli", "node", name, "--executor", args.executor]
+        cmd.append("--ros-args")
         for p in _downstream_overrides(name, unit.out, acks):
             value = str(p.value).lower() if isinstance(p.value, bool) else p.value
             cmd += ["-p", f"{p.name}:={value}"]
