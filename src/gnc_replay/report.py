@@ -222,8 +222,9 @@ def format_tables(summaries: list[BagSummary]) -> str:
     events = [(b.name, e) for b in summaries for e in b.dv_events]
     if events:
         lines.append("")
+        width = max(16, *(len(str(e["id"])) + 2 for _, e in events))
         lines.append(
-            f"{'dV event':<16}{'kind':<22}{'|dV| mm/s':>11}{'RA deg':>9}{'Dec deg':>9}"
+            f"{'dV event':<{width}}{'kind':<22}{'|dV| mm/s':>11}{'RA deg':>9}{'Dec deg':>9}"
             f"{'1σ mm/s':>9}{'truth mm/s':>12}{'err mm/s':>10}"
         )
         for _, e in events:
@@ -232,7 +233,7 @@ def format_tables(summaries: list[BagSummary]) -> str:
             tmag = f"{1e3 * float(np.linalg.norm(truth)):>12.2f}" if truth else f"{'-':>12}"
             err = f"{1e3 * e['error_m_s']:>10.3f}" if "error_m_s" in e else f"{'-':>10}"
             lines.append(
-                f"{e['id']:<16}{e['kind']:<22}{1e3 * e['magnitude_m_s']:>11.2f}"
+                f"{e['id']:<{width}}{e['kind']:<22}{1e3 * e['magnitude_m_s']:>11.2f}"
                 f"{e['ra_deg']:>9.3f}{e['dec_deg']:>9.3f}{sig:>9.3f}{tmag}{err}"
             )
     return "\n".join(lines)
