@@ -1077,14 +1077,6 @@ def gyro_rotation(
     at = np.asarray(to_ns, dtype=np.int64).reshape(-1)
     if t.size < 2:
         return frames.identity((at.size,))
-    # Only the samples spanning the request: the result then depends on the data, not on
-    # how much IRU history the caller happened to keep (byte-identical products).
-    lo = min(int(from_ns), int(at.min())) if at.size else int(from_ns)
-    hi = max(int(from_ns), int(at.max())) if at.size else int(from_ns)
-    first = max(0, int(np.searchsorted(t, lo, side="right")) - 1)
-    last = min(t.size, int(np.searchsorted(t, hi, side="left")) + 1)
-    if last - first >= 2:
-        t, dphi = t[first:last], dphi[first:last]
     cum = frames.integrate(frames.identity(), dphi[1:])
     q_to = _interp_quat(t, cum, at)
     q_from = _interp_quat(t, cum, np.array([from_ns], dtype=np.int64))[0]

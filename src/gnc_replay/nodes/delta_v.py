@@ -16,12 +16,12 @@ format) are rewritten after every event.
 from __future__ import annotations
 
 import json
+import sys
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import QuaternionStamped, Vector3Stamped
 from gnc_msgs.msg import (
@@ -33,28 +33,16 @@ from gnc_msgs.msg import (
     ThrusterPulses,
 )
 from rclpy.node import Node
-from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from gnc_replay import params
 from gnc_replay.core import dv
 from gnc_replay.core import telemetry as tm
 from gnc_replay.errors import ConfigError, GncReplayError, SampleRejected
+from gnc_replay.nodes import common, flow
 from gnc_replay.nodes import conversions as cv
-from gnc_replay.nodes import flow
 
-SENSOR_QOS = QoSProfile(
-    depth=2000,
-    history=HistoryPolicy.KEEP_LAST,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-)
-EVENT_QOS = QoSProfile(
-    depth=100,
-    history=HistoryPolicy.KEEP_LAST,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
+SENSOR_QOS = common.sensor_qos(2000)
+EVENT_QOS = common.event_qos(100)
 ATTITUDE_TOPICS = ("/attitude/estimate", "/aacs/attitude", "/truth/attitude")
 
 # name, description, low, high
@@ -88,7 +76,7 @@ class DeltaVNode(Node):
     def __init__(self, node_name: str = "delta_v", **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
         defaults = params.node_defaults("delta_v")
-        self._apply_use_sim_time(defaults, kwargs)
+        common.use_sim_time_from_config(self, defaults, kwargs)
         v: dict[str, Any] = {}
         for name, description, low, high in _FLOATS:
             if name not in defaults:
@@ -170,14 +158,6 @@ class DeltaVNode(Node):
             self.get_logger().info(
                 f"delta_v: {kind.name.lower()} ({self.config.gates_names[kind]}): {text}"
             )
-
-    def _apply_use_sim_time(self, defaults: dict[str, Any], kwargs: dict[str, Any]) -> None:
-        if "use_sim_time" not in defaults:
-            return
-        given = {p.name for p in kwargs.get("parameter_overrides", []) or []}
-        if "use_sim_time" in given:
-            return
-        self.set_parameters([Parameter("use_sim_time", value=bool(defaults["use_sim_time"]))])
 
     # ------------------------------------------------------------------ callbacks
     def _count(self, key: str, n: int = 1, rejected: bool = False) -> None:
@@ -408,26 +388,10 @@ class DeltaVNode(Node):
         self.pub_diag.publish(msg)
 
 
-def main(args: Sequence[str] | None = None) -> None:
-    """Run the node alone (``python -m gnc_replay.nodes.delta_v``)."""
-    from gnc_replay.rosenv import configure
-
-    configure()
-    rclpy.init(args=list(args) if args is not None else None)
-    node = DeltaVNode()
-    executor = rclpy.executors.SingleThreadedExecutor()
-    executor.add_node(node)
-    try:
-        executor.spin()
-    except KeyboardInterrupt:
-        pass
-    finally:
-        node.flush()
-        executor.remove_node(node)
-        node.destroy_node()
-        if rclpy.ok():  # type: ignore[attr-defined]
-            rclpy.shutdown()
+def main(args: Sequence[str] | None = None) -> int:
+    """Run the node alone: ``python -m gnc_replay.nodes.delta_v`` = ``gnc-replay node delta_v``."""
+    return common.main_for("delta_v", args)
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -14,40 +14,28 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import sys
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from gnc_msgs.msg import AacsMode, AttitudeEstimate, IruPacket, ReacquisitionEvent, SruFix
 from rclpy.clock import JumpThreshold, TimeJump
 from rclpy.duration import Duration
 from rclpy.node import Node
-from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from gnc_replay import params
 from gnc_replay.core import mekf
 from gnc_replay.core import telemetry as tm
 from gnc_replay.errors import ConfigError, SampleRejected
+from gnc_replay.nodes import common, flow
 from gnc_replay.nodes import conversions as cv
-from gnc_replay.nodes import flow
 
 #: Sensor streams: reliable and deep enough for a burst of packets between spins.
-SENSOR_QOS = QoSProfile(
-    depth=200,
-    history=HistoryPolicy.KEEP_LAST,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-)
+SENSOR_QOS = common.sensor_qos(200)
 #: Reacquisition events are rare and matter: late joiners get the last few.
-EVENT_QOS = QoSProfile(
-    depth=50,
-    history=HistoryPolicy.KEEP_LAST,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
+EVENT_QOS = common.event_qos(50)
 
 _CALIBRATION_CHOICES = ("off", "on", "auto")
 _INT_PARAMETERS = ("max_consecutive_rejections", "max_gap_samples", "ack_every")
@@ -86,7 +74,7 @@ class EkfNode(Node):
     def __init__(self, node_name: str = "ekf", **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
         defaults = params.node_defaults("ekf")
-        self._apply_use_sim_time(defaults, kwargs)
+        common.use_sim_time_from_config(self, defaults, kwargs)
         values: dict[str, Any] = {}
         for name, description, low, high in _PARAMETERS:
             if name not in defaults:
@@ -175,16 +163,6 @@ class EkfNode(Node):
         )
 
     # ------------------------------------------------------------------ setup helpers
-    def _apply_use_sim_time(self, defaults: dict[str, Any], kwargs: dict[str, Any]) -> None:
-        """Take ``use_sim_time`` from the config unless the caller or CLI set it."""
-        if "use_sim_time" not in defaults:
-            return
-        given = {p.name for p in kwargs.get("parameter_overrides", []) or []}
-        given |= set(getattr(self, "_parameter_overrides", {}) or {})
-        if "use_sim_time" in given:
-            return
-        self.set_parameters([Parameter("use_sim_time", value=bool(defaults["use_sim_time"]))])
-
     # ------------------------------------------------------------------ callbacks
     def _on_iru(self, msg: IruPacket) -> None:
         try:
@@ -356,31 +334,10 @@ class EkfNode(Node):
         self._emit(self.filter.flush())
 
 
-def main(args: Sequence[str] | None = None) -> None:
-    """Run the node alone (``gnc-replay node ekf`` or ``python -m gnc_replay.nodes.ekf``)."""
-    from gnc_replay.rosenv import configure
-
-    configure()
-    rclpy.init(args=list(args) if args is not None else None)
-    node = EkfNode()
-    try:
-        from rclpy.experimental import EventsExecutor  # type: ignore[attr-defined]
-
-        executor: Any = EventsExecutor()
-    except ImportError:  # pragma: no cover - older rclpy
-        executor = rclpy.executors.SingleThreadedExecutor()
-    executor.add_node(node)
-    try:
-        executor.spin()
-    except KeyboardInterrupt:
-        pass
-    finally:
-        node.flush()
-        executor.remove_node(node)
-        node.destroy_node()
-        if rclpy.ok():  # type: ignore[attr-defined]
-            rclpy.shutdown()
+def main(args: Sequence[str] | None = None) -> int:
+    """Run the node alone: ``python -m gnc_replay.nodes.ekf`` = ``gnc-replay node ekf``."""
+    return common.main_for("ekf", args)
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

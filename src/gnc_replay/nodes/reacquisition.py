@@ -17,11 +17,11 @@ suspends are finished with the fixes so far and a suspend still in progress is f
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-import rclpy
 from gnc_msgs.msg import (
     AttitudeEstimate,
     CorrectedAttitude,
@@ -32,36 +32,19 @@ from gnc_msgs.msg import (
     SruFix,
 )
 from rclpy.node import Node
-from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from gnc_replay import params
 from gnc_replay.core import reacq as rq
 from gnc_replay.core import telemetry as tm
 from gnc_replay.errors import ConfigError, GncReplayError, SampleRejected
 from gnc_replay.io import ck
+from gnc_replay.nodes import common, flow
 from gnc_replay.nodes import conversions as cv
-from gnc_replay.nodes import flow
 
-SENSOR_QOS = QoSProfile(
-    depth=500,
-    history=HistoryPolicy.KEEP_LAST,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-)
+SENSOR_QOS = common.sensor_qos(500)
 #: Events and fits are rare and matter: late joiners get them.
-EVENT_QOS = QoSProfile(
-    depth=50,
-    history=HistoryPolicy.KEEP_LAST,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
-CORRECTED_QOS = QoSProfile(
-    depth=1000,
-    history=HistoryPolicy.KEEP_LAST,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
+EVENT_QOS = common.event_qos(50)
+CORRECTED_QOS = common.event_qos(1000)
 
 _SOURCES = ("onboard", "ekf")
 _VECTOR_PARAMETERS = (
@@ -111,7 +94,7 @@ class ReacquisitionNode(Node):
     def __init__(self, node_name: str = "reacquisition", **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
         defaults = params.node_defaults("reacquisition")
-        self._apply_use_sim_time(defaults, kwargs)
+        common.use_sim_time_from_config(self, defaults, kwargs)
         values: dict[str, Any] = {}
         for name, description, low, high in _PARAMETERS:
             if name not in defaults:
@@ -180,16 +163,6 @@ class ReacquisitionNode(Node):
             f"{self.config.reacq_window:g} s of fixes; products in "
             f"{self.output_dir if self.output_dir else '(none)'}"
         )
-
-    def _apply_use_sim_time(self, defaults: dict[str, Any], kwargs: dict[str, Any]) -> None:
-        """Take ``use_sim_time`` from the config unless the caller or CLI set it."""
-        if "use_sim_time" not in defaults:
-            return
-        given = {p.name for p in kwargs.get("parameter_overrides", []) or []}
-        given |= set(getattr(self, "_parameter_overrides", {}) or {})
-        if "use_sim_time" in given:
-            return
-        self.set_parameters([Parameter("use_sim_time", value=bool(defaults["use_sim_time"]))])
 
     # ------------------------------------------------------------------ callbacks
     def _reject(self, exc: GncReplayError) -> None:
@@ -323,26 +296,10 @@ class ReacquisitionNode(Node):
         super().destroy_node()
 
 
-def main(args: Sequence[str] | None = None) -> None:
-    """Run the node alone (``python -m gnc_replay.nodes.reacquisition``)."""
-    from gnc_replay.rosenv import configure
-
-    configure()
-    rclpy.init(args=list(args) if args is not None else None)
-    node = ReacquisitionNode()
-    executor = rclpy.executors.SingleThreadedExecutor()
-    executor.add_node(node)
-    try:
-        executor.spin()
-    except KeyboardInterrupt:
-        pass
-    finally:
-        node.flush()
-        executor.remove_node(node)
-        node.destroy_node()
-        if rclpy.ok():  # type: ignore[attr-defined]
-            rclpy.shutdown()
+def main(args: Sequence[str] | None = None) -> int:
+    """Run the node alone (the same as ``gnc-replay node reacquisition``)."""
+    return common.main_for("reacquisition", args)
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -1,0 +1,49 @@
+"""What every node of the graph shares: QoS profiles, sim time from config, ``main()``."""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Sequence
+from typing import Any
+
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+
+def sensor_qos(depth: int) -> QoSProfile:
+    """Reliable, keep-last ``depth``, volatile: a sensor or estimate stream."""
+    return QoSProfile(
+        depth=depth,
+        history=HistoryPolicy.KEEP_LAST,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.VOLATILE,
+    )
+
+
+def event_qos(depth: int) -> QoSProfile:
+    """Reliable, keep-last ``depth``, transient local: rare events late joiners still get."""
+    return QoSProfile(
+        depth=depth,
+        history=HistoryPolicy.KEEP_LAST,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL,
+    )
+
+
+def use_sim_time_from_config(node: Node, defaults: dict[str, Any], kwargs: dict[str, Any]) -> None:
+    """Take ``use_sim_time`` from the node's config unless the caller or the CLI set it."""
+    if "use_sim_time" not in defaults:
+        return
+    given = {p.name for p in kwargs.get("parameter_overrides", []) or []}
+    given |= set(getattr(node, "_parameter_overrides", {}) or {})
+    if "use_sim_time" in given:
+        return
+    node.set_parameters([Parameter("use_sim_time", value=bool(defaults["use_sim_time"]))])
+
+
+def main_for(name: str, args: Sequence[str] | None = None) -> int:
+    """``python -m gnc_replay.nodes.<name>``: the same as ``gnc-replay node <name>``."""
+    from gnc_replay.cli import main
+
+    return main(["node", name, *(sys.argv[1:] if args is None else args)])
