@@ -291,6 +291,11 @@ def test_live_values_change_and_pause_pauses(
         until(lambda: player.state == PlayState.PAUSED, 10, "the player paused")
         until(lambda: page.eval("document.getElementById('play-state').textContent") == "paused",
               10, "the page showing paused")  # fmt: skip
+        # Messages sent just before the pause may still be in flight or in the page's next
+        # batch: let two state heartbeats (0.2 s each) pass before taking the frozen values.
+        settle = dash.model._counts["playback_state"]
+        until(lambda: dash.model._counts["playback_state"] >= settle + 2, 10, "settling")
+        until(lambda: int(page.eval("Number(document.body.dataset.updates)")) > 0, 5, "updates")
         # The page keeps receiving the player's state (every 0.2 s) but the bag stops:
         frozen = page.eval(sim)
         position = player.position_ns
