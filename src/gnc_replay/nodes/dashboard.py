@@ -34,6 +34,7 @@ from __future__ import annotations
 import collections
 import contextlib
 import json
+import sys
 import threading
 import time
 from collections.abc import Callable
@@ -1060,28 +1061,12 @@ class DashboardNode(Node):
         super().destroy_node()
 
 
-def main(args: list[str] | None = None) -> None:
-    """Run the dashboard alone (``gnc-replay node dashboard``) until Ctrl-C."""
-    import rclpy
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+def main(args: list[str] | None = None) -> int:
+    """Run the node alone (the same as ``gnc-replay node dashboard``) until Ctrl-C."""
+    from gnc_replay.nodes import common
 
-    from gnc_replay.rosenv import configure
-
-    configure()
-    rclpy.init(args=args)
-    node = DashboardNode()
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    try:
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        executor.remove_node(node)
-        node.destroy_node()
-        with contextlib.suppress(Exception):
-            rclpy.shutdown()
+    return common.main_for("dashboard", args)
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

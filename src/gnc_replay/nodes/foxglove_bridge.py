@@ -17,6 +17,7 @@ once, with it, when the player's first state arrives (clients reconnect on their
 from __future__ import annotations
 
 import contextlib
+import sys
 import threading
 import time
 from typing import Any, ClassVar
@@ -281,28 +282,12 @@ def _import_type(type_name: str) -> Any:
     return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
 
 
-def main(args: list[str] | None = None) -> None:
-    """Run the bridge alone (``gnc-replay node foxglove_bridge``) until Ctrl-C."""
-    import rclpy
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+def main(args: list[str] | None = None) -> int:
+    """Run the node alone (the same as ``gnc-replay node foxglove``) until Ctrl-C."""
+    from gnc_replay.nodes import common
 
-    from gnc_replay.rosenv import configure
-
-    configure()
-    rclpy.init(args=args)
-    node = FoxgloveBridgeNode()
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    try:
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        executor.remove_node(node)
-        node.destroy_node()
-        with contextlib.suppress(Exception):
-            rclpy.shutdown()
+    return common.main_for("foxglove", args)
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())
