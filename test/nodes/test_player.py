@@ -151,6 +151,33 @@ def test_rate_two_halves_the_wall_span(ros: RosHarness, tmp_path: Path) -> None:
     assert bag_span / wall_span == pytest.approx(2.0, rel=0.1)
 
 
+def test_high_rate_keeps_topic_proportions(ros: RosHarness, tmp_path: Path) -> None:
+    """At -r 50 a 10:1 pair of streams still arrives 10:1 all along (rosbag2 #2091).
+
+    Both topics are remapped onto one so that arrival order is the order of publication.
+    """
+    with open_writer(tmp_path / "bag", "sqlite3") as bag:
+        bag.add_topic("/fast", "std_msgs/msg/String")
+        bag.add_topic("/slow", "std_msgs/msg/String")
+        for i in range(400):  # 100 Hz and 10 Hz for 4 s of bag time
+            bag.write_raw("/fast", T0 + i * 10 * MS, serialize_message(String(data="f")))
+            if i % 10 == 0:
+                bag.write_raw("/slow", T0 + i * 10 * MS, serialize_message(String(data="s")))
+    arrivals: list[tuple[float, str]] = []
+    ros.probe.create_subscription(
+        String, "/mix", lambda m: arrivals.append((time.monotonic(), m.data)), qos(1000)
+    )
+    node = player(ros, [tmp_path / "bag"], rate=50.0, remap=["/fast:=/mix", "/slow:=/mix"])
+    ros.spin_until(lambda: len(arrivals) == 440 and finished(node), what="playback")
+    start, end = arrivals[0][0], arrivals[-1][0]
+    assert end - start == pytest.approx(4.0 / 50.0, rel=0.5)  # paced, not dumped at once
+    for k in range(1, 4):  # at each quarter of the wall span, the same 10:1 mix
+        cut = start + k * (end - start) / 4
+        fast = sum(1 for t, kind in arrivals if t <= cut and kind == "f")
+        slow = sum(1 for t, kind in arrivals if t <= cut and kind == "s")
+        assert abs(fast - 10 * slow) <= 10, (k, fast, slow)
+
+
 def test_pause_really_stops_and_resume_continues(ros: RosHarness, tmp_path: Path) -> None:
     make_bag(tmp_path / "bag", n=200, step_ns=10 * MS, tie_every=10**9, topics=("/a",))
     got = listen(ros, ("/a",))
