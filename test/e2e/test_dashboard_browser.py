@@ -176,16 +176,38 @@ class Cdp:
         self.sock.close()
 
 
-def until(condition: Callable[[], Any], timeout: float, what: str) -> Any:
-    """Poll ``condition`` (a browser read) until truthy, under a deadline."""
+def until(
+    condition: Callable[[], Any], timeout: float, what: str, wake: Callable[[float], Any]
+) -> Any:
+    """Check ``condition`` (a browser read) until truthy, under a deadline.
+
+    Between checks it blocks in ``wake(seconds)``, which returns early when something the
+    condition depends on has happened (a dashboard batch, Chromium exiting) — no bare sleep.
+    """
     deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
+    while (remaining := deadline - time.monotonic()) > 0:
         with contextlib.suppress(RuntimeError, OSError):  # page still loading
             value = condition()
             if value:
                 return value
-        time.sleep(0.1)
+        wake(min(0.25, remaining))
     raise AssertionError(f"{what} not met within {timeout:.0f} s")
+
+
+def process_wake(proc: subprocess.Popen[bytes]) -> Callable[[float], None]:
+    """Wait on Chromium itself: fail at once if it exits instead of becoming ready."""
+
+    def wake(seconds: float) -> None:
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            code = proc.wait(timeout=seconds)
+            raise AssertionError(f"chromium exited with code {code}")
+
+    return wake
+
+
+def batch_wake(dash: DashboardNode) -> Callable[[float], None]:
+    """Wait for the dashboard's next batch to the page (what changes what the page shows)."""
+    return lambda seconds: dash.model.wait(dash.model.seq, seconds)
 
 
 @contextlib.contextmanager
@@ -200,7 +222,10 @@ def chromium(profile: Path) -> Iterator[Cdp]:
     cdp = None
     try:
         active = profile / "DevToolsActivePort"
-        until(lambda: active.exists() and len(active.read_text().split()) >= 2, 30, "DevTools")
+        ready = process_wake(proc)
+        until(
+            lambda: active.exists() and len(active.read_text().split()) >= 2, 30, "DevTools", ready
+        )
         port = int(active.read_text().split()[0])
 
         def page_ws() -> str | None:
@@ -209,7 +234,7 @@ def chromium(profile: Path) -> Iterator[Cdp]:
             pages = [t for t in targets if t.get("type") == "page"]
             return pages[0]["webSocketDebuggerUrl"] if pages else None
 
-        cdp = Cdp(until(page_ws, 20, "a page target"))
+        cdp = Cdp(until(page_ws, 20, "a page target", ready))
         yield cdp
     finally:
         if cdp is not None:
@@ -268,46 +293,57 @@ def test_live_values_change_and_pause_pauses(
     graph: tuple[RosHarness, PlayerNode, DashboardNode], tmp_path: Path
 ) -> None:
     _ros, player, dash = graph
+    wake = batch_wake(dash)
+
+    def until_page(condition: Callable[[], Any], timeout: float, what: str) -> Any:
+        return until(condition, timeout, what, wake)
+
     with chromium(tmp_path / "profile") as page:
         page.call("Page.enable")
         page.call("Page.navigate", url=dash.url)
-        until(lambda: page.eval("document.getElementById('conn').textContent") == "live", 20,
+        until_page(lambda: page.eval("document.getElementById('conn').textContent") == "live", 20,
               "page connected")  # fmt: skip
         sim = "document.getElementById('sim-time').textContent"
-        first = until(lambda: (v := page.eval(sim)) != "–" and v, 20, "a sim time")
-        until(lambda: page.eval(sim) != first, 20, "the sim time moving")
-        until(lambda: page.eval("document.getElementById('sigma').textContent") != "–", 10,
+        first = until_page(lambda: (v := page.eval(sim)) != "–" and v, 20, "a sim time")
+        until_page(lambda: page.eval(sim) != first, 20, "the sim time moving")
+        until_page(lambda: page.eval("document.getElementById('sigma').textContent") != "–", 10,
               "1σ tile")  # fmt: skip
-        until(lambda: "mrad" in page.eval("document.getElementById('error').textContent"), 10,
+        until_page(lambda: "mrad" in page.eval("document.getElementById('error').textContent"), 10,
               "error vs truth")  # fmt: skip
         assert page.eval("document.getElementById('play-state').textContent") == "playing"
         shots = tmp_path / "screenshots"
         shots.mkdir()
         # let the suspend show up on the timeline and plot before the picture
-        until(lambda: page.eval(f"{sim} >= '{_utc(T0 + 200 * NS)}'"), 30, "into the suspend")
+        until_page(lambda: page.eval(f"{sim} >= '{_utc(T0 + 200 * NS)}'"), 30, "into the suspend")
         _screenshot(page, shots / "dashboard_playing.png")
 
         page.eval("document.getElementById('btn-pause').click()")
-        until(lambda: player.state == PlayState.PAUSED, 10, "the player paused")
-        until(lambda: page.eval("document.getElementById('play-state').textContent") == "paused",
-              10, "the page showing paused")  # fmt: skip
+        until_page(lambda: player.state == PlayState.PAUSED, 10, "the player paused")
+        state = "document.getElementById('play-state').textContent"
+        until_page(lambda: page.eval(state) == "paused", 10, "the page showing paused")
         # Messages sent just before the pause may still be in flight or in the page's next
         # batch: let two state heartbeats (0.2 s each) pass before taking the frozen values.
         settle = dash.model._counts["playback_state"]
-        until(lambda: dash.model._counts["playback_state"] >= settle + 2, 10, "settling")
-        until(lambda: int(page.eval("Number(document.body.dataset.updates)")) > 0, 5, "updates")
+        until_page(lambda: dash.model._counts["playback_state"] >= settle + 2, 10, "settling")
+        until_page(
+            lambda: int(page.eval("Number(document.body.dataset.updates)")) > 0, 5, "updates"
+        )
         # The page keeps receiving the player's state (every 0.2 s) but the bag stops:
         frozen = page.eval(sim)
         position = player.position_ns
         states0 = dash.model._counts["playback_state"]
-        until(lambda: dash.model._counts["playback_state"] >= states0 + 3, 10, "state heartbeats")
-        until(lambda: int(page.eval("Number(document.body.dataset.updates)")) > 0, 5, "updates")
+        until_page(
+            lambda: dash.model._counts["playback_state"] >= states0 + 3, 10, "state heartbeats"
+        )
+        until_page(
+            lambda: int(page.eval("Number(document.body.dataset.updates)")) > 0, 5, "updates"
+        )
         assert page.eval(sim) == frozen
         assert player.position_ns == position
         _screenshot(page, shots / "dashboard_paused.png")
 
         page.eval("document.getElementById('btn-resume').click()")
-        until(lambda: page.eval(sim) != frozen, 20, "the sim time moving again")
+        until_page(lambda: page.eval(sim) != frozen, 20, "the sim time moving again")
     assert (shots / "dashboard_paused.png").stat().st_size > 10_000
     print(f"screenshots in {shots}")
 
