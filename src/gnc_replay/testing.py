@@ -225,3 +225,85 @@ def _sample_value(typ: str, rng: Any, seed: int) -> Any:
     pkg, name = typ.split("/")
     cls = getattr(importlib.import_module(f"{pkg}.msg"), name)
     return sample_message(cls, rng.randint(0, 2**31))
+
+
+class StandInPlayer(Node):
+    """A node named ``player`` with the player's control services and latched state.
+
+    It records every call in :attr:`calls` (``("pause", None)``, ``("rate", 2.0)``,
+    ``("seek", stamp_ns)``, ...) and tracks :attr:`paused`, so tests of what drives the
+    player (dashboard, Foxglove bridge) need no bag.
+
+    Args:
+        start_ns: bag start, UTC POSIX ns; the selection spans ``span_s`` seconds from it.
+        rate: playback rate reported in the state.
+        messages_total: message count reported in the state.
+        **kwargs: passed to :class:`rclpy.node.Node` (``context``...).
+    """
+
+    def __init__(
+        self,
+        start_ns: int,
+        span_s: float = 3600.0,
+        rate: float = 1.0,
+        messages_total: int = 0,
+        **kwargs: Any,
+    ) -> None:
+        from gnc_msgs.msg import PlaybackState
+        from gnc_msgs.srv import Seek, SetRate
+        from std_srvs.srv import Trigger
+
+        from gnc_replay.nodes import conversions as conv
+
+        super().__init__("player", **kwargs)
+        self._conv = conv
+        self._state_type = PlaybackState
+        self.calls: list[tuple[str, Any]] = []
+        self.paused = False
+        self.start_ns = int(start_ns)
+        self.end_ns = self.start_ns + round(span_s * 1e9)
+        self.rate = rate
+        self.messages_total = messages_total
+        latched = QoSProfile(
+            depth=1,
+            history=HistoryPolicy.KEEP_LAST,
+            reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL,
+        )
+        self.state_pub = self.create_publisher(PlaybackState, "/player/state", latched)
+        self.create_service(Trigger, "~/pause", self._trigger("pause", paused=True))
+        self.create_service(Trigger, "~/resume", self._trigger("resume", paused=False))
+        self.create_service(SetRate, "~/set_rate", self._rate)
+        self.create_service(Seek, "~/seek", self._seek)
+        self.publish_state(self.start_ns)
+
+    def publish_state(self, position_ns: int) -> None:
+        """Publish the latched state at bag time ``position_ns``."""
+        state = self._state_type
+        msg = state()
+        msg.state = state.STATE_PAUSED if self.paused else state.STATE_PLAYING
+        msg.rate = float(self.rate)
+        msg.position = self._conv.ns_to_time(position_ns)
+        msg.start = self._conv.ns_to_time(self.start_ns)
+        msg.end = self._conv.ns_to_time(self.end_ns)
+        msg.messages_total = int(self.messages_total)
+        self.state_pub.publish(msg)
+
+    def _trigger(self, name: str, paused: bool) -> Callable[[Any, Any], Any]:
+        def handle(_req: Any, res: Any) -> Any:
+            self.calls.append((name, None))
+            self.paused = paused
+            res.success = True
+            return res
+
+        return handle
+
+    def _rate(self, req: Any, res: Any) -> Any:
+        self.calls.append(("rate", req.rate))
+        res.success = True
+        return res
+
+    def _seek(self, req: Any, res: Any) -> Any:
+        self.calls.append(("seek", self._conv.time_to_ns(req.time)))
+        res.success = True
+        return res

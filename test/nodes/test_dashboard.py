@@ -24,75 +24,24 @@ from gnc_msgs.msg import (
     AttitudeEstimate,
     CorrectedAttitude,
     DeltaVEvent,
-    PlaybackState,
     ReacquisitionEvent,
     ReacquisitionFit,
     SruFix,
 )
-from gnc_msgs.srv import Seek, SetRate
-from rclpy.node import Node
 from rclpy.parameter import Parameter
-from std_srvs.srv import Trigger
 
 from gnc_replay.core import frames
 from gnc_replay.nodes import conversions as conv
-from gnc_replay.nodes.dashboard import LATCHED_QOS, STATIC_DIR, DashboardNode
-from gnc_replay.testing import RosHarness
+from gnc_replay.nodes.dashboard import STATIC_DIR, DashboardNode
+from gnc_replay.testing import RosHarness, StandInPlayer
 
 T0 = 1_500_000_000 * 1_000_000_000  # UTC POSIX ns of the first sample
 NS = 1_000_000_000
 
 
-class StandInPlayer(Node):
-    """Records service calls, publishes a latched PlaybackState on ``/player/state``."""
-
-    def __init__(self, **kwargs: Any) -> None:
-        super().__init__("player", **kwargs)
-        self.calls: list[tuple[str, Any]] = []
-        self.paused = False
-        self.state_pub = self.create_publisher(PlaybackState, "/player/state", LATCHED_QOS)
-        self.create_service(Trigger, "~/pause", self._pause)
-        self.create_service(Trigger, "~/resume", self._resume)
-        self.create_service(SetRate, "~/set_rate", self._rate)
-        self.create_service(Seek, "~/seek", self._seek)
-        self.publish_state(T0)
-
-    def publish_state(self, position_ns: int) -> None:
-        msg = PlaybackState()
-        msg.state = PlaybackState.STATE_PAUSED if self.paused else PlaybackState.STATE_PLAYING
-        msg.rate = 10.0
-        msg.position = conv.ns_to_time(position_ns)
-        msg.start = conv.ns_to_time(T0)
-        msg.end = conv.ns_to_time(T0 + 3600 * NS)
-        msg.messages_total = 1000
-        self.state_pub.publish(msg)
-
-    def _pause(self, _req: Any, res: Any) -> Any:
-        self.calls.append(("pause", None))
-        self.paused = True
-        res.success = True
-        return res
-
-    def _resume(self, _req: Any, res: Any) -> Any:
-        self.calls.append(("resume", None))
-        self.paused = False
-        res.success = True
-        return res
-
-    def _rate(self, req: Any, res: Any) -> Any:
-        self.calls.append(("rate", req.rate))
-        res.success = True
-        return res
-
-    def _seek(self, req: Any, res: Any) -> Any:
-        self.calls.append(("seek", conv.time_to_ns(req.time)))
-        res.success = True
-        return res
-
-
 @pytest.fixture
 def dash(ros: RosHarness) -> Iterator[tuple[DashboardNode, StandInPlayer]]:
-    player = StandInPlayer(context=ros.context)
+    player = StandInPlayer(start_ns=T0, rate=10.0, messages_total=1000, context=ros.context)
     ros.add(player)
     node = DashboardNode(
         context=ros.context,

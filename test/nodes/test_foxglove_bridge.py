@@ -20,17 +20,12 @@ from typing import Any
 import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from gnc_msgs.msg import AttitudeEstimate, PlaybackState
-from gnc_msgs.srv import Seek, SetRate
-from rclpy.node import Node
+from gnc_msgs.msg import AttitudeEstimate
 from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
-from std_srvs.srv import Trigger
 
-from gnc_replay.nodes import conversions as conv
-from gnc_replay.nodes.dashboard import LATCHED_QOS
 from gnc_replay.nodes.foxglove_bridge import FoxgloveBridgeNode, ros2msg_schema
-from gnc_replay.testing import RosHarness
+from gnc_replay.testing import RosHarness, StandInPlayer
 
 T0 = 1_500_000_000 * 1_000_000_000
 NS = 1_000_000_000
@@ -122,41 +117,6 @@ class Frames:
         return {c["topic"]: c for m in self.ops("advertise") for c in m["channels"]}
 
 
-class StandInPlayer(Node):
-    """Records service calls; latched PlaybackState with a one-hour selection."""
-
-    def __init__(self, **kwargs: Any) -> None:
-        super().__init__("player", **kwargs)
-        self.calls: list[tuple[str, Any]] = []
-        self.pub = self.create_publisher(PlaybackState, "/player/state", LATCHED_QOS)
-        self.create_service(Trigger, "~/pause", self._trigger("pause"))
-        self.create_service(Trigger, "~/resume", self._trigger("resume"))
-        self.create_service(SetRate, "~/set_rate", self._rate)
-        self.create_service(Seek, "~/seek", self._seek)
-        msg = PlaybackState(state=PlaybackState.STATE_PLAYING, rate=1.0)
-        msg.start, msg.end = conv.ns_to_time(T0), conv.ns_to_time(T0 + 3600 * NS)
-        msg.position = conv.ns_to_time(T0)
-        self.pub.publish(msg)
-
-    def _trigger(self, name: str) -> Any:
-        def handle(_req: Any, res: Any) -> Any:
-            self.calls.append((name, None))
-            res.success = True
-            return res
-
-        return handle
-
-    def _rate(self, req: Any, res: Any) -> Any:
-        self.calls.append(("rate", req.rate))
-        res.success = True
-        return res
-
-    def _seek(self, req: Any, res: Any) -> Any:
-        self.calls.append(("seek", conv.time_to_ns(req.time)))
-        res.success = True
-        return res
-
-
 @pytest.fixture
 def bridge(ros: RosHarness) -> Iterator[FoxgloveBridgeNode]:
     node = FoxgloveBridgeNode(
@@ -234,7 +194,7 @@ def test_channels_are_advertised_and_messages_flow(
 
 
 def test_playback_controls_drive_the_player(ros: RosHarness, bridge: FoxgloveBridgeNode) -> None:
-    player = StandInPlayer(context=ros.context)
+    player = StandInPlayer(start_ns=T0, context=ros.context)
     ros.add(player)
     ros.spin_until(lambda: bridge._range is not None, 10.0, "player state seen")
     ros.spin_until(
