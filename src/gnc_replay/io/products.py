@@ -135,6 +135,33 @@ class Manifest:
         )
 
 
+def _pyplot() -> Any:
+    """matplotlib's pyplot on the file-only Agg backend (no display needed)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig: Any, path: Path) -> Path:
+    """Write a figure as PNG without a software stamp (same bytes for the same plot).
+
+    Raises:
+        OutputError: when the file cannot be written.
+    """
+    plt = _pyplot()
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(path, dpi=90, metadata={"Software": None})
+    except OSError as exc:
+        raise OutputError(f"cannot write {path}: {exc}") from exc
+    finally:
+        plt.close(fig)
+    return path
+
+
 def plot_suspend_errors(
     path: Path,
     title: str,
@@ -157,11 +184,7 @@ def plot_suspend_errors(
         err_uncorrected_j2000: optional (N, 3) the same errors in J2000, rad.
         err_corrected_j2000: optional (N, 3), rad.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = _pyplot()
     frames_ = [("body", err_uncorrected_body, err_corrected_body, sigma_body)]
     if err_uncorrected_j2000 is not None and err_corrected_j2000 is not None:
         frames_.append(("J2000", err_uncorrected_j2000, err_corrected_j2000, None))
@@ -191,23 +214,12 @@ def plot_suspend_errors(
         axes[-1][col].set_xlabel("time since suspend start (h)")
     axes[0][0].legend(loc="upper left", fontsize=8)
     fig.tight_layout()
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(path, dpi=90, metadata={"Software": None})
-    except OSError as exc:
-        raise OutputError(f"cannot write {path}: {exc}") from exc
-    finally:
-        plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def plot_dv_events(path: Path, events: list[dict[str, Any]]) -> Path:
     """ΔV per event: magnitude with 1σ, and truth when present."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = _pyplot()
     fig, ax = plt.subplots(figsize=(max(4.0, 1.2 * len(events) + 2), 4))
     names = [str(e["id"]) for e in events]
     mags = [1e3 * float(e["magnitude_m_s"]) for e in events]
@@ -230,11 +242,4 @@ def plot_dv_events(path: Path, events: list[dict[str, Any]]) -> Path:
     ax.legend()
     ax.grid(alpha=0.3, which="both")
     fig.tight_layout()
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(path, dpi=90, metadata={"Software": None})
-    except OSError as exc:
-        raise OutputError(f"cannot write {path}: {exc}") from exc
-    finally:
-        plt.close(fig)
-    return path
+    return _save(fig, path)
