@@ -1,4 +1,11 @@
-"""Simulated truth read back from a bag (``/truth/*`` topics), for grading products."""
+"""Simulated truth read back from a bag (``/truth/*`` topics), for grading products.
+
+``/truth/attitude`` comes at every IRU sample (8 Hz: ~150 k messages in a 5-hour bag), so
+its CDR is decoded in bulk with numpy (little-endian ``geometry_msgs/QuaternionStamped``:
+stamp, frame id, four float64 at the next 8-byte boundary) from the raw bytes of the
+project's bag reader; anything else (big-endian CDR, ``/truth/dv``) goes through the
+type store.
+"""
 
 from __future__ import annotations
 
@@ -7,13 +14,16 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from rosbags.highlevel import AnyReader
 
 from gnc_replay.errors import BagError
+from gnc_replay.io.bag_reader import Bag
 from gnc_replay.io.bags import typestore
 
 TRUTH_ATTITUDE = "/truth/attitude"
 TRUTH_DV = "/truth/dv"
+_QUATERNION_STAMPED = "geometry_msgs/msg/QuaternionStamped"
+_VECTOR3_STAMPED = "geometry_msgs/msg/Vector3Stamped"
+_CDR_LE = 1  # second byte of the encapsulation header
 
 
 @dataclass(frozen=True)
@@ -36,36 +46,93 @@ class Truth:
         return bool(self.stamp_ns.shape[0] >= 2)
 
 
+def _field(rows: np.ndarray, start: int, dtype: str) -> np.ndarray:
+    size = np.dtype(dtype).itemsize
+    return np.ascontiguousarray(rows[:, start : start + size]).view(dtype)[:, 0]
+
+
+def quaternion_stamped_bulk(datas: list[bytes]) -> tuple[np.ndarray, np.ndarray, list[int]]:
+    """Stamps and quaternions of many little-endian CDR ``QuaternionStamped`` buffers.
+
+    Args:
+        datas: serialized messages.
+
+    Returns:
+        ``(stamp_ns (N,), q (N, 4) x y z w, others)``: rows of buffers that are not
+        little-endian CDR of that layout are left as NaN / 0 and listed in ``others``
+        (indices into ``datas``) for the caller to decode another way.
+    """
+    n = len(datas)
+    stamps = np.zeros(n, dtype=np.int64)
+    quats = np.full((n, 4), np.nan)
+    others: list[int] = []
+    by_len: dict[int, list[int]] = {}
+    for i, d in enumerate(datas):
+        by_len.setdefault(len(d), []).append(i)
+    for length, idx in by_len.items():
+        index = np.asarray(idx, dtype=np.int64)
+        if length < 16:
+            others.extend(idx)
+            continue
+        rows = np.frombuffer(b"".join(datas[i] for i in idx), dtype=np.uint8).reshape(-1, length)
+        name_len = _field(rows, 12, "<u4").astype(np.int64)
+        offset = 4 + (12 + name_len + 7) // 8 * 8
+        good = (rows[:, 1] == _CDR_LE) & (rows[:, 0] == 0) & (offset + 32 <= length)
+        others.extend(int(i) for i in index[~good])
+        for off in np.unique(offset[good]):
+            sel = good & (offset == off)
+            sub = rows[sel]
+            k = index[sel]
+            stamps[k] = _field(sub, 4, "<i4").astype(np.int64) * 1_000_000_000 + _field(
+                sub, 8, "<u4"
+            ).astype(np.int64)
+            quats[k] = np.ascontiguousarray(sub[:, off : off + 32]).view("<f8")
+    return stamps, quats, sorted(others)
+
+
 def read_truth(bag: Path) -> Truth:
     """Read ``/truth/attitude`` and ``/truth/dv`` (frame_id = event id) from a bag.
+
+    Damaged storage is read as far as the project's reader salvages it.
 
     Raises:
         BagError: when the bag cannot be opened.
     """
-    try:
-        reader = AnyReader([Path(bag)], default_typestore=typestore())
-        reader.open()
-    except Exception as exc:
-        raise BagError(f"cannot open bag for truth: {exc}", str(bag)) from exc
-    stamps: list[int] = []
-    quats: list[tuple[float, float, float, float]] = []
+    opened = Bag.open(Path(bag))
+    store = typestore()
+    datas: list[bytes] = []
     dv: dict[str, np.ndarray] = {}
-    try:
-        conns = [c for c in reader.connections if c.topic in (TRUTH_ATTITUDE, TRUTH_DV)]
-        for conn, _, raw in reader.messages(connections=conns) if conns else ():
-            msg: Any = reader.deserialize(raw, conn.msgtype)
-            if conn.topic == TRUTH_ATTITUDE:
-                stamps.append(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
-                q = msg.quaternion
-                quats.append((q.x, q.y, q.z, q.w))
-            else:
-                v = msg.vector
-                dv[msg.header.frame_id] = np.array((v.x, v.y, v.z))
-    finally:
-        reader.close()
-    order = np.argsort(np.asarray(stamps, dtype=np.int64), kind="stable")
-    return Truth(
-        stamp_ns=np.asarray(stamps, dtype=np.int64)[order],
-        attitude=np.asarray(quats, dtype=np.float64).reshape(-1, 4)[order],
-        dv_icrf=dv,
-    )
+    for m in opened.messages(topics=(TRUTH_ATTITUDE, TRUTH_DV)):
+        if m.topic == TRUTH_ATTITUDE:
+            datas.append(m.data)
+            continue
+        try:
+            msg: Any = store.deserialize_cdr(m.data, _VECTOR3_STAMPED)
+        except Exception:  # a damaged record: the truth of one event is not known
+            continue
+        v = msg.vector
+        dv[msg.header.frame_id] = np.array((v.x, v.y, v.z))
+    stamps, quats, others = quaternion_stamped_bulk(datas)
+    keep = np.ones(len(datas), dtype=bool)
+    for i in others:
+        try:
+            msg = store.deserialize_cdr(datas[i], _QUATERNION_STAMPED)
+        except Exception:
+            keep[i] = False
+            continue
+        stamps[i] = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        q = msg.quaternion
+        quats[i] = (q.x, q.y, q.z, q.w)
+    stamps, quats = stamps[keep], quats[keep]
+    order = np.argsort(stamps, kind="stable")
+    return Truth(stamp_ns=stamps[order], attitude=quats[order], dv_icrf=dv)
+
+
+__all__ = [
+    "TRUTH_ATTITUDE",
+    "TRUTH_DV",
+    "BagError",
+    "Truth",
+    "quaternion_stamped_bulk",
+    "read_truth",
+]
