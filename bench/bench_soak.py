@@ -1,0 +1,237 @@
+"""Soak: the Grand Finale suite replayed again and again in ONE long-lived process.
+
+Issue 10 (load). Each pass replays every suite bag (``bags/rev27*``, ``bags/rev28*``)
+exactly as ``gnc-replay run`` does in-process: a fresh rclpy context, the player under
+``--max`` with the graph's flow control, EKF → reacquisition → ΔV on one EventsExecutor,
+the products (C-kernels, ΔV files) written, then ``report.summarize`` (with the plots unless
+``--no-plots``). Nothing is shared between passes but the process, so whatever a pass
+leaves behind (DDS participants, rclpy handles, SPICE kernel pool entries, matplotlib
+figures, caches) accumulates in the resident set.
+
+Figures printed:
+
+* RSS sampled every ``--sample-s`` seconds (``/proc/self/statm``, or psutil when installed)
+  by a background thread; after ``--warmup-min`` minutes the least-squares slope in MiB/h,
+  with the RSS at the end of the warm-up and at the end, and the slope of the per-pass
+  RSS at the end of each pass (the same point of every cycle: less sawtooth).
+* Throughput: messages played / wall second, per pass (every pass has the same mix) and
+  per ``--window-min`` window of wall time; the last/first ratio of each.
+* Every pass is checked: the same message count, every message acknowledged by every node
+  (a problem of the run otherwise), the same number of suspends and ΔV events.
+
+``--minutes`` (30) is the wall time to keep starting passes; the last pass runs to its end.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import resource
+import statistics
+import sys
+import tempfile
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("MKL_NUM_THREADS", "1")
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from timing import least_squares_slope, rss_bytes
+
+REPO = Path(__file__).resolve().parents[1]
+SUITE = ("rev27*", "rev28*")
+MIB = 1024.0 * 1024.0
+
+
+@dataclass
+class Pass:
+    """One replay of the whole suite."""
+
+    index: int
+    start_s: float
+    end_s: float
+    sent: int
+    suspends: int
+    dv_events: int
+    problems: list[str] = field(default_factory=list)
+    rss_end: int = 0
+
+    @property
+    def rate(self) -> float:
+        """Messages per wall second over the pass (replay plus summary)."""
+        return self.sent / (self.end_s - self.start_s)
+
+
+class Sampler:
+    """Samples the process RSS every ``period`` seconds on a daemon thread."""
+
+    def __init__(self, period: float, t0: float) -> None:
+        self.period, self.t0 = period, t0
+        self.samples: list[tuple[float, int]] = []
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="rss-sampler", daemon=True)
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def _run(self) -> None:
+        while True:
+            self.samples.append((time.monotonic() - self.t0, rss_bytes()))
+            if self._stop.wait(self.period):
+                return
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join()
+
+
+def suite_bags() -> list[Path]:
+    root = REPO / "bags"
+    found = sorted({p for pat in SUITE for p in root.glob(pat) if (p / "metadata.yaml").exists()})
+    if not found:
+        raise SystemExit(f"no Grand Finale bags ({', '.join(SUITE)}) in {root}; run 'make bags'")
+    return found
+
+
+def one_pass(
+    index: int, bags: list[Path], out: Path, domain_id: int, plots: bool, t0: float
+) -> Pass:
+    """Replay every bag through the graph and summarize it, as ``gnc-replay run`` does."""
+    from gnc_replay import graph, report
+    from gnc_replay.errors import GncReplayError
+
+    parser = argparse.ArgumentParser()
+    graph.add_arguments(parser)
+    args = parser.parse_args([] if plots else ["--no-plots"])
+    start = time.monotonic() - t0
+    sent = suspends = events = 0
+    problems: list[str] = []
+    for bag in bags:
+        unit = graph.ReplayResult(bag.name, [bag], out / bag.name)
+        try:
+            graph._replay_in_process(unit, args, domain_id)
+        except GncReplayError as exc:
+            unit.problems.append(str(exc))
+        summary = report.summarize(unit.name, bag, unit.out, plots=plots)
+        sent += unit.sent
+        suspends += len(summary.suspends)
+        events += len(summary.dv_events)
+        problems += [f"{bag.name}: {p}" for p in unit.problems + summary.problems]
+        problems += [f"{bag.name}: {k}: {v}" for k, v in sorted(unit.rejected.items())]
+    return Pass(index, start, time.monotonic() - t0, sent, suspends, events, problems, rss_bytes())
+
+
+def windows(passes: list[Pass], width_s: float) -> list[tuple[float, float, float]]:
+    """Messages per wall second in consecutive windows of ``width_s`` (start, end, rate).
+
+    A pass's messages are spread evenly over its wall time; the last, partial window is
+    dropped when it is shorter than half a window.
+    """
+    if not passes:
+        return []
+    end = passes[-1].end_s
+    out: list[tuple[float, float, float]] = []
+    lo = passes[0].start_s
+    while lo < end:
+        hi = min(lo + width_s, end)
+        if hi - lo < width_s / 2 and out:
+            break
+        n = sum(
+            p.sent * max(0.0, min(hi, p.end_s) - max(lo, p.start_s)) / (p.end_s - p.start_s)
+            for p in passes
+        )
+        out.append((lo, hi, n / (hi - lo)))
+        lo = hi
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--minutes", type=float, default=30.0, help="soak length (30)")
+    parser.add_argument("--sample-s", type=float, default=5.0, help="RSS sampling period (5)")
+    parser.add_argument("--warmup-min", type=float, default=3.0, help="excluded from the slope")
+    parser.add_argument("--window-min", type=float, default=5.0, help="throughput window (5)")
+    parser.add_argument("--no-plots", action="store_true", help="summaries without PNG plots")
+    parser.add_argument("--bag", action="append", type=Path, help="bags instead of the suite")
+    opts = parser.parse_args(argv)
+
+    from gnc_replay import rosenv
+
+    env = rosenv.configure()
+    bags = [Path(b) for b in opts.bag] if opts.bag else suite_bags()
+    print(
+        f"soak: {', '.join(b.name for b in bags)} looped for {opts.minutes:g} min in one "
+        f"process (pid {os.getpid()}), --max, in-process graph, plots "
+        f"{'off' if opts.no_plots else 'on'}; RSS every {opts.sample_s:g} s",
+        flush=True,
+    )
+    t0 = time.monotonic()
+    sampler = Sampler(opts.sample_s, t0)
+    sampler.start()
+    passes: list[Pass] = []
+    with tempfile.TemporaryDirectory(prefix="bench_soak_") as tmp:
+        while time.monotonic() - t0 < opts.minutes * 60.0:
+            p = one_pass(len(passes), bags, Path(tmp), env.domain_id, not opts.no_plots, t0)
+            passes.append(p)
+            print(
+                f"  pass {p.index:3d}: t={p.end_s / 60:5.1f} min  {p.sent} messages in "
+                f"{p.end_s - p.start_s:5.1f} s = {p.rate:6.0f} msg/s  RSS "
+                f"{p.rss_end / MIB:7.1f} MiB  suspends {p.suspends} dV events {p.dv_events}"
+                + (f"  PROBLEMS: {p.problems}" if p.problems else ""),
+                flush=True,
+            )
+    sampler.stop()
+    report(passes, sampler.samples, opts)
+    return 0 if passes and not any(p.problems for p in passes) else 1
+
+
+def report(passes: list[Pass], samples: list[tuple[float, int]], opts: argparse.Namespace) -> None:
+    """Print the RSS slope and the throughput figures."""
+    warm = opts.warmup_min * 60.0
+    total = passes[-1].end_s if passes else 0.0
+    print(f"\nsoak: {len(passes)} passes in {total / 60:.1f} min")
+    after = [(t, r) for t, r in samples if t >= warm]
+    if len(after) >= 3:
+        slope = least_squares_slope([t for t, _ in after], [r / MIB for _, r in after]) * 3600
+        print(
+            f"RSS: {after[0][1] / MIB:.1f} MiB after the {opts.warmup_min:g}-min warm-up, "
+            f"{after[-1][1] / MIB:.1f} MiB at the end, max {max(r for _, r in samples) / MIB:.1f}"
+            f" MiB; least-squares slope {slope:+.2f} MiB/h over {len(after)} samples "
+            f"({(after[-1][0] - after[0][0]) / 60:.1f} min)"
+        )
+    else:
+        print("RSS: too few samples after the warm-up for a slope")
+    ends = [p for p in passes if p.end_s >= warm]
+    if len(ends) >= 3:
+        slope = least_squares_slope([p.end_s for p in ends], [p.rss_end / MIB for p in ends]) * 3600
+        print(f"RSS at the end of each pass after the warm-up: slope {slope:+.2f} MiB/h")
+    print(
+        f"peak RSS (ru_maxrss): {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.1f} MiB"
+    )
+    if passes:
+        rates = [p.rate for p in passes]
+        print(
+            f"throughput per pass: first {rates[0]:.0f}, last {rates[-1]:.0f}, median "
+            f"{statistics.median(rates):.0f} msg/s; last/first {rates[-1] / rates[0]:.2f}"
+        )
+    wins = windows(passes, opts.window_min * 60.0)
+    for lo, hi, rate in wins:
+        print(f"  window {lo / 60:5.1f}-{hi / 60:5.1f} min: {rate:6.0f} msg/s")
+    if len(wins) >= 2:
+        print(f"throughput last/first window: {wins[-1][2] / wins[0][2]:.2f}")
+    counts = {(p.sent, p.suspends, p.dv_events) for p in passes}
+    print(
+        "every pass the same (messages, suspends, dV events): "
+        + ("yes " + str(next(iter(counts))) if len(counts) == 1 else f"NO {sorted(counts)}")
+    )
+    bad = [p for p in passes if p.problems]
+    print(f"passes with problems (unacknowledged messages, rejections): {len(bad)}")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
