@@ -307,11 +307,6 @@ def test_reacq_pipeline(delta: list[float], q: list[float], sigma: list[float], 
     _project_errors_only(run)
 
 
-@pytest.mark.xfail(
-    run=False,
-    reason="known bug (issue 10 note): dv.compute_events overflows on inf/1e308 on-times "
-    "and intervals and can run for minutes; the node is protected by the conversion checks",
-)
 @SETTINGS
 @given(
     ids=st.lists(st.integers(-5, 300), min_size=1, max_size=5),

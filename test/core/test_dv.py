@@ -16,7 +16,7 @@ from numpy.testing import assert_allclose
 from gnc_replay.core import dv, frames
 from gnc_replay.core.accuracy import Parameter
 from gnc_replay.core.telemetry import NS_PER_S, AacsModeState, ControlMode, Phase
-from gnc_replay.errors import ConfigError
+from gnc_replay.errors import ConfigError, InputError
 
 CFG = dv.load_propulsion_config()
 T0 = 1.5e9  # POSIX s
@@ -170,6 +170,69 @@ def test_bad_pulses_rejected_and_nothing_else_lost() -> None:
     assert any("unknown thruster id 9" in r.message for r in res_b.rejections)
     nan = dv.PulseTable.from_arrays([T0], [1], [math.nan], DT)
     assert dv.rcs_pulse_dv(nan, CFG, att).rejections[0].kind is dv.RejectionKind.BAD_ON_TIME
+
+
+@pytest.mark.parametrize("bad", [math.inf, -math.inf, 1e308, -1e308, 0.0, -0.125, 11.0])
+def test_absurd_intervals_and_on_times_rejected_at_the_entry(bad: float) -> None:
+    """inf / 1e308 / zero / negative intervals and on-times: the row is rejected and counted,
+    its event flagged, every other row computed as without it (no overflow, no hang)."""
+    modes, pulses, att, _ = build_rcs_maneuver()
+    empty = dv.AccelTable.from_messages([])
+    clean = dv.compute_events(modes, pulses, empty, att, CFG)
+    t_bad = pulses.t[40]
+    for on, iv, kind in ((0.05, bad, "bad_interval"), (bad, DT, "bad_on_time")):
+        if kind == "bad_on_time" and bad == 0.0:
+            continue  # a zero on-time is a valid (empty) pulse
+        hurt = dv.PulseTable.from_arrays(
+            np.append(pulses.t, t_bad),
+            np.append(pulses.thruster_id, 2),
+            np.append(pulses.on_time, on),
+            np.append(pulses.interval, iv),
+        )
+        res = dv.compute_events(modes, hurt, empty, att, CFG)
+        assert [r.kind.value for r in res.rejections] == [kind]
+        assert res.counts[kind] == 1 and res.counts["pulses"] == len(pulses) + 1
+        ev = next(e for e in res.events if e.event_id == "OTM-100")
+        assert ev.flagged and kind in ev.flag_reason
+        for e, c in zip(res.events, clean.events, strict=True):
+            assert_allclose(e.dv_telemetry_icrf, c.dv_telemetry_icrf, rtol=1e-12)
+    mv = build_me_maneuver()
+    a = mv.accel
+    j = 5  # a quiescent sample
+    iv = a.interval.copy()
+    iv[j] = bad
+    res = dv.compute_events(
+        mv.modes,
+        mv.pulses,
+        dv.AccelTable(
+            a.t_end, iv, a.dn, a.thrust_direction, a.z_pre_aim, a.delta_z, a.engine_on, a.seq
+        ),
+        mv.attitude,
+        CFG,
+    )
+    assert [r.kind.value for r in res.rejections] == ["bad_accel"]
+    ev = next(e for e in res.events if e.event_id == "OTM-042")
+    assert ev.flagged and ev.k_bias is not None and ev.k_bias.estimated
+    assert ev.k_bias.k_bias == pytest.approx(2e-4, rel=0.01)
+
+
+def test_sample_times_that_are_not_times_rejected() -> None:
+    modes, pulses, att, _ = build_rcs_maneuver()
+    hurt = dv.PulseTable.from_arrays(
+        np.append(pulses.t, [math.nan, 1e300]),
+        np.append(pulses.thruster_id, [1, 1]),
+        np.append(pulses.on_time, [0.05, 0.05]),
+        DT,
+    )
+    empty = dv.AccelTable.from_messages([])
+    res = dv.compute_events(modes, hurt, empty, att, CFG)
+    assert res.counts["bad_time"] == 2
+    clean = dv.compute_events(modes, pulses, empty, att, CFG)
+    assert [e.event_id for e in res.events] == [e.event_id for e in clean.events]
+    with pytest.raises(InputError):
+        dv.compute_events(
+            [*modes[:-1], replace(modes[-1], stamp_ns=2**70)], pulses, empty, att, CFG
+        )
 
 
 def test_attitude_history_interpolation_and_gaps() -> None:
@@ -727,14 +790,90 @@ def test_segmentation_of_modes() -> None:
         AacsModeState(ns(T0 + 50), ControlMode.RCS, Phase.NONE, ""),
     ]
     segs = dv.segment(m, start_ns=ns(T0 - 5), end_ns=ns(T0 + 60))
-    assert [s.kind for s in segs] == [dv.EventKind.OTHER_RCS] * 2 + [
-        dv.EventKind.MAIN_ENGINE_MANEUVER
-    ] + [dv.EventKind.OTHER_RCS] * 2
-    me = segs[2]
+    # the lead-in joins the first unnamed arc; RWA and RCS after the maneuver are one arc
+    assert [s.kind for s in segs] == [
+        dv.EventKind.OTHER_RCS,
+        dv.EventKind.MAIN_ENGINE_MANEUVER,
+        dv.EventKind.OTHER_RCS,
+    ]
+    assert (segs[0].start_ns, segs[0].end_ns) == (ns(T0 - 5), ns(T0 + 10))
+    me = segs[1]
     assert [r.phase for r in me.runs] == [Phase.ROLL_TURN, Phase.BURN]
     assert me.runs[0].end_ns == ns(T0 + 30) and me.end_ns == ns(T0 + 40)
-    assert segs[-1].end_ns == ns(T0 + 60)
+    after = segs[2]
+    assert (after.start_ns, after.end_ns) == (ns(T0 + 40), ns(T0 + 60))
+    assert [r.control for r in after.runs] == [ControlMode.RWA, ControlMode.RCS]
+    assert after.event_id == "RCS@2017-07-14T02:40:40.000Z"
     assert all(not s.named for s in segs if s.event_id.startswith("RCS@"))
+    # a first named record: the lead-in is an arc of its own
+    segs = dv.segment(m[1:], start_ns=ns(T0 - 5), end_ns=ns(T0 + 60))
+    assert [(s.kind, s.start_ns) for s in segs][:2] == [
+        (dv.EventKind.OTHER_RCS, ns(T0 - 5)),
+        (dv.EventKind.MAIN_ENGINE_MANEUVER, ns(T0 + 10)),
+    ]
+
+
+def test_other_rcs_arcs_are_cut_at_the_maximum_span() -> None:
+    """An unnamed arc is cut every max span from its start, runs split at the cut; a named
+    record ends it early."""
+    m = [
+        AacsModeState(ns(T0), ControlMode.RWA, Phase.NONE, ""),
+        AacsModeState(ns(T0 + 250), ControlMode.RCS, Phase.NONE, ""),
+        AacsModeState(ns(T0 + 330), ControlMode.RWA, Phase.NONE, ""),
+        AacsModeState(ns(T0 + 350), ControlMode.RCS, Phase.WHEEL_BIAS, "RWA-BIAS-7"),
+        AacsModeState(ns(T0 + 360), ControlMode.RWA, Phase.NONE, ""),
+    ]
+    segs = dv.segment(m, end_ns=ns(T0 + 500), max_unnamed_span_ns=ns(T0 + 100) - ns(T0))
+    spans = [(s.start_ns - ns(T0), s.end_ns - ns(T0)) for s in segs]
+    assert [(a / 1e9, b / 1e9) for a, b in spans] == [
+        (0, 100),
+        (100, 200),
+        (200, 300),
+        (300, 350),
+        (350, 360),
+        (360, 460),
+        (460, 500),
+    ]
+    third = segs[2]
+    assert [(r.control, r.start_ns, r.end_ns) for r in third.runs] == [
+        (ControlMode.RWA, ns(T0 + 200), ns(T0 + 250)),
+        (ControlMode.RCS, ns(T0 + 250), ns(T0 + 300)),
+    ]
+    assert segs[3].runs[0].control == ControlMode.RCS  # the run across the cut keeps its mode
+    assert segs[4].event_id == "RWA-BIAS-7" and segs[4].kind is dv.EventKind.WHEEL_BIAS
+    assert len({s.event_id for s in segs}) == len(segs)
+    # no span limit: one arc up to the named event
+    assert len(dv.segment(m, end_ns=ns(T0 + 500))) == 3
+
+
+def test_limit_cycling_across_mode_switches_is_one_other_rcs_event() -> None:
+    """RWA<->RCS switches outside a named event do not split its ΔV into tiny events; the arc's
+    ΔV is the sum of its pulses either way."""
+    q = frames.from_rotvec([0.1, -0.4, 0.2])
+    att = dv.AttitudeHistory.from_arrays([T0 - 10, T0 + 4000], [q, q], max_gap_s=1e4)
+    modes = []
+    rows_t: list[float] = []
+    for k in range(12):  # RCS 60 s then RWA 240 s, limit-cycle pulses in each RCS spell
+        t = T0 + 300.0 * k
+        modes.append(AacsModeState(ns(t), ControlMode.RCS, Phase.NONE, ""))
+        modes.append(AacsModeState(ns(t + 60), ControlMode.RWA, Phase.NONE, ""))
+        rows_t += [t + 10.0, t + 30.0]
+    pulses = dv.PulseTable.from_arrays(rows_t, [1, 3] * 12, [0.02] * 24, DT)
+    empty = dv.AccelTable.from_messages([])
+    res = dv.compute_events(modes, pulses, empty, att, CFG, end_ns=ns(T0 + 3600))
+    (ev,) = res.events
+    assert ev.kind is dv.EventKind.OTHER_RCS and ev.start_ns == ns(T0)
+    total = dv.rcs_pulse_dv(pulses, CFG, att).dv_icrf.sum(axis=0)
+    assert_allclose(ev.dv_telemetry_icrf, total, rtol=1e-12)
+    cut = dv.compute_events(
+        modes, pulses, empty, att, CFG, end_ns=ns(T0 + 3600), other_rcs_max_span_s=1200.0
+    )
+    assert [e.start_ns - ns(T0) for e in cut.events] == [
+        0,
+        ns(T0 + 1200) - ns(T0),
+        ns(T0 + 2400) - ns(T0),
+    ]
+    assert_allclose(sum(e.dv_telemetry_icrf for e in cut.events), total, rtol=1e-12)
 
 
 def test_event_to_dict_is_json_ready() -> None:

@@ -44,6 +44,7 @@ from numpy.typing import ArrayLike, NDArray
 from gnc_replay.core import frames
 from gnc_replay.core.accuracy import Crossover, GatesModel, Parameter, crossover
 from gnc_replay.core.telemetry import (
+    MAX_SAMPLE_INTERVAL_S,
     NS_PER_S,
     AacsModeState,
     AccelCounts,
@@ -678,6 +679,8 @@ class RejectionKind(Enum):
     ACCEL_WITHOUT_BURN = "accel_without_burn"
     BAD_ACCEL = "bad_accel"
     NO_ATTITUDE = "no_attitude"
+    BAD_INTERVAL = "bad_interval"
+    BAD_TIME = "bad_time"
 
 
 @dataclass(frozen=True)
@@ -719,6 +722,7 @@ class RcsPulseResult:
         accepted: (N,) row contributes (uncoupled, valid, attitude known).
         coupled: (N,) row is a coupled (roll-pair) thruster.
         rejections: rejected rows.
+        valid: (N,) known thruster and a possible on-time (:func:`validate_pulses`).
     """
 
     dv_icrf: Array
@@ -727,6 +731,15 @@ class RcsPulseResult:
     accepted: BoolArray
     coupled: BoolArray
     rejections: tuple[Rejection, ...]
+    valid: BoolArray
+
+
+def uncoupled_spans(pulses: PulseTable, res: RcsPulseResult) -> tuple[Array, Array]:
+    """Start and end (POSIX s) of the valid uncoupled firings: they disturb the accelerometer,
+    so a quiescent sample of eq. 2's k_bias must not overlap one."""
+    mask = res.valid & ~res.coupled & (pulses.on_time > 0.0)
+    p0 = pulses.t[mask]
+    return p0, p0 + pulses.on_time[mask]
 
 
 def _thruster_lookup(rcs: RcsConfig) -> tuple[IntArray, Array, BoolArray]:
@@ -810,34 +823,10 @@ def rcs_pulse_dv(
     rows = np.flatnonzero(use)
     w_eff = np.zeros(n)
     if rows.size:
-        tid = pulses.thruster_id[rows]
-        t = pulses.t[rows]
-        w = pulses.on_time[rows]
-        order = np.lexsort((t, tid))
-        tid_s, t_s, w_s = tid[order], t[order], w[order]
-        if rcs.merge_contiguous_pulses:
-            new = np.ones(rows.size, dtype=np.bool_)
-            new[1:] = (tid_s[1:] != tid_s[:-1]) | (
-                np.abs(t_s[1:] - (t_s[:-1] + w_s[:-1])) > rcs.contiguity_tolerance_s
-            )
-        else:
-            new = np.ones(rows.size, dtype=np.bool_)
-        chain = np.cumsum(new) - 1
-        # offsets inside a chain from the widths (stamps would cost ~0.2 µs of resolution)
-        cs = np.cumsum(w_s)
-        first = np.flatnonzero(new)
-        e = cs - (cs[first] - w_s[first])[chain]
-        s = e - w_s
-        last = np.ones(rows.size, dtype=np.bool_)
-        last[:-1] = new[1:]
-        total = np.zeros(int(chain[-1]) + 1)
-        np.maximum.at(total, chain, e)
-        tr, tf = rcs.tau_rise_s, rcs.tau_fall_s
-        piece = w_s - tr * (np.exp(-s / tr) - np.exp(-e / tr))
-        piece = piece + np.where(last, tf * (-np.expm1(-total[chain] / tr)), 0.0)
-        w_eff_rows = np.empty(rows.size)
-        w_eff_rows[order] = piece
-        w_eff[rows] = w_eff_rows
+        order = np.lexsort((pulses.t[rows], pulses.thruster_id[rows]))
+        srt = rows[order]
+        new, last = _chains(pulses.thruster_id[srt], pulses.t[srt], pulses.on_time[srt], rcs)
+        w_eff[srt] = _chain_widths(pulses.on_time[srt], new, last, np.zeros(int(new.sum())), rcs)
     dv_body = np.zeros((n, 3))
     scale = rcs.thrust_n / config.mass_kg
     dv_body[rows] = (w_eff[rows] * scale)[:, None] * dirs[k[rows]]
@@ -858,7 +847,41 @@ def rcs_pulse_dv(
     if np.any(accepted):
         dv_icrf[accepted] = frames.rotate_to_j2000(q[accepted], dv_body[accepted])
     w_eff[~accepted] = 0.0
-    return RcsPulseResult(dv_icrf, dv_body, w_eff, accepted, coupled, tuple(rej))
+    return RcsPulseResult(dv_icrf, dv_body, w_eff, accepted, coupled, tuple(rej), valid)
+
+
+def _chains(tid_s: IntArray, t_s: Array, w_s: Array, rcs: RcsConfig) -> tuple[BoolArray, BoolArray]:
+    """First and last rows of the pulses (contiguous pieces of one thruster) in rows sorted by
+    thruster and time."""
+    new = np.ones(t_s.size, dtype=np.bool_)
+    if rcs.merge_contiguous_pulses:
+        new[1:] = (tid_s[1:] != tid_s[:-1]) | (
+            np.abs(t_s[1:] - (t_s[:-1] + w_s[:-1])) > rcs.contiguity_tolerance_s
+        )
+    last = np.ones(t_s.size, dtype=np.bool_)
+    last[:-1] = new[1:]
+    return new, last
+
+
+def _chain_widths(
+    w_s: Array, new: BoolArray, last: BoolArray, base: Array, rcs: RcsConfig
+) -> Array:
+    """Roth eq. 1 effective width of each piece of the pulses ``new``/``last`` delimit (s).
+
+    A piece spanning [s, e] of its pulse (offsets from the pulse's start, from the widths:
+    stamps would cost ~0.2 µs of resolution) gets ``w − τR(e^(−s/τR) − e^(−e/τR))``, the
+    last one also the tail-off ``τF(1 − e^(−e/τR))``; the pieces sum to eq. 1 of the whole
+    pulse. ``base`` (one per pulse) is the offset of its first row here (0, or where an
+    earlier chunk of a stream left it).
+    """
+    chain = np.cumsum(new) - 1
+    cs = np.cumsum(w_s)
+    first = np.flatnonzero(new)
+    e = cs - (cs[first] - w_s[first])[chain] + base[chain]
+    s = e - w_s
+    tr, tf = rcs.tau_rise_s, rcs.tau_fall_s
+    piece = w_s - tr * (np.exp(-s / tr) - np.exp(-e / tr))
+    return np.asarray(piece + np.where(last, tf * (-np.expm1(-e / tr)), 0.0))
 
 
 def virtual_accelerometer_cutoff(
@@ -1116,40 +1139,45 @@ def _kind_of(runs: Sequence[PhaseRun]) -> EventKind:
 
 
 def segment(
-    modes: Sequence[AacsModeState], *, start_ns: int | None = None, end_ns: int | None = None
+    modes: Sequence[AacsModeState],
+    *,
+    start_ns: int | None = None,
+    end_ns: int | None = None,
+    max_unnamed_span_ns: int | None = None,
 ) -> list[Segment]:
     """Split the AACS mode timeline into event segments.
 
-    Consecutive records with the same non-empty event id form one event; records without
-    an id form one unnamed segment per run of equal control mode (their RCS activity is
-    "other RCS"). Time before the first record (from ``start_ns``) is an unnamed segment.
+    Consecutive records with the same non-empty event id form one event. Records without an
+    id, whatever their control mode, form one "other RCS" arc from the first of them to the
+    next named record: Roth §III-C treats non-maneuver activity as small forces over arcs,
+    not as one event per RWA/RCS switch. An arc longer than ``max_unnamed_span_ns`` is cut
+    every ``max_unnamed_span_ns`` from its start. Time before the first record (from
+    ``start_ns``) opens the arc of a first unnamed record, or is an arc of its own.
 
     Args:
         modes: mode records (any order; sorted by stamp here).
         start_ns: beginning of the data (default: first record).
         end_ns: end of the data (default: last record; the last segment ends there).
+        max_unnamed_span_ns: longest "other RCS" arc, ns (None: until the next named record).
     """
     recs = sorted(modes, key=lambda m: m.stamp_ns)
     big = np.iinfo(np.int64).max
     t_end = end_ns if end_ns is not None else big
+    span = max_unnamed_span_ns if max_unnamed_span_ns and max_unnamed_span_ns > 0 else None
     out: list[Segment] = []
     first = recs[0].stamp_ns if recs else t_end
+    lead: list[PhaseRun] = []
     if start_ns is not None and start_ns < first:
-        run = PhaseRun(Phase.NONE, ControlMode.RWA, start_ns, first)
-        out.append(
-            Segment(
-                f"RCS@{_iso(start_ns)}", EventKind.OTHER_RCS, start_ns, first, (run,), None, False
-            )
-        )
+        lead = [PhaseRun(Phase.NONE, ControlMode.RWA, start_ns, first)]
+        if not recs or recs[0].event_id:
+            out += _unnamed_arc(start_ns, first, lead, span, first if first != big else start_ns)
+            lead = []
     groups: list[list[AacsModeState]] = []
     for m in recs:
-        key = (m.event_id, None if m.event_id else m.control)
-        if groups:
-            head = groups[-1][0]
-            if (head.event_id, None if head.event_id else head.control) == key:
-                groups[-1].append(m)
-                continue
-        groups.append([m])
+        if groups and groups[-1][0].event_id == m.event_id:
+            groups[-1].append(m)
+        else:
+            groups.append([m])
     for gi, g in enumerate(groups):
         g_end = groups[gi + 1][0].stamp_ns if gi + 1 < len(groups) else max(t_end, g[-1].stamp_ns)
         runs: list[PhaseRun] = []
@@ -1159,6 +1187,12 @@ def segment(
                 runs[-1] = PhaseRun(m.phase, m.control, runs[-1].start_ns, r_end)
             else:
                 runs.append(PhaseRun(m.phase, m.control, m.stamp_ns, r_end))
+        if not g[0].event_id:
+            a0 = lead[0].start_ns if gi == 0 and lead else g[0].stamp_ns
+            arc = (lead if gi == 0 else []) + runs
+            limit = g_end if g_end != big else g[-1].stamp_ns
+            out += _unnamed_arc(a0, g_end, arc, span, limit)
+            continue
         cmd = next(
             (
                 np.asarray(m.commanded_dv_icrf, dtype=np.float64)
@@ -1167,10 +1201,30 @@ def segment(
             ),
             None,
         )
-        named = bool(g[0].event_id)
-        kind = _kind_of(runs) if named else EventKind.OTHER_RCS
-        eid = g[0].event_id if named else f"RCS@{_iso(g[0].stamp_ns)}"
-        out.append(Segment(eid, kind, g[0].stamp_ns, g_end, tuple(runs), cmd, named))
+        out.append(
+            Segment(g[0].event_id, _kind_of(runs), g[0].stamp_ns, g_end, tuple(runs), cmd, True)
+        )
+    return out
+
+
+def _unnamed_arc(
+    a0: int, a1: int, runs: Sequence[PhaseRun], span: int | None, limit: int
+) -> list[Segment]:
+    """An "other RCS" arc [a0, a1) as segments of at most ``span`` ns (cuts before ``limit``)."""
+    cuts = [a0]
+    if span is not None:
+        cuts += range(a0 + span, max(limit, a0), span)
+    out = []
+    for k, c in enumerate(cuts):
+        d = cuts[k + 1] if k + 1 < len(cuts) else a1
+        piece = tuple(
+            PhaseRun(r.phase, r.control, max(r.start_ns, c), min(r.end_ns, d))
+            for r in runs
+            if r.start_ns < d and r.end_ns > c
+        )
+        if not piece:  # a zero-length arc (records sharing a stamp)
+            piece = (PhaseRun(Phase.NONE, ControlMode.RWA, c, d),)
+        out.append(Segment(f"RCS@{_iso(c)}", EventKind.OTHER_RCS, c, d, piece, None, False))
     return out
 
 
@@ -1605,6 +1659,99 @@ def _overlaps(t0: Array, t1: Array, p0: Array, p1: Array) -> BoolArray:
     return np.asarray(prev_end > t0)
 
 
+#: Largest |time| a sample may carry, s: int64 nanoseconds end in 2262 (and overflow beyond).
+MAX_ABS_TIME_S = 9.2e9
+
+
+def _take_pulses(p: PulseTable, keep: BoolArray) -> PulseTable:
+    return PulseTable(
+        p.t[keep], p.thruster_id[keep], p.on_time[keep], p.interval[keep], p.seq[keep]
+    )
+
+
+def _take_accel(a: AccelTable, keep: BoolArray) -> AccelTable:
+    return AccelTable(
+        a.t_end[keep],
+        a.interval[keep],
+        a.dn[keep],
+        a.thrust_direction[keep],
+        a.z_pre_aim[keep],
+        a.delta_z[keep],
+        a.engine_on[keep],
+        a.seq[keep],
+    )
+
+
+def guard_inputs(
+    pulses: PulseTable,
+    accel: AccelTable,
+    pulse_topic: str = "/thrusters/pulses",
+    accel_topic: str = "/accel/counts",
+) -> tuple[PulseTable, AccelTable, list[Rejection]]:
+    """Drop the rows whose times cannot be computed with, before anything sums them.
+
+    A sample time must be finite with \\|t\\| < :data:`MAX_ABS_TIME_S`; a pulse's control
+    interval NaN (unknown) or in (0, :data:`~gnc_replay.core.telemetry.MAX_SAMPLE_INTERVAL_S`]
+    s; an accelerometer Δt in that range. Anything else (inf, 1e308, zero, negative) is
+    damage: the row is rejected (``bad_time``, ``bad_interval``, ``bad_accel``), the rest
+    kept. On-times are checked per row by :func:`validate_pulses`.
+
+    Returns:
+        ``(pulses, accel, rejections)``: the tables without the rejected rows.
+    """
+    rej: list[Rejection] = []
+    lim = MAX_SAMPLE_INTERVAL_S
+    with np.errstate(invalid="ignore"):
+        p_time = np.isfinite(pulses.t) & (np.abs(pulses.t) < MAX_ABS_TIME_S)
+        iv = pulses.interval
+        p_iv = np.isnan(iv) | ((iv > 0.0) & (iv <= lim))
+        a_time = np.isfinite(accel.t_end) & (np.abs(accel.t_end) < MAX_ABS_TIME_S)
+        a_iv = np.isfinite(accel.interval) & (accel.interval > 0.0) & (accel.interval <= lim)
+    for r in np.flatnonzero(~p_time):
+        rej.append(
+            Rejection(
+                RejectionKind.BAD_TIME,
+                f"{pulse_topic} seq {int(pulses.seq[r])}",
+                math.nan,
+                f"pulse time {float(pulses.t[r])!r} s is not a time",
+            )
+        )
+    for r in np.flatnonzero(p_time & ~p_iv):
+        rej.append(
+            Rejection(
+                RejectionKind.BAD_INTERVAL,
+                f"{pulse_topic} seq {int(pulses.seq[r])} thruster {int(pulses.thruster_id[r])}",
+                float(pulses.t[r]),
+                f"control interval {float(iv[r])!r} s is not in (0, {lim:g}] s",
+            )
+        )
+    for r in np.flatnonzero(~a_time):
+        rej.append(
+            Rejection(
+                RejectionKind.BAD_TIME,
+                f"{accel_topic} seq {int(accel.seq[r])}",
+                math.nan,
+                f"accelerometer time {float(accel.t_end[r])!r} s is not a time",
+            )
+        )
+    for r in np.flatnonzero(a_time & ~a_iv):
+        rej.append(
+            Rejection(
+                RejectionKind.BAD_ACCEL,
+                f"{accel_topic} seq {int(accel.seq[r])}",
+                float(accel.t_end[r]),
+                f"damaged accelerometer sample: interval {float(accel.interval[r])!r} s "
+                f"is not in (0, {lim:g}] s",
+            )
+        )
+    keep_p, keep_a = p_time & p_iv, a_time & a_iv
+    if not np.all(keep_p):
+        pulses = _take_pulses(pulses, keep_p)
+    if not np.all(keep_a):
+        accel = _take_accel(accel, keep_a)
+    return pulses, accel, rej
+
+
 def compute_events(
     modes: Sequence[AacsModeState],
     pulses: PulseTable,
@@ -1616,6 +1763,7 @@ def compute_events(
     end_ns: int | None = None,
     pulse_topic: str = "/thrusters/pulses",
     accel_topic: str = "/accel/counts",
+    other_rcs_max_span_s: float | None = None,
 ) -> DvResult:
     """ΔV events of a stretch of telemetry (Roth eq. 1–3, segmentation, uncertainty).
 
@@ -1627,21 +1775,44 @@ def compute_events(
         config: propulsion configuration.
         start_ns, end_ns: span of the data (defaults: from the samples and modes).
         pulse_topic, accel_topic: names used in diagnostics.
+        other_rcs_max_span_s: longest "other RCS" arc, s (see :func:`segment`; None: up
+            to the next named event).
 
     Returns:
         Events (segments with ΔV input, and every named maneuver), per-row increments,
-        rejections and counters. Bad samples are rejected and counted and their event
-        flagged; nothing else is lost.
+        rejections and counters. Bad samples (:func:`guard_inputs`, :func:`validate_pulses`,
+        eq. 2 checks) are rejected and counted and their event flagged; nothing else is
+        lost.
+
+    Raises:
+        InputError: when a mode record or ``start_ns``/``end_ns`` is not a time
+            (\\|t\\| ≥ :data:`MAX_ABS_TIME_S`).
     """
-    t_all = np.concatenate((pulses.t, accel.t_end - np.nan_to_num(accel.interval)))
+    limit_ns = round(MAX_ABS_TIME_S * NS_PER_S)
+    for m in modes:
+        if not -limit_ns < m.stamp_ns < limit_ns:
+            raise InputError(f"/aacs/mode seq {m.seq}: stamp {m.stamp_ns} ns is not a time")
+    for name, v in (("start_ns", start_ns), ("end_ns", end_ns)):
+        if v is not None and not -limit_ns < v < limit_ns:
+            raise InputError(f"compute_events: {name}={v} is not a time")
+    n_pulses_in, n_accel_in = len(pulses), len(accel)
+    pulses, accel, entry_rej = guard_inputs(pulses, accel, pulse_topic, accel_topic)
+    t_all = np.concatenate((pulses.t, accel.t_end - accel.interval))
     if start_ns is None and t_all.size:
-        start_ns = math.floor(float(np.nanmin(t_all)) * NS_PER_S)
+        start_ns = math.floor(float(np.min(t_all)) * NS_PER_S)
     if end_ns is None:
-        ends = np.concatenate((pulses.t + np.nan_to_num(pulses.on_time), accel.t_end))
-        cands = [math.ceil(float(np.nanmax(ends)) * NS_PER_S) + 1] if ends.size else []
+        with np.errstate(invalid="ignore"):
+            on_ok = (pulses.on_time >= 0.0) & (pulses.on_time <= config.rcs.max_on_time_s)
+        ends = np.concatenate((pulses.t + np.where(on_ok, pulses.on_time, 0.0), accel.t_end))
+        cands = [math.ceil(float(np.max(ends)) * NS_PER_S) + 1] if ends.size else []
         cands += [m.stamp_ns + 1 for m in modes]
         end_ns = max(cands) if cands else 0
-    segs = segment(modes, start_ns=start_ns, end_ns=end_ns)
+    span_ns = (
+        round(other_rcs_max_span_s * NS_PER_S)
+        if other_rcs_max_span_s is not None and math.isfinite(other_rcs_max_span_s)
+        else None
+    )
+    segs = segment(modes, start_ns=start_ns, end_ns=end_ns, max_unnamed_span_ns=span_ns)
     starts_ns, seg_of, run_of = _phase_index(segs)
     n_flat = int(starts_ns.size)
     seg_of_x = np.append(seg_of, -1)
@@ -1665,20 +1836,26 @@ def compute_events(
             seg_rej.setdefault(si, Counter())[r.kind.value] += 1
             seg_first.setdefault((si, r.kind.value), f"{r.where}: {r.message}")
 
+    def reject_all(rs: Sequence[Rejection]) -> None:
+        times = np.array([r.time_s for r in rs], dtype=np.float64)
+        known = np.isfinite(times)
+        r_flat = np.full(times.shape, -1, dtype=np.int64)
+        r_flat[known] = _flat_index(times[known], starts_ns)
+        for r, fi in zip(rs, r_flat, strict=True):
+            reject(r, int(seg_of_x[fi]))
+
+    reject_all(entry_rej)
     # eq. 1 for every pulse row
     rcs_res = rcs_pulse_dv(pulses, config, attitude, pulse_topic)
     p_flat = _flat_index(pulses.t, starts_ns)
-    if rcs_res.rejections:
-        r_flat = _flat_index(np.array([r.time_s for r in rcs_res.rejections]), starts_ns)
-        for r, fi in zip(rcs_res.rejections, r_flat, strict=True):
-            reject(r, int(seg_of_x[fi]))
+    reject_all(rcs_res.rejections)
     acc = rcs_res.accepted
-    counts["pulses"] = len(pulses)
+    counts["pulses"] = n_pulses_in
     counts["pulses_accepted"] = int(np.sum(acc))
     counts["pulses_coupled"] = int(np.sum(rcs_res.coupled))
 
     # accelerometer rows: burn, quiescent, idle, or rejected
-    a_mid = accel.t_end - 0.5 * np.nan_to_num(accel.interval)
+    a_mid = accel.t_end - 0.5 * accel.interval
     a_flat = _flat_index(a_mid, starts_ns)
     burn_flat = np.array(
         [
@@ -1705,7 +1882,7 @@ def compute_events(
             ),
             int(a_seg[j]),
         )
-    counts["accel_samples"] = len(accel)
+    counts["accel_samples"] = n_accel_in
     counts["accel_idle"] = int(np.sum(~accel.engine_on & ~in_burn))
 
     # increments: RCS rows now, ME rows per maneuver below
@@ -1727,9 +1904,7 @@ def compute_events(
     np.minimum.at(rcs_t0, slot, pulses.t[acc])
     np.maximum.at(rcs_t1, slot, (pulses.t + np.nan_to_num(pulses.on_time))[acc])
 
-    unc_mask = ~rcs_res.coupled & np.isfinite(pulses.on_time) & (pulses.on_time > 0.0)
-    p0 = pulses.t[unc_mask]
-    p1 = p0 + pulses.on_time[unc_mask]
+    p0, p1 = uncoupled_spans(pulses, rcs_res)
 
     flat_first = np.searchsorted(seg_of, np.arange(len(segs)), side="left")
     me_parts: dict[int, tuple[dict[tuple[Phase, Source], list[Any]], Any, Any]] = {}
@@ -1746,7 +1921,7 @@ def compute_events(
         fired = np.flatnonzero(mine & in_burn & accel.engine_on)
         # ignition: start of the first engine-on interval (else the burn phase start)
         if fired.size:
-            t_ign = float(np.min(accel.t_end[fired] - np.nan_to_num(accel.interval[fired])))
+            t_ign = float(np.min(accel.t_end[fired] - accel.interval[fired]))
             ignition_ns = round(t_ign * NS_PER_S)
         else:
             ignition_ns = burn_runs[0].start_ns if burn_runs else sg.start_ns
