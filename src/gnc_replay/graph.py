@@ -206,6 +206,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--foxglove", action="store_true", help="serve the Foxglove bridge")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     parser.add_argument(
+        "--qos-profile-overrides-path",
+        type=Path,
+        default=None,
+        help="the player's per-topic QoS overrides (rosbag2 format); a best-effort topic "
+        "can lose messages: each node's loss is counted and makes the run exit 3",
+    )
+    parser.add_argument(
         "--network", action="store_true", help="use the ROS_* discovery settings of the environment"
     )
 
@@ -318,6 +325,8 @@ def _player_overrides(bags: list[Path], args: argparse.Namespace, ackers: int) -
         "merge": bool(args.merge),
         "progress": True,
     }
+    if getattr(args, "qos_profile_overrides_path", None):
+        values["qos_overrides_path"] = str(args.qos_profile_overrides_path)
     if args.rate is None:
         values.update(max=True, ackers=ackers, max_in_flight=MAX_IN_FLIGHT, ack_wait_timeout=60.0)
     else:
@@ -391,18 +400,22 @@ def _replay_in_process(unit: ReplayResult, args: argparse.Namespace, domain_id: 
 def _accounting(player: Any, executor: Any, timeout_s: float = 5.0) -> list[str]:
     """Every message the player sent must be acknowledged by every node that acks its topic.
 
-    Spins until the final (tail) acknowledgements have arrived; returns the mismatches.
+    Spins until the final (tail) acknowledgements have arrived; returns the mismatches
+    (:class:`gnc_replay.delivery.Loss`, one line per topic and node). A best-effort topic's
+    losses never settle: for those, 1 s (four tail-ack periods) is waited at most.
     """
-    deadline = time.monotonic() + timeout_s
+    from gnc_replay.delivery import losses
+
+    outputs = {n: o.output for n, o in player.outputs.items()}
+    lossy = {outputs[n] for n in getattr(player, "lossy", ())}
+    incompatible = {outputs[n]: c for n, c in getattr(player, "qos_incompatible", {}).items()}
+    start = time.monotonic()
     while True:
-        missing = [
-            f"{topic}: {node} processed {got} of {sent} messages"
-            for topic, (sent, acked) in sorted(player.delivery().items())
-            for node, got in sorted(acked.items())
-            if got != sent
-        ]
-        if not missing or time.monotonic() > deadline:
-            return missing
+        missing = losses(player.delivery(), lossy, incompatible)
+        waited = time.monotonic() - start
+        settled = all(m.topic in lossy or m.topic in incompatible for m in missing)
+        if not missing or waited > timeout_s or (settled and waited > 1.0):
+            return [str(m) for m in missing]
         executor.spin_once(timeout_sec=0.05)
 
 
@@ -533,6 +546,9 @@ def run(args: argparse.Namespace) -> int:
     missing = [b for b in bags if not b.exists()]
     if missing:
         raise ConfigError(f"no such bag: {', '.join(map(str, missing))}")
+    qos_path = getattr(args, "qos_profile_overrides_path", None)
+    if qos_path is not None and not Path(qos_path).is_file():
+        raise ConfigError(f"no such QoS overrides file: {qos_path}")
     out_root = Path(args.output)
     products.check_writable(out_root)
     units = (
@@ -582,6 +598,7 @@ def run(args: argparse.Namespace) -> int:
                 "rate": args.rate or "max",
                 "domain_id": env.domain_id,
                 "merge": bool(args.merge),
+                "qos_overrides": None if qos_path is None else str(qos_path),
             },
             products=summary.products,
             skipped=summary.problems,
@@ -593,6 +610,8 @@ def run(args: argparse.Namespace) -> int:
         )
         for b in unit.bags:
             manifest.add_input(b)
+        if qos_path is not None:
+            manifest.add_input(Path(qos_path))
         for cfg in sorted((REPO / "config").glob("*.yaml")):
             manifest.add_input(cfg)
         manifest.write(unit.out / "manifest.json")

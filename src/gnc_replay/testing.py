@@ -307,3 +307,62 @@ class StandInPlayer(Node):
         self.calls.append(("seek", self._conv.time_to_ns(req.time)))
         res.success = True
         return res
+
+
+class SlowSubscriber(Node):
+    """A downstream node that takes ``delay_s`` over every message, then acknowledges it.
+
+    A stand-in for a slow consumer (issue 10, load): each callback blocks for ``delay_s``
+    of wall time (the artificial delay under test), records the message's ``seq`` and
+    acks through the ``--max`` protocol (:class:`gnc_replay.nodes.player.Acknowledger`).
+
+    Args:
+        topics: topic -> message class to subscribe to.
+        delay_s: wall time each callback takes, s.
+        qos: QoS of every subscription.
+        ack_every: ack every N messages per topic (0: no acks).
+        on_message: called with the topic at the start of every callback (e.g. to look at
+            the player's count then).
+        name: node name.
+        **kwargs: passed to :class:`rclpy.node.Node` (``context``...).
+    """
+
+    def __init__(
+        self,
+        topics: dict[str, type],
+        delay_s: float,
+        qos: QoSProfile,
+        ack_every: int = 8,
+        on_message: Callable[[str], None] | None = None,
+        name: str = "slow",
+        **kwargs: Any,
+    ) -> None:
+        from gnc_replay.nodes import flow
+
+        super().__init__(name, **kwargs)
+        self.delay_s = delay_s
+        self.received: dict[str, list[int]] = {t: [] for t in topics}
+        #: ``time.perf_counter()`` at the first callback's start and the last one's end, s.
+        self.first_at: float | None = None
+        self.last_at: float | None = None
+        self._on_message = on_message
+        self.ack = flow.acknowledger(self, list(topics), ack_every)
+        for topic, msg_type in topics.items():
+            self.create_subscription(
+                msg_type, topic, flow.acking(self.ack, topic, self._callback(topic)), qos
+            )
+
+    def _callback(self, topic: str) -> Callable[[Any], None]:
+        seen = self.received[topic]
+
+        def on_msg(msg: Any) -> None:
+            if self.first_at is None:
+                self.first_at = time.perf_counter()
+            if self._on_message is not None:
+                self._on_message(topic)
+            if self.delay_s > 0:
+                time.sleep(self.delay_s)
+            seen.append(int(getattr(msg, "seq", len(seen))))
+            self.last_at = time.perf_counter()
+
+        return on_msg

@@ -44,6 +44,7 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock as RosClock
 from rclpy.clock_type import ClockType
 from rclpy.duration import Duration
+from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -512,9 +513,23 @@ class PlayerNode(Node):
             why = "; ".join(str(p) for p in self.problems)
             raise BagError(f"no bag could be opened: {why}" if opts.bags else "no bag given")
         self.outputs = self._select_topics()
+        #: Per topic: subscriptions whose QoS cannot match the publisher's (they get nothing).
+        self.qos_incompatible: dict[str, int] = {}
         self._topic_pubs: dict[str, Any] = {
-            name: self.create_publisher(out.msg_class, out.output, out.qos)
+            name: self.create_publisher(
+                out.msg_class,
+                out.output,
+                out.qos,
+                event_callbacks=PublisherEventCallbacks(
+                    incompatible_qos=self._incompatible_handler(name)
+                ),
+            )
             for name, out in self.outputs.items()
+        }
+        #: Best-effort topics: delivery can lose them, so --max does not wait for their acks
+        #: (a lost message is never acknowledged); what each acker lost is in :meth:`delivery`.
+        self.lossy = {
+            n for n, o in self.outputs.items() if o.qos.reliability == ReliabilityPolicy.BEST_EFFORT
         }
         self.segments = self._timeline()
         self.messages_total = self._estimate_total()
@@ -772,12 +787,26 @@ class PlayerNode(Node):
         node = msg.node or "?"
         per = self._acked.setdefault(topic, {})
         key = (topic, node)
-        if node not in per:
+        if node not in per and not any(node in p for p in self._acked.values()):
             # A late joiner cannot have received what was sent before it: start it there.
+            # (A node already acking other topics is no late joiner: its hellos come in a
+            # burst, and what it missed of this topic before its hello is a loss.)
             self._ack_base[key] = max(0, self._sent[topic] - int(msg.count))
         per[node] = int(msg.count) + self._ack_base.get(key, 0)
         self._floor[topic] = min(per.values())
         self._wake()
+
+    def _incompatible_handler(self, name: str) -> Callable[[Any], None]:
+        def on_event(event: Any) -> None:
+            self.qos_incompatible[name] = int(event.total_count)
+            self.get_logger().warning(
+                f"{self.outputs[name].output}: {event.total_count} subscription(s) with a QoS "
+                f"incompatible with the player's ({event.last_policy_kind.name}): "
+                "they receive nothing"
+            )
+            self._wake()
+
+        return on_event
 
     def delivery(self) -> dict[str, tuple[int, dict[str, int]]]:
         """Per output topic: messages sent, and what each acker acknowledged processing."""
@@ -791,7 +820,8 @@ class PlayerNode(Node):
         announced acking it (graph discovery runs ahead of matching: without this the
         first messages could go to a subscription not yet connected)."""
         for name, pub in self._topic_pubs.items():
-            if pub.get_subscription_count() < len(self._acked.get(name, {})):
+            matched = pub.get_subscription_count() + self.qos_incompatible.get(name, 0)
+            if matched < len(self._acked.get(name, {})):
                 return False
         return True
 
@@ -800,6 +830,8 @@ class PlayerNode(Node):
         return {node for per in self._acked.values() for node in per}
 
     def _window_open(self, topic: str) -> bool:
+        if topic in self.lossy:
+            return True
         floor = self._floor.get(topic)
         return floor is None or self._sent[topic] - floor < self.options.max_in_flight
 
