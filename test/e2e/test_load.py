@@ -176,3 +176,26 @@ def test_run_with_a_best_effort_override_reports_losses_and_exits_3(
     assert all("incompatible QoS" in m.group(0) for m in lost)
     assert not any(line.startswith(("/iru/rates", "/sru/attitude")) for line in manifest["skipped"])
     assert "gnc-replay run: input damaged or partial" in err.strip().splitlines()[-1]
+
+
+def test_run_at_a_rate_reports_subscriptions_that_cannot_receive(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Under -r nothing is acked; a subscription the override cut off is still a problem."""
+    overrides = tmp_path / "qos.yaml"
+    overrides.write_text("/aacs/mode:\n  reliability: best_effort\n")
+    out = tmp_path / "out"
+    args = ["run", str(BAG), "-o", str(out), "--no-plots", "-r", "200"]
+    code = cli.main([*args, "--qos-profile-overrides-path", str(overrides)])
+    err = capsys.readouterr().err
+    assert code == 3, err
+    skipped = json.loads((out / "clean" / "manifest.json").read_text())["skipped"]
+    cut = [s for s in skipped if s.startswith("/aacs/mode: ")]
+    assert len(cut) == 1, skipped
+    m = re.fullmatch(
+        r"/aacs/mode: (\d+) subscription\(s\) with an incompatible QoS received none of the "
+        r"6 messages",
+        cut[0],
+    )
+    assert m and int(m.group(1)) >= 2, cut
+    assert "losses are counted only under --max" in err
