@@ -8,6 +8,7 @@ dashboard:
     playback_state_topic: "/player/state"   # gnc_msgs/PlaybackState, latched
     update_period_s: 0.25        # wall-clock s between batched page updates (<= 4 Hz)
     plot_period_s: 1.0           # sim-time s between plotted estimate points (latest always shown)
+    max_points_per_s: 40.0       # wall-clock cap on estimates taken (mode changes always are); at --max a replay runs ~900x real time and the page shows <= 4 batches/s (assumption: 10 points per batch is plenty); 0 = take every estimate
     history_points: 50000        # points kept per plotted series (5 h at 1 s = 18,000)
     truth_history_limit: 400000  # truth samples kept (5 h at 8 Hz = 144,000)
     corrected_points_per_chunk: 400

@@ -49,6 +49,7 @@ def dash(ros: RosHarness) -> Iterator[tuple[DashboardNode, StandInPlayer]]:
             Parameter("port", value=0),
             Parameter("update_period_s", value=0.05),
             Parameter("plot_period_s", value=0.0),
+            Parameter("max_points_per_s", value=0.0),
             Parameter("truth_wait_s", value=0.5),
             Parameter("truth_source", value="topic"),
         ],
@@ -279,6 +280,45 @@ def test_values_reach_the_page(ros: RosHarness, dash: tuple[DashboardNode, Stand
     assert levels["reacq:rev273"] == "warn"  # 0.5 mrad: at the limit, above 80 %
     assert s["config"]["knowledge_limit_rad"] == pytest.approx(5e-4)
     assert s["state"]["playback"]["state_name"] == "playing"
+
+
+def test_a_fast_stream_is_thinned_but_counted(ros: RosHarness) -> None:
+    node = DashboardNode(
+        context=ros.context,
+        parameter_overrides=[
+            Parameter("port", value=0),
+            Parameter("update_period_s", value=0.05),
+            Parameter("plot_period_s", value=0.0),
+            Parameter("max_points_per_s", value=0.01),  # one per 100 s of wall clock
+            Parameter("truth_source", value="none"),
+        ],
+    )
+    ros.add(node)
+    pub = ros.probe.create_publisher(AttitudeEstimate, "/attitude/estimate", 1000)
+    ros.wait_for_subscribers(pub)
+    n = 200
+    for k in range(n):
+        mode = AttitudeEstimate.MODE_GYRO_ONLY if k >= 120 else AttitudeEstimate.MODE_STAR_AIDED
+        pub.publish(estimate(T0 + k * NS, frames.identity(), 1e-4, mode, 0.0))
+        if k % 20 == 19:  # the stream is best effort: let the dashboard take each batch
+            ros.spin_until(
+                lambda k=k: node.model.received["/attitude/estimate"] == k + 1, 10.0, "batch"
+            )
+    ros.spin_until(
+        lambda: (
+            state(node)["state"]["counts"].get("/attitude/estimate", 0) == n
+            and (state(node)["state"]["estimate"] or {}).get("t_s") == (T0 + (n - 1) * NS) / NS
+        ),
+        15.0,
+        "every estimate counted and the newest shown",
+    )
+    s = state(node)
+    times = [p[0] for p in s["est"]]
+    assert len(times) < n // 2  # thinned in the callback, before decoding
+    assert times[0] == T0 / NS  # the first is taken
+    assert (T0 + 120 * NS) / NS in times  # a mode change is always taken
+    assert times[-1] == (T0 + (n - 1) * NS) / NS  # the newest reaches the page
+    assert s["state"]["estimate"]["mode"] == "gyro-only"
 
 
 def test_late_clients_get_the_history_and_live_batches(

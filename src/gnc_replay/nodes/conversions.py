@@ -763,6 +763,80 @@ def dashboard_truth_raw(data: bytes) -> tuple[int, tuple[float, float, float, fl
     return stamp, (x, y, z, w)
 
 
+def _header_end(data: bytes, topic: str) -> int:
+    """Offset just past a little-endian CDR std_msgs/Header (stamp, frame_id)."""
+    if len(data) < 16 or data[1] != 0x01:
+        raise SampleRejected("not little-endian CDR", topic)
+    return 16 + int.from_bytes(data[12:16], "little")
+
+
+def _align(offset: int, size: int) -> int:
+    """CDR alignment: offsets count from the end of the 4-byte encapsulation header."""
+    return 4 + -(-(offset - 4) // size) * size
+
+
+def dashboard_sru_state_raw(data: bytes) -> tuple[int, int, bool]:
+    """Serialized gnc_msgs/SruFix (CDR) → (stamp_ns, star-ID state, valid), as
+    :func:`dashboard_sru`, reading only the header and three bytes after ``seq``.
+
+    Raises:
+        SampleRejected: when the buffer is not little-endian CDR or is too short.
+    """
+    stamp = dashboard_stamp_raw(data)
+    at = _align(_header_end(data, "/sru/attitude"), 8) + 8  # past uint64 seq
+    if stamp is None or len(data) < at + 3:
+        raise SampleRejected("truncated SruFix", "/sru/attitude")
+    return stamp, data[at + 1], data[at + 2] != 0
+
+
+def dashboard_estimate_mode_raw(data: bytes) -> tuple[int, int]:
+    """Serialized gnc_msgs/AttitudeEstimate (CDR) → (stamp_ns, mode), without decoding
+    the rest; ``mode`` follows the covariance sequence.
+
+    Raises:
+        SampleRejected: when the buffer is not little-endian CDR or is too short.
+    """
+    stamp, _, _, _, _, mode = _estimate_layout(data)
+    return stamp, mode
+
+
+def _estimate_layout(data: bytes) -> tuple[int, int, int, int, int, int]:
+    """(stamp_ns, attitude offset, n_states, covariance count, its offset, mode)."""
+    topic = "/attitude/estimate"
+    stamp = dashboard_stamp_raw(data)
+    q_at = _align(_header_end(data, topic), 8) + 8  # past uint64 seq
+    n_at = q_at + 8 * (4 + 3 + 3 + 3 + 6)  # attitude, rate, bias, scale factor, misalignment
+    len_at = _align(n_at + 1, 4)
+    if stamp is None or len(data) < len_at + 4:
+        raise SampleRejected("truncated AttitudeEstimate", topic)
+    count = int.from_bytes(data[len_at : len_at + 4], "little")
+    cov_at = _align(len_at + 4, 8) if count else len_at + 4
+    mode_at = cov_at + 8 * count
+    if len(data) < _align(mode_at + 1, 8) + 8:
+        raise SampleRejected("truncated AttitudeEstimate", topic)
+    return stamp, q_at, data[n_at], count, cov_at, data[mode_at]
+
+
+def dashboard_estimate_raw(
+    data: bytes,
+) -> tuple[int, tuple[float, ...], tuple[float, float, float], int, float]:
+    """Serialized gnc_msgs/AttitudeEstimate (CDR) → what :func:`dashboard_estimate` gives.
+
+    Raises:
+        SampleRejected: when the buffer is not little-endian CDR or is too short.
+    """
+    stamp, q_at, n, count, cov_at, mode = _estimate_layout(data)
+    q = tuple(np.frombuffer(data, dtype="<f8", count=4, offset=q_at).tolist())
+    if n >= 3 and count >= n * n:
+        cov = np.frombuffer(data, dtype="<f8", count=n * n, offset=cov_at)
+        sigma = (_sqrt0(cov[0]), _sqrt0(cov[n + 1]), _sqrt0(cov[2 * n + 2]))
+    else:
+        sigma = (0.0, 0.0, 0.0)
+    tsf_at = _align(cov_at + 8 * count + 1, 8)
+    (tsf,) = np.frombuffer(data, dtype="<f8", count=1, offset=tsf_at).tolist()
+    return stamp, q, sigma, int(mode), float(tsf)
+
+
 # --- delta_v ---
 
 

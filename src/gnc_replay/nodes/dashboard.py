@@ -34,6 +34,7 @@ from __future__ import annotations
 import collections
 import contextlib
 import json
+import math
 import sys
 import threading
 import time
@@ -237,6 +238,9 @@ class DashboardModel:
         self._last_lane: dict[str, Any] = {}
         self._last_plot_ns: int | None = None
         self._counts: collections.Counter[str] = collections.Counter()
+        #: Messages counted by the ROS callbacks before they thin a stream out (written
+        #: by the executor thread only).
+        self.received: collections.Counter[str] = collections.Counter()
         self._sim_ns: int | None = None
         self._clock_ns: int | None = None
 
@@ -319,7 +323,7 @@ class DashboardModel:
 
     def _state_json(self) -> dict[str, Any]:
         s = dict(self.state)
-        s["counts"] = dict(self._counts)
+        s["counts"] = dict(self._counts + self.received)
         return s
 
     # -- flush (flusher thread) --------------------------------------------------------
@@ -343,7 +347,6 @@ class DashboardModel:
             "diag": [],
         }
         self._counts["/truth/attitude"] += len(truth)
-        self._counts["/attitude/estimate"] += len(est)
         self._counts["/attitude/corrected"] += len(corr)
         self._truth.extend(truth)
         for kind, item in misc:
@@ -393,7 +396,6 @@ class DashboardModel:
         cfg = self.config
         if kind == "sru":
             t_ns, sid_state, _valid = item
-            self._counts["/sru/attitude"] += 1
             self._see(t_ns)
             self._lane("sru", t_ns, SRU_STATES.get(sid_state, str(sid_state)), batch)
         elif kind == "mode":
@@ -781,6 +783,7 @@ class DashboardNode(Node):
         ("playback_state_topic", "the player's latched gnc_msgs/PlaybackState topic", None, None),
         ("update_period_s", "s (wall clock) between batched page updates", 0.02, 10.0),
         ("plot_period_s", "s (sim time) between plotted estimate points", 0.0, 3600.0),
+        ("max_points_per_s", "estimates taken per s of wall clock at most; 0 = all", 0.0, 1e6),
         ("history_points", "points kept per plotted series and timeline", 10, 10_000_000),
         ("truth_history_limit", "truth samples kept to compare corrected history", 10, 1e8),
         ("corrected_points_per_chunk", "plotted points per corrected chunk", 2, 1_000_000),
@@ -818,9 +821,7 @@ class DashboardNode(Node):
             reliability=ReliabilityPolicy.BEST_EFFORT,
         )
         m = self.model
-        self._subscribe(
-            AttitudeEstimate, "/attitude/estimate", stream, conv.dashboard_estimate, m.add_estimate
-        )
+        self._subscribe_estimate(stream)
         self._stream_qos = stream
         self._truth_subscribed = False
         self._truth_bags: str | None = None
@@ -835,9 +836,7 @@ class DashboardNode(Node):
         self._subscribe(
             CorrectedAttitude, "/attitude/corrected", qos, conv.dashboard_corrected, m.add_corrected
         )
-        self._subscribe(
-            SruFix, "/sru/attitude", stream, conv.dashboard_sru, lambda v: m.add("sru", v)
-        )
+        self._subscribe_sru_states(stream)
         self._subscribe(
             AacsMode, "/aacs/mode", qos, conv.dashboard_mode, lambda v: m.add("mode", v)
         )
@@ -904,6 +903,71 @@ class DashboardNode(Node):
                 logger.warning(f"dashboard: {exc}", throttle_duration_sec=5.0)
 
         self.create_subscription(msg_type, topic, callback, qos)
+
+    def _subscribe_estimate(self, qos: QoSProfile) -> None:
+        """Raw /attitude/estimate, thinned in the callback before it is decoded.
+
+        An estimate is taken when its mode differs from the last one taken, or when
+        ``plot_period_s`` of sim time and ``1 / max_points_per_s`` of wall time have
+        passed since then (a replay at ``--max`` runs ~900× real time: the page cannot
+        show more). The newest estimate not taken waits in ``_newest`` and is taken by
+        the flush thread, so the current values on the page are never stale.
+        """
+        period_ns = int(float(self.config["plot_period_s"]) * NS)
+        rate = float(self.config["max_points_per_s"])
+        min_wall = 1.0 / rate if rate > 0.0 else 0.0
+        taken: dict[str, Any] = {"t": None, "wall": -math.inf, "mode": None}
+        self._newest: bytes | None = None
+        logger = self.get_logger()
+        received = self.model.received
+
+        def callback(data: bytes) -> None:
+            received["/attitude/estimate"] += 1
+            try:
+                t, mode = conv.dashboard_estimate_mode_raw(data)
+                last = taken["t"]
+                now = time.monotonic()
+                due = last is None or t < last or mode != taken["mode"]
+                if not due and (t - last < period_ns or now - taken["wall"] < min_wall):
+                    self._newest = data
+                    return
+                item = conv.dashboard_estimate_raw(data)
+            except SampleRejected as exc:
+                logger.warning(f"dashboard: {exc}", throttle_duration_sec=5.0)
+                return
+            taken.update(t=t, wall=now, mode=mode)
+            self._newest = None
+            self.model.add_estimate(item)
+
+        self.create_subscription(AttitudeEstimate, "/attitude/estimate", callback, qos, raw=True)
+
+    def _take_newest(self) -> None:
+        """Flush thread: hand the newest estimate not taken by the callback to the model."""
+        data, self._newest = self._newest, None
+        if data is not None:
+            with contextlib.suppress(SampleRejected):
+                self.model.add_estimate(conv.dashboard_estimate_raw(data))
+
+    def _subscribe_sru_states(self, qos: QoSProfile) -> None:
+        """Raw /sru/attitude: only the star-ID state is read, and only changes are kept."""
+        last: list[tuple[int, bool]] = []
+        logger = self.get_logger()
+        received = self.model.received
+        add = self.model.add
+
+        def callback(data: bytes) -> None:
+            received["/sru/attitude"] += 1
+            try:
+                t, state, valid = conv.dashboard_sru_state_raw(data)
+            except SampleRejected as exc:
+                logger.warning(f"dashboard: {exc}", throttle_duration_sec=5.0)
+                return
+            if last and last[0] == (state, valid):
+                return
+            last[:] = [(state, valid)]
+            add("sru", (t, state, valid))
+
+        self.create_subscription(SruFix, "/sru/attitude", callback, qos, raw=True)
 
     def _check_truth_source(self) -> None:
         """Subscribe to /truth/attitude when asked to, or in ``auto`` when no player
@@ -1000,6 +1064,7 @@ class DashboardNode(Node):
         period = float(self.config["update_period_s"])
         while not self._stop.wait(period):
             try:
+                self._take_newest()
                 self.model.flush()
             except Exception as exc:  # keep the page alive whatever one batch did
                 self.get_logger().error(f"dashboard flush failed: {exc!r}")

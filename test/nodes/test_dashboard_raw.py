@@ -1,0 +1,67 @@
+"""The dashboard's raw CDR readers agree with rclpy's own deserialization."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from gnc_msgs.msg import AttitudeEstimate, SruFix
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from rclpy.serialization import serialize_message
+
+from gnc_replay.errors import SampleRejected
+from gnc_replay.nodes import conversions as conv
+
+finite = st.floats(-1e3, 1e3, allow_nan=False)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    sec=st.integers(0, 2**31 - 1),
+    frame=st.text(alphabet="abz_/", max_size=11),
+    q=st.tuples(finite, finite, finite, finite),
+    n=st.sampled_from([0, 6, 15]),
+    mode=st.sampled_from([0, 1]),
+    tsf=finite,
+)
+def test_estimate_raw_matches_rclpy(
+    sec: int, frame: str, q: tuple[float, ...], n: int, mode: int, tsf: float
+) -> None:
+    msg = AttitudeEstimate()
+    msg.header.stamp.sec = sec
+    msg.header.stamp.nanosec = 17
+    msg.header.frame_id = frame
+    msg.attitude.x, msg.attitude.y, msg.attitude.z, msg.attitude.w = q
+    msg.n_states = n
+    msg.covariance = np.diag(np.arange(1.0, n + 1.0) * 1e-8).ravel() if n else []
+    msg.mode = mode
+    msg.time_since_fix = tsf
+    data = serialize_message(msg)
+    assert conv.dashboard_estimate_raw(data) == conv.dashboard_estimate(msg)
+    assert conv.dashboard_estimate_mode_raw(data) == (sec * 1_000_000_000 + 17, mode)
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    frame=st.text(alphabet="abz_/", max_size=11),
+    state=st.sampled_from([0, 1, 2]),
+    valid=st.booleans(),
+)
+def test_sru_state_raw_matches_rclpy(frame: str, state: int, valid: bool) -> None:
+    msg = SruFix()
+    msg.header.stamp.sec = 5
+    msg.header.frame_id = frame
+    msg.seq = 2**40 + 3
+    msg.sid_state = state
+    msg.valid = valid
+    assert conv.dashboard_sru_state_raw(serialize_message(msg)) == conv.dashboard_sru(msg)
+
+
+def test_truncated_buffers_are_rejected() -> None:
+    data = serialize_message(AttitudeEstimate(n_states=6, covariance=[0.0] * 36))
+    with pytest.raises(SampleRejected):
+        conv.dashboard_estimate_raw(data[:-9])
+    with pytest.raises(SampleRejected):
+        conv.dashboard_sru_state_raw(serialize_message(SruFix())[:20])
+    with pytest.raises(SampleRejected):
+        conv.dashboard_estimate_mode_raw(b"\x00\x00\x00\x00" + data[4:])  # big-endian mark
