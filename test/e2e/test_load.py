@@ -10,7 +10,8 @@ takes 2 ms, then acks through the ``--max`` protocol.
   player does not wait for acks that can never come, and the loss it reports per topic and
   node equals sent − received, the gap the packets' sequence numbers show.
 * ``gnc-replay run`` with a best-effort override: the graph's reliable subscriptions
-  cannot match, the run says so per topic and node in the manifest and exits 3.
+  cannot match, the run says so per topic and node in the manifest and exits 3; under
+  ``-r`` (no acks) the cut-off subscriptions are still a problem of the run.
 """
 
 from __future__ import annotations
