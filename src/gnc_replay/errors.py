@@ -50,3 +50,7 @@ class EstimationError(GncReplayError):
 
 class OutputError(GncReplayError):
     """A product cannot be written (unwritable directory, disk full)."""
+
+
+class CheckpointError(GncReplayError):
+    """A node checkpoint cannot be read (wrong format or version, damaged) or written."""

@@ -1013,6 +1013,118 @@ class Mekf:
             return None
         return self._estimate()
 
+    # ------------------------------------------------------------------ checkpoint
+    _STATE_SCALARS = (
+        "initialized",
+        "_cal_applied",
+        "_since",
+        "_t_proc",
+        "_last_iru",
+        "_last_sru",
+        "_last_fix",
+        "_last_valid_seen",
+        "_interval",
+        "_ev_order",
+        "_in_suspend",
+        "_suspend_start",
+        "_lost",
+        "_consecutive_rejections",
+        "_held",
+        "_calibration",
+        "_suspend_count",
+        "reset_count",
+    )
+    _STATE_ARRAYS = (
+        "q",
+        "bias",
+        "scale_factor",
+        "misalignment",
+        "_cinv",
+        "P",
+        "_p_bias",
+        "_accum",
+        "_prev_rate",
+        "_rate",
+        "_pend_t",
+        "_pend_phi",
+        "_pend_rate",
+    )
+
+    @property
+    def newest_iru_ns(self) -> int | None:
+        """Stamp of the newest accepted IRU sample (buffered or processed), UTC POSIX ns."""
+        return self._last_iru
+
+    def export_state(self) -> tuple[dict[str, Any], dict[str, NDArray[Any]]]:
+        """The whole filter state (not the config), for a checkpoint.
+
+        Returns:
+            JSON-able scalars (stamps UTC POSIX ns, None where unset, counters) and numeric
+            arrays (attitude, bias rad/s, covariance, merge buffer, queued fixes/modes).
+        """
+        meta: dict[str, Any] = {k: _plain(getattr(self, k)) for k in self._STATE_SCALARS}
+        meta["counters"] = dict(self.counters)
+        arrays: dict[str, NDArray[Any]] = {
+            k: np.asarray(getattr(self, k)) for k in self._STATE_ARRAYS
+        }
+        ev_i = np.zeros((len(self._events), 8), dtype=np.int64)
+        ev_f = np.zeros((len(self._events), 7))
+        for n, (stamp, kind, order, payload) in enumerate(self._events):
+            if kind == _EV_FIX:
+                fix = (payload.valid, payload.state, payload.stars, payload.unit_id, payload.seq)
+                ev_i[n] = (stamp, kind, order, *fix)
+                ev_f[n, :4] = payload.quaternion
+                ev_f[n, 4:] = payload.sigma
+            else:
+                ev_i[n, :4] = (stamp, kind, order, bool(payload))
+        arrays["events_int"] = ev_i
+        arrays["events_float"] = ev_f
+        return meta, arrays
+
+    def import_state(self, meta: dict[str, Any], arrays: dict[str, NDArray[Any]]) -> None:
+        """Restore a state from :meth:`export_state` (same config assumed).
+
+        Raises:
+            ConfigError: when the state does not fit this filter (missing keys, shapes).
+        """
+        try:
+            for k in self._STATE_SCALARS:
+                setattr(self, k, meta[k])
+            self.counters = {str(k): int(v) for k, v in meta["counters"].items()}
+            for k in self._STATE_ARRAYS:
+                ref = getattr(self, k)
+                value = np.array(arrays[k], dtype=ref.dtype)
+                if k != "P" and ref.ndim != value.ndim:
+                    raise ConfigError(f"filter state {k}: shape {value.shape}")
+                setattr(self, k, value)
+            if self.P.shape != (self.n_states, self.n_states):
+                raise ConfigError(f"filter state P: shape {self.P.shape}, {self.n_states} states")
+            events: list[tuple[int, int, int, Any]] = []
+            for row, f in zip(arrays["events_int"].tolist(), arrays["events_float"], strict=True):
+                stamp, kind, order = int(row[0]), int(row[1]), int(row[2])
+                if kind == _EV_FIX:
+                    payload: Any = tm.SruFix(
+                        stamp,
+                        tm.SidState(int(row[4])),
+                        bool(row[3]),
+                        np.array(f[:4]),
+                        np.array(f[4:]),
+                        int(row[5]),
+                        int(row[6]),
+                        int(row[7]),
+                    )
+                else:
+                    payload = bool(row[3])
+                events.append((stamp, kind, order, payload))
+            self._events = events
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ConfigError(f"filter state does not fit this filter: {exc!r}") from exc
+
+
+def _plain(v: Any) -> Any:
+    """A numpy scalar as the Python one (JSON-able); anything else unchanged."""
+    return v.item() if isinstance(v, np.generic) else v
+
 
 def _slice(s: tm.IruSamples, a: int, b: int) -> tm.IruSamples:
     return tm.IruSamples(

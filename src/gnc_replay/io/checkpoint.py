@@ -1,0 +1,263 @@
+"""Node checkpoints: a node's state on disk, so a restarted node resumes where it stopped.
+
+A checkpoint lives in a directory of its own (one per node, e.g.
+``OUTDIR/<bag>/checkpoints/ekf/``):
+
+* ``state.json`` — the commit record: format name and version, node, the bag time the
+  state is at (``stamp_ns``, UTC POSIX ns), the writer's pid, the node's JSON-able
+  scalars (``meta``) and the segment files holding its arrays, in order;
+* ``seg-NNNNNN.npz`` — numeric arrays only (``numpy.load(allow_pickle=False)``: nothing
+  but numbers is ever unpickled). A segment is written once under a new name and never
+  rewritten. Arrays of the same name in successive segments are concatenated on load,
+  so an append-only history is checkpointed incrementally: each save writes only what
+  is new, and a *full* save (every ``compact_every`` saves) replaces the chain by one;
+* ``resumes.json`` — every resume from this checkpoint: the checkpoint's bag time, the
+  first bag time processed after the restart, and the writer's pid.
+
+Every file is written to a temporary name and moved into place with :func:`os.replace`,
+so a reader — or a node killed mid-write — sees the old commit or the new one, never a
+mix. Files are not fsync'ed: a checkpoint survives the death of its process (the
+purpose), not a power cut.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from gnc_replay.errors import CheckpointError
+
+FORMAT = "gnc_replay.checkpoint"
+VERSION = 1
+STATE = "state.json"
+RESUMES = "resumes.json"
+_SEGMENT = re.compile(r"^seg-(\d{6})\.npz$")
+
+
+@dataclass(frozen=True)
+class Checkpoint:
+    """A node's state as read back.
+
+    Attributes:
+        node: the node that wrote it.
+        stamp_ns: bag time the state is at, UTC POSIX ns.
+        pid: process id of the writer.
+        meta: the JSON-able part of the state.
+        arrays: the numeric part, each name concatenated over the segment chain.
+    """
+
+    node: str
+    stamp_ns: int
+    pid: int
+    meta: dict[str, Any]
+    arrays: dict[str, NDArray[Any]] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Resume:
+    """One restart from a checkpoint.
+
+    Attributes:
+        checkpoint_ns: bag time of the state the node resumed from, UTC POSIX ns.
+        resume_ns: first bag time the restarted node processed, UTC POSIX ns.
+        pid: process id of the restarted node.
+    """
+
+    checkpoint_ns: int
+    resume_ns: int
+    pid: int
+
+
+def atomic_write(path: Path, data: bytes) -> None:
+    """Write ``data`` to a temporary file beside ``path``, then rename it onto ``path``.
+
+    Raises:
+        OSError: when it cannot be written (``path`` is then unchanged).
+    """
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        with tmp.open("wb") as fh:
+            fh.write(data)
+        os.replace(tmp, path)
+    except OSError:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def _json_bytes(obj: Any) -> bytes:
+    return (json.dumps(obj, indent=1, sort_keys=True, allow_nan=False) + "\n").encode()
+
+
+class CheckpointStore:
+    """Writes and reads one node's checkpoint directory.
+
+    Args:
+        directory: the node's checkpoint directory (created on the first save).
+        node: the node's name (checked on load).
+        compact_every: an incremental save after this many segments is made full.
+    """
+
+    def __init__(self, directory: Path, node: str, compact_every: int = 64) -> None:
+        self.directory = Path(directory)
+        self.node = node
+        self.compact_every = max(1, int(compact_every))
+        self._segments: list[str] = []
+        self._next = 1
+        self.saves = 0
+
+    @property
+    def exists(self) -> bool:
+        """A committed checkpoint is there."""
+        return (self.directory / STATE).is_file()
+
+    @property
+    def wants_full(self) -> bool:
+        """The next save should be full (no chain yet, or the chain is long)."""
+        return not self._segments or len(self._segments) >= self.compact_every
+
+    def save(
+        self,
+        stamp_ns: int,
+        meta: Mapping[str, Any],
+        arrays: Mapping[str, NDArray[Any]],
+        *,
+        full: bool = True,
+    ) -> None:
+        """Commit a checkpoint.
+
+        Args:
+            stamp_ns: bag time of the state, UTC POSIX ns.
+            meta: JSON-able scalars, lists and mappings (no NaN: use None).
+            arrays: numeric arrays; with ``full`` the whole state, else only what was
+                appended since the previous save (concatenated on load).
+            full: replace the segment chain by this one segment.
+
+        Raises:
+            CheckpointError: when it cannot be written (the previous commit stays valid).
+        """
+        for name, value in arrays.items():
+            if np.asarray(value).dtype.kind not in "biuf":
+                raise CheckpointError(f"checkpoint array {name!r} is not numeric")
+        try:
+            self.directory.mkdir(parents=True, exist_ok=True)
+            if self._next == 1:
+                self._next = 1 + max((_seg_number(n) for n in self._on_disk()), default=0)
+            name = f"seg-{self._next:06d}.npz"
+            buf = io.BytesIO()
+            savez: Any = np.savez  # (its stubs take no **arrays)
+            savez(buf, **{k: np.ascontiguousarray(v) for k, v in arrays.items()})
+            atomic_write(self.directory / name, buf.getvalue())
+            self._next += 1
+            chain = [name] if full else [*self._segments, name]
+            record = {
+                "format": FORMAT,
+                "version": VERSION,
+                "node": self.node,
+                "stamp_ns": int(stamp_ns),
+                "pid": os.getpid(),
+                "segments": chain,
+                "meta": dict(meta),
+            }
+            atomic_write(self.directory / STATE, _json_bytes(record))
+        except (OSError, ValueError, TypeError) as exc:
+            raise CheckpointError(f"cannot write checkpoint in {self.directory}: {exc}") from exc
+        self._segments = chain
+        self.saves += 1
+        for old in self._on_disk():
+            if old not in chain:
+                (self.directory / old).unlink(missing_ok=True)
+
+    def load(self) -> Checkpoint:
+        """Read the committed checkpoint and continue its chain on the next save.
+
+        Raises:
+            CheckpointError: when there is none, or it is of another format, version or
+                node, or a segment is missing or damaged.
+        """
+        path = self.directory / STATE
+        try:
+            record = json.loads(path.read_text())
+        except (OSError, ValueError) as exc:
+            raise CheckpointError(f"{path}: cannot read checkpoint: {exc}") from exc
+        if not isinstance(record, dict) or record.get("format") != FORMAT:
+            raise CheckpointError(f"{path}: not a {FORMAT} file")
+        if record.get("version") != VERSION:
+            raise CheckpointError(
+                f"{path}: checkpoint version {record.get('version')!r}, this build reads {VERSION}"
+            )
+        if record.get("node") != self.node:
+            raise CheckpointError(f"{path}: checkpoint of node {record.get('node')!r}")
+        chain = [str(s) for s in record.get("segments", [])]
+        parts: dict[str, list[NDArray[Any]]] = {}
+        for seg in chain:
+            if not _SEGMENT.match(seg):
+                raise CheckpointError(f"{path}: bad segment name {seg!r}")
+            try:
+                with np.load(self.directory / seg, allow_pickle=False) as npz:
+                    for key in npz.files:
+                        parts.setdefault(key, []).append(npz[key])
+            except (OSError, ValueError, EOFError) as exc:
+                raise CheckpointError(f"{self.directory / seg}: damaged segment: {exc}") from exc
+        arrays = {k: (v[0] if len(v) == 1 else np.concatenate(v, axis=0)) for k, v in parts.items()}
+        self._segments = chain
+        self._next = 1 + max((_seg_number(n) for n in [*chain, *self._on_disk()]), default=0)
+        meta = record.get("meta", {})
+        return Checkpoint(
+            node=self.node,
+            stamp_ns=int(record["stamp_ns"]),
+            pid=int(record.get("pid", 0)),
+            meta=meta if isinstance(meta, dict) else {},
+            arrays=arrays,
+        )
+
+    def clear(self) -> None:
+        """Remove the checkpoint (a new run must not resume an old one)."""
+        if not self.directory.is_dir():
+            return
+        for f in self.directory.iterdir():
+            if f.is_file():
+                f.unlink()
+        self._segments = []
+        self._next = 1
+
+    def add_resume(self, resume: Resume) -> None:
+        """Append a resume record to ``resumes.json``.
+
+        Raises:
+            CheckpointError: when it cannot be written.
+        """
+        entries = [r.__dict__ for r in self.resumes()] + [resume.__dict__]
+        try:
+            self.directory.mkdir(parents=True, exist_ok=True)
+            atomic_write(self.directory / RESUMES, _json_bytes(entries))
+        except OSError as exc:
+            raise CheckpointError(f"cannot write {self.directory / RESUMES}: {exc}") from exc
+
+    def resumes(self) -> list[Resume]:
+        """The resume records so far (none when the file is missing or damaged)."""
+        try:
+            data = json.loads((self.directory / RESUMES).read_text())
+            return [
+                Resume(int(d["checkpoint_ns"]), int(d["resume_ns"]), int(d["pid"])) for d in data
+            ]
+        except (OSError, ValueError, KeyError, TypeError):
+            return []
+
+    def _on_disk(self) -> list[str]:
+        if not self.directory.is_dir():
+            return []
+        return sorted(f.name for f in self.directory.iterdir() if _SEGMENT.match(f.name))
+
+
+def _seg_number(name: str) -> int:
+    m = _SEGMENT.match(name)
+    return int(m.group(1)) if m else 0
