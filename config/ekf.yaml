@@ -94,3 +94,12 @@ ekf:
     # --max flow control: acknowledge every N messages of each player topic to the player
     # (gnc_msgs/Ack on /player/ack, README: The player); 0 = no acks (plain replay). [Issue4]
     ack_every: 0
+
+    # --- checkpoint (README: Failure behaviour) ---------------------------------------------
+    # Directory of this node's checkpoint; "" = none. `gnc-replay run --processes` sets
+    # OUTDIR/<bag>/checkpoints/ekf; a node started with a checkpoint there resumes from it.
+    checkpoint_path: ""
+    # Bag time between checkpoints, s. ASSUMPTION: 20 s, so that a restart's IRU gap (this
+    # period + up to 32 s of messages in flight under --max) stays below max_bridge_s = 60 s
+    # and is bridged: the gyro-only attitude through a suspend survives a kill.
+    checkpoint_period_s: 20.0

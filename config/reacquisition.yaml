@@ -86,3 +86,12 @@ reacquisition:
     # --max flow control: acknowledge every N messages of each player topic to the player
     # (gnc_msgs/Ack on /player/ack, see README: The player); 0 = no acks (plain replay). [Issue4]
     ack_every: 0
+
+    # --- checkpoint (README: Failure behaviour) ---------------------------------------------
+    # Directory of this node's checkpoint; "" = none. `gnc-replay run --processes` sets
+    # OUTDIR/<bag>/checkpoints/reacquisition; a node started with one there resumes from it.
+    checkpoint_path: ""
+    # Bag time between checkpoints, s (incremental: each writes only the new samples).
+    # ASSUMPTION: 20 s, as the EKF's (config/ekf.yaml): a restart loses at most that much
+    # history plus the messages in flight.
+    checkpoint_period_s: 20.0

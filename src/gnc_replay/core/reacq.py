@@ -1234,6 +1234,104 @@ class ReacqPipeline:
             out.append(SuspendProduct(f, cor, summarize(f, cor, self.config), p.model))
         return out
 
+    # ------------------------------------------------------------------ checkpoint
+    def export_state(
+        self, after_ns: Sequence[int] | None = None
+    ) -> tuple[dict[str, Any], dict[str, NDArray[Any]]]:
+        """The pipeline's state for a checkpoint (finished products are not part of it).
+
+        Args:
+            after_ns: newest stamps (history, IRU, SRU) of a previous export: only samples
+                stamped after them are returned (an increment to append to it).
+
+        Returns:
+            JSON-able scalars (pending suspends, the held span's first stamps, counters;
+            stamps UTC POSIX ns) and arrays (history q J2000→body, IRU delta angles rad
+            body, fixes with 1σ rad).
+        """
+        lo = [-(2**63)] * 3 if after_ns is None else [int(v) for v in after_ns]
+        streams: tuple[tuple[str, list[int], tuple[tuple[str, list[Any], int], ...]], ...] = (
+            (
+                "hist_t",
+                self._hist_t,
+                (("hist_q", self._hist_q, 4), ("hist_gyro", self._hist_gyro, 0)),
+            ),
+            ("iru_t", self._iru_t, (("iru_d", self._iru_d, 3),)),
+            ("fix_t", self._fix_t, (("fix_q", self._fix_q, 4), ("fix_s", self._fix_s, 3))),
+        )
+        arrays: dict[str, NDArray[Any]] = {}
+        for (name, ts, others), low in zip(streams, lo, strict=True):
+            k = bisect.bisect_right(ts, low) if after_ns is not None else 0
+            arrays[name] = np.asarray(ts[k:], dtype=np.int64)
+            for key, values, width in others:
+                part = np.asarray(values[k:], dtype=np.float64)
+                arrays[key] = part.reshape((-1, width) if width else (-1,))
+        meta: dict[str, Any] = {
+            "pending": [
+                [p.suspend_id, p.start_ns, p.end_ns, [float(x) for x in p.fix_attitude]]
+                for p in self._pending
+            ],
+            "front_ns": [ts[0] if ts else None for ts in (self._hist_t, self._iru_t, self._fix_t)],
+            "newest_ns": [
+                ts[-1] if ts else lo[i]
+                for i, ts in enumerate((self._hist_t, self._iru_t, self._fix_t))
+            ],
+            "run_first_ns": self._run_first_ns,
+            "run_last_ns": self._run_last_ns,
+            "last_end_ns": self._last_end_ns,
+            "unended_count": self._unended_count,
+            "latest_ns": self.latest_ns,
+            "stream_ns": list(self._stream_ns),
+            "dropped_iru": self.dropped_iru,
+        }
+        return meta, arrays
+
+    def import_state(self, meta: dict[str, Any], arrays: dict[str, NDArray[Any]]) -> None:
+        """Restore from :meth:`export_state` output (a full export, or a full one followed
+        by increments, concatenated); samples older than the held span are dropped.
+
+        Raises:
+            ConfigError: when the state is incomplete or its arrays disagree in length.
+        """
+        try:
+            front = meta["front_ns"]
+            cols = (
+                ("hist_t", ("hist_q", "hist_gyro"), front[0]),
+                ("iru_t", ("iru_d",), front[1]),
+                ("fix_t", ("fix_q", "fix_s"), front[2]),
+            )
+            kept: dict[str, Any] = {}
+            for tname, others, first in cols:
+                t = np.asarray(arrays[tname], dtype=np.int64)
+                sel = t >= (first if first is not None else np.iinfo(np.int64).max)
+                kept[tname] = t[sel].tolist()
+                for o in others:
+                    v = np.asarray(arrays[o])
+                    if v.shape[0] != t.shape[0]:
+                        raise ConfigError(f"reacquisition state: {o} has {v.shape[0]} rows")
+                    kept[o] = list(v[sel])
+            self._hist_t = kept["hist_t"]
+            self._hist_q = [np.asarray(q, dtype=np.float64) for q in kept["hist_q"]]
+            self._hist_gyro = [bool(g) for g in kept["hist_gyro"]]
+            self._iru_t = kept["iru_t"]
+            self._iru_d = [np.asarray(d, dtype=np.float64) for d in kept["iru_d"]]
+            self._fix_t = kept["fix_t"]
+            self._fix_q = [np.asarray(q, dtype=np.float64) for q in kept["fix_q"]]
+            self._fix_s = [np.asarray(x, dtype=np.float64) for x in kept["fix_s"]]
+            self._pending = [
+                _Pending(str(i), int(a), int(b), np.asarray(q, dtype=np.float64))
+                for i, a, b, q in meta["pending"]
+            ]
+            self._run_first_ns = meta["run_first_ns"]
+            self._run_last_ns = meta["run_last_ns"]
+            self._last_end_ns = int(meta["last_end_ns"])
+            self._unended_count = int(meta["unended_count"])
+            self.latest_ns = int(meta["latest_ns"])
+            self._stream_ns = [int(v) for v in meta["stream_ns"]]
+            self.dropped_iru = int(meta["dropped_iru"])
+        except (KeyError, TypeError, ValueError, IndexError) as exc:
+            raise ConfigError(f"reacquisition state does not fit: {exc!r}") from exc
+
     # ------------------------------------------------------------------ internals
     def _history(self, start_ns: int, end_ns: int) -> tuple[IntArray, Array]:
         t = np.asarray(self._hist_t, dtype=np.int64)

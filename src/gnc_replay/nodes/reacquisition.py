@@ -17,6 +17,7 @@ suspends are finished with the fixes so far and a suspend still in progress is f
 
 from __future__ import annotations
 
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -36,7 +37,8 @@ from rclpy.node import Node
 from gnc_replay import params
 from gnc_replay.core import reacq as rq
 from gnc_replay.core import telemetry as tm
-from gnc_replay.errors import ConfigError, GncReplayError, SampleRejected
+from gnc_replay.errors import CheckpointError, ConfigError, GncReplayError, SampleRejected
+from gnc_replay.io import checkpoint as ckpt
 from gnc_replay.io import ck
 from gnc_replay.nodes import common, flow
 from gnc_replay.nodes import conversions as cv
@@ -52,9 +54,10 @@ _VECTOR_PARAMETERS = (
     "scale_factor_sigma",
     "drift_sigma",
     "joint_scale_factor_spread",
+    "start_attitude_sigma",
 )
 _INT_PARAMETERS = ("reacq_max_fixes", "chunk_size", "ack_every")
-_STRING_PARAMETERS = ("source", "output_dir")
+_STRING_PARAMETERS = ("source", "output_dir", "checkpoint_path")
 _BOOL_PARAMETERS = ("joint_fit",)
 
 # name, description, low, high (None: no range)
@@ -70,6 +73,14 @@ _PARAMETERS: tuple[tuple[str, str, float | None, float | None], ...] = (
     ("drift_sigma", "prior 1-sigma of the J2000 drift rate per component, rad/s", None, None),
     ("misalignment_sigma", "prior 1-sigma of misalignments, rad (0: not modelled)", 0.0, 1.0),
     ("angle_random_walk", "gyro angle random walk, rad/sqrt(s)", 0.0, 1e-3),
+    ("rate_random_walk", "gyro rate random walk, rad/s^1.5", 0.0, 1e-3),
+    ("bias_error_sigma", "prior 1-sigma of the frozen rate-bias estimate's error, rad/s", 0.0, 1.0),
+    (
+        "start_attitude_sigma",
+        "prior 1-sigma of the history's attitude error at the suspend start, rad, body X Y Z",
+        None,
+        None,
+    ),
     ("quiescent_threshold", "total rotation below which to interpolate linearly, rad", 0.0, 1e3),
     ("joint_fit", "also fit all suspends jointly at shutdown (shared scale factors)", None, None),
     (
@@ -85,6 +96,13 @@ _PARAMETERS: tuple[tuple[str, str, float | None, float | None], ...] = (
     ("gap_threshold", "step starting a new CK interval, s (0: 4x median step)", 0.0, 1e6),
     ("chunk_size", "samples per /attitude/corrected message", 1, 1000000),
     ("ack_every", "acknowledge every N player messages for --max flow control (0: off)", 0, 4096),
+    (
+        "checkpoint_path",
+        "directory of this node's checkpoint ('' = none); resumed on start",
+        None,
+        None,
+    ),
+    ("checkpoint_period_s", "bag time between checkpoints, s", 0.1, 86400.0),
 )
 
 
@@ -124,9 +142,13 @@ class ReacquisitionNode(Node):
         self.products: list[rq.SuspendProduct] = []
         self.written: list[ck.CkProducts] = []
         self.rejected = 0
+        #: products lost (e.g. "output_failed": a write failed), by kind
+        self.rejections: dict[str, int] = {}
+        self.last_problem = ""
         self._fit_seq = 0
         self._chunk_seq = 0
         self._flushed = False
+        self._events_seen: dict[str, int] = {}  # suspend id -> reacquisition stamp, ns
 
         self.pub_corrected = self.create_publisher(
             CorrectedAttitude, "/attitude/corrected", CORRECTED_QOS
@@ -163,6 +185,98 @@ class ReacquisitionNode(Node):
             f"{self.config.reacq_window:g} s of fixes; products in "
             f"{self.output_dir if self.output_dir else '(none)'}"
         )
+        path = str(values["checkpoint_path"])
+        self._ckpt = ckpt.CheckpointStore(Path(path), "reacquisition") if path else None
+        self._ckpt_period_ns = round(float(values["checkpoint_period_s"]) * tm.NS_PER_S)
+        self._ckpt_at: int | None = None
+        self._ckpt_newest: list[int] | None = None  # newest stamps in the saved chain
+        self._resumed_from: int | None = None
+        self.resumes: list[ckpt.Resume] = []
+        if self._ckpt is not None and self._ckpt.exists:
+            self._resume(self._ckpt)
+
+    # ------------------------------------------------------------------ checkpoint
+    def _resume(self, store: ckpt.CheckpointStore) -> None:
+        try:
+            cp = store.load()
+            meta = cp.meta
+            self.pipeline.import_state(meta["pipeline"], cp.arrays)
+            self._fit_seq = int(meta["fit_seq"])
+            self._chunk_seq = int(meta["chunk_seq"])
+            self.rejected = int(meta["rejected"])
+            self._events_seen = {str(k): int(v) for k, v in meta["events_seen"].items()}
+            if self._ack is not None:
+                self._ack.restore({str(k): int(v) for k, v in meta["acked"].items()})
+            self._ckpt_newest = [int(v) for v in meta["pipeline"]["newest_ns"]]
+        except (CheckpointError, ConfigError, KeyError, TypeError, ValueError) as exc:
+            self.pipeline = rq.ReacqPipeline(self.config)
+            self._fail("checkpoint_unreadable", f"starting afresh: {exc}")
+            return
+        self.resumes = store.resumes()
+        self._resumed_from = self._ckpt_at = cp.stamp_ns
+        self.get_logger().warning(
+            f"reacquisition: resumed from the checkpoint at bag time "
+            f"{cp.stamp_ns / tm.NS_PER_S:.3f} s (written by pid {cp.pid}); "
+            f"{len(meta['pipeline']['pending'])} suspend(s) pending"
+        )
+
+    def _resumed(self, stamp_ns: int) -> None:
+        if self._resumed_from is None or self._ckpt is None:
+            return
+        gap = ckpt.Resume(self._resumed_from, int(stamp_ns), os.getpid())
+        self._resumed_from = None
+        self.resumes.append(gap)
+        try:
+            self._ckpt.add_resume(gap)
+        except CheckpointError as exc:
+            self._fail("checkpoint_failed", str(exc))
+        self.get_logger().warning(
+            f"reacquisition: resumed at bag time {stamp_ns / tm.NS_PER_S:.3f} s: "
+            f"{(stamp_ns - gap.checkpoint_ns) / tm.NS_PER_S:.3f} s since the checkpoint lost"
+        )
+
+    def _fail(self, kind: str, detail: str) -> None:
+        self.rejections[kind] = self.rejections.get(kind, 0) + 1
+        self.last_problem = detail
+        self.get_logger().error(f"reacquisition: {detail}")
+
+    def checkpoint(self, topic: str = "", force: bool = False) -> None:
+        """Save the state when ``checkpoint_period_s`` of bag time passed (or ``force``).
+
+        Incremental: only samples newer than the saved chain are written, and every
+        ``compact_every`` saves the whole (pruned) state replaces the chain.
+
+        Args:
+            topic: the player topic being processed (counted as done: its ack follows).
+            force: save now.
+        """
+        pipe = self.pipeline
+        now = pipe.latest_ns
+        if self._ckpt is None or now < 0:
+            return
+        if not force and self._ckpt_at is not None and now - self._ckpt_at < self._ckpt_period_ns:
+            return
+        full = self._ckpt.wants_full or self._ckpt_newest is None
+        state, arrays = pipe.export_state(None if full else self._ckpt_newest)
+        acked = self._ack.counts if self._ack is not None else {}
+        if topic in acked:
+            acked[topic] += 1
+        meta = {
+            "pipeline": state,
+            "fit_seq": self._fit_seq,
+            "chunk_seq": self._chunk_seq,
+            "rejected": self.rejected,
+            "events_seen": self._events_seen,
+            "acked": acked,
+        }
+        self._ckpt_at = now
+        try:
+            self._ckpt.save(now, meta, arrays, full=full)
+        except CheckpointError as exc:
+            self._ckpt_newest = None  # the chain may lack this increment: next save is full
+            self._fail("checkpoint_failed", str(exc))
+            return
+        self._ckpt_newest = [int(v) for v in state["newest_ns"]]
 
     # ------------------------------------------------------------------ callbacks
     def _reject(self, exc: GncReplayError) -> None:
@@ -176,6 +290,7 @@ class ReacquisitionNode(Node):
             self._reject(exc)
             return
         gyro = att.mode == tm.OnboardMode.GYRO_ONLY
+        self._resumed(att.stamp_ns)
         self.pipeline.add_history(att.stamp_ns, att.quaternion, gyro)
 
     def _on_estimate(self, msg: AttitudeEstimate) -> None:
@@ -193,8 +308,11 @@ class ReacquisitionNode(Node):
         except SampleRejected as exc:
             self._reject(exc)
             return
+        if len(samples.stamp_ns):
+            self._resumed(int(samples.stamp_ns[0]))
         self.pipeline.add_iru(samples.stamp_ns, samples.delta_angle)
         self._advance()
+        self.checkpoint("/iru/rates")
 
     def _on_sru(self, msg: SruFix) -> None:
         try:
@@ -211,6 +329,15 @@ class ReacquisitionNode(Node):
         except SampleRejected as exc:
             self._reject(exc)
             return
+        seen = self._events_seen.get(r.suspend_id)
+        if seen is not None:
+            if seen != r.suspend_end_ns:  # e.g. an EKF restarted from before it re-detected it
+                self.get_logger().warning(
+                    f"reacquisition: {r.suspend_id} reported again (end {r.suspend_end_ns} ns, "
+                    f"first {seen} ns): the first is kept"
+                )
+            return
+        self._events_seen[r.suspend_id] = r.suspend_end_ns
         self.get_logger().info(
             f"reacquisition: {r.suspend_id} ended after {r.duration_s:.1f} s; fitting after "
             f"{self.config.reacq_window:g} s of fixes"
@@ -229,6 +356,8 @@ class ReacquisitionNode(Node):
             return
         for product in done:
             self._emit(product)
+        if done:
+            self._ckpt_at = None  # save the state without that suspend at once
 
     def _emit(self, product: rq.SuspendProduct, suffix: str = "") -> None:
         fit, cor = product.fit, product.corrected
@@ -248,6 +377,18 @@ class ReacquisitionNode(Node):
         report["source"] = self.source
         report["suspend_start_ns"] = fit.start_ns
         report["suspend_end_ns"] = fit.end_ns
+        gaps = [
+            g for g in self.resumes if g.resume_ns >= fit.start_ns and g.checkpoint_ns <= fit.end_ns
+        ]
+        if gaps:  # this node was restarted inside the suspend: its data there has a hole
+            report["interruptions"] = [
+                {
+                    "node": "reacquisition",
+                    "lost_from_ns": g.checkpoint_ns,
+                    "lost_to_ns": g.resume_ns,
+                }
+                for g in gaps
+            ]
         try:
             written = ck.write_products(
                 self.output_dir,
@@ -259,7 +400,10 @@ class ReacquisitionNode(Node):
                 gap_threshold=self.gap_threshold,
             )
         except GncReplayError as exc:
-            self.get_logger().error(f"reacquisition: products of {fit.suspend_id}: {exc}")
+            name = f"{fit.suspend_id}{suffix}"
+            for part in self.output_dir.glob(f"{name}.*"):  # no half-written product stays
+                part.unlink(missing_ok=True)
+            self._fail("output_failed", f"products of {name} not written: {exc}")
         else:
             self.written.append(written)
         self._publish(product)
