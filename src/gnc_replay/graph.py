@@ -206,6 +206,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--foxglove", action="store_true", help="serve the Foxglove bridge")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     parser.add_argument(
+        "--restarts",
+        type=int,
+        default=3,
+        metavar="N",
+        help="--processes: restart a node process that dies at most N times (from its "
+        "checkpoint; default 3; 0: a dead node stops the replay)",
+    )
+    parser.add_argument(
         "--qos-profile-overrides-path",
         type=Path,
         default=None,
@@ -231,6 +239,8 @@ class ReplayResult:
     details: list[str] = field(default_factory=list)
     wall_s: float = 0.0
     bag_span_s: float = 0.0
+    #: processes that died, restarts and what each restarted node lost (manifest)
+    interruptions: list[dict[str, Any]] = field(default_factory=list)
 
 
 def _executor(kind: str, context: Any) -> Any:
@@ -487,12 +497,56 @@ def _last_rejection(node: Any) -> str:
     return detail if isinstance(detail, str) else ""
 
 
+def _node_command(name: str, unit: ReplayResult, args: argparse.Namespace) -> list[str]:
+    """``gnc-replay node NAME`` with the run's parameters (and its checkpoint directory)."""
+    cmd = [sys.executable, "-m", "gnc_replay.cli", "node", name, "--executor", args.executor]
+    if args.network:
+        cmd.append("--network")
+    cmd.append("--ros-args")
+    params = _downstream_overrides(name, unit.out, args.rate is None)
+    values = {p.name: p.value for p in params}
+    if name in CHECKPOINTED:
+        values["checkpoint_path"] = str(unit.out / "checkpoints" / name)
+    for key, value in values.items():
+        text = str(value).lower() if isinstance(value, bool) else value
+        cmd += ["-p", f"{key}:={text}"]
+    return cmd
+
+
+#: Nodes that checkpoint their state in --processes mode (and resume when restarted).
+CHECKPOINTED = ("ekf", "reacquisition")
+#: How long a restarted node may take to come back before the run gives up on it, s.
+RESTART_TIMEOUT_S = 60.0
+
+
+def _exit_text(code: int) -> str:
+    if code < 0:
+        try:
+            return f"killed by {signal.Signals(-code).name}"
+        except ValueError:
+            return f"killed by signal {-code}"
+    return f"exit code {code}"
+
+
 def _replay_processes(unit: ReplayResult, args: argparse.Namespace, domain_id: int) -> None:
+    """Each node and the player in a process of its own, supervised.
+
+    A node process that dies is restarted (at most ``--restarts`` times) and resumes from
+    its checkpoint; under ``--max`` the player waits for it meanwhile (its window is
+    full) and skips what the dead node never processed when it comes back, so the run
+    goes on and the accounting reports the loss. A player that dies ends the replay: the
+    nodes flush what they have (partial products) and the run exits 3.
+    """
+    import json
     import os
     import subprocess
 
     import rclpy
+    from gnc_msgs.msg import PlaybackState
     from rclpy.context import Context
+    from rclpy.node import Node
+
+    from gnc_replay.nodes.player import STATE_QOS
 
     env = dict(
         os.environ,
@@ -501,60 +555,187 @@ def _replay_processes(unit: ReplayResult, args: argparse.Namespace, domain_id: i
         ROS_AUTOMATIC_DISCOVERY_RANGE=os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"],
     )
     acks = args.rate is None
-    children: list[tuple[str, subprocess.Popen[bytes]]] = []
-    for name in PIPELINE:
-        cmd = [sys.executable, "-m", "gnc_replay.cli", "node", name, "--executor", args.executor]
-        cmd.append("--ros-args")
-        for p in _downstream_overrides(name, unit.out, acks):
-            value = str(p.value).lower() if isinstance(p.value, bool) else p.value
-            cmd += ["-p", f"{p.name}:={value}"]
-        if args.network:
-            cmd.insert(5, "--network")
-        children.append((name, subprocess.Popen(cmd, env=env)))
+    commands = {name: _node_command(name, unit, args) for name in PIPELINE}
+    children = {name: subprocess.Popen(cmd, env=env) for name, cmd in commands.items()}
+    restarts = dict.fromkeys(PIPELINE, 0)
+    result_path = unit.out / "checkpoints" / "player.json"
+    result_path.unlink(missing_ok=True)
+    spec = {
+        "parameters": {
+            p.name: p.value
+            for p in _player_overrides(unit.bags, args, len(PIPELINE) if acks else 0)
+        },
+        "executor": args.executor,
+        "domain_id": domain_id,
+        "acks": acks,
+        "network": bool(args.network),
+        "result": str(result_path),
+    }
+    player = subprocess.Popen(
+        [sys.executable, "-m", "gnc_replay.graph", "player", json.dumps(spec)], env=env
+    )
     context = Context()
     rclpy.init(context=context, domain_id=domain_id)
     executor = _executor(args.executor, context)
-    player = None
-    try:
-        player = node_class("player")(
-            context=context,
-            parameter_overrides=_player_overrides(
-                unit.bags, args, len(PIPELINE) - 1 if acks else 0
-            ),
-        )
-        executor.add_node(player)
-        started = time.monotonic()
-        while not player.done.is_set():
-            executor.spin_once(timeout_sec=0.1)
-            if any(c.poll() is not None for _, c in children):
-                unit.problems.append("a node process exited during the replay")
-                break
-        if acks:
-            unit.problems += _accounting(player, executor)
-        _spin_for(executor, 1.0)
-        unit.wall_s = time.monotonic() - started
-        unit.sent = int(player.messages_sent)
-        unit.damaged = bool(player.damaged)
-        unit.problems += _damage(player)
-        unit.bag_span_s = sum(s.duration_ns for s in player.segments) / 1e9
-    finally:
-        import signal as _signal
+    monitor = Node("_run_monitor", context=context)
+    position = {"ns": 0}
 
-        for _, child in children:  # SIGINT: each node flushes its products, then exits
+    def on_state(msg: Any) -> None:
+        position["ns"] = int(msg.position.sec) * 1_000_000_000 + int(msg.position.nanosec)
+
+    monitor.create_subscription(PlaybackState, "/player/state", on_state, STATE_QOS)
+    executor.add_node(monitor)
+    started = time.monotonic()
+    stopping = False
+    try:
+        while player.poll() is None:
+            executor.spin_once(timeout_sec=0.1)
+            for name, child in list(children.items()):
+                code = child.poll()
+                if code is None or stopping:
+                    continue
+                at = f"bag time {position['ns'] / 1e9:.3f} s"
+                if restarts[name] < args.restarts:
+                    restarts[name] += 1
+                    line = (
+                        f"node process {name} died ({_exit_text(code)}) at {at}; restarted "
+                        f"({restarts[name]} of {args.restarts})"
+                        + (" from its checkpoint" if name in CHECKPOINTED else " from nothing")
+                    )
+                    print(f"gnc-replay run: {unit.name}: {line}", file=sys.stderr)
+                    unit.problems.append(line)
+                    unit.interruptions.append(
+                        {"node": name, "exit": _exit_text(code), "bag_time_ns": position["ns"]}
+                    )
+                    children[name] = subprocess.Popen(commands[name], env=env)
+                else:
+                    line = (
+                        f"node process {name} died ({_exit_text(code)}) at {at}; not restarted "
+                        f"(--restarts {args.restarts}): the replay stopped there"
+                    )
+                    print(f"gnc-replay run: {unit.name}: {line}", file=sys.stderr)
+                    unit.problems.append(line)
+                    stopping = True
+                    player.send_signal(signal.SIGINT)  # it stops, counts what was lost
+        unit.wall_s = time.monotonic() - started
+        _spin_for(executor, 1.0)
+        try:
+            result = json.loads(result_path.read_text())
+        except (OSError, ValueError):
+            result = None
+        if result is None:
+            line = (
+                f"the player process died mid-bag ({_exit_text(player.returncode)}) at bag "
+                f"time {position['ns'] / 1e9:.3f} s: the products are partial (each node "
+                "flushed what it had; a suspend not ended has suspend_ended false)"
+            )
+            print(f"gnc-replay run: {unit.name}: {line}", file=sys.stderr)
+            unit.problems.append(line)
+            unit.interruptions.append(
+                {
+                    "node": "player",
+                    "exit": _exit_text(player.returncode),
+                    "bag_time_ns": position["ns"],
+                }
+            )
+            unit.sent = 1  # messages went out (how many is unknown): products, not "nothing"
+        else:
+            unit.sent = int(result["sent"])
+            unit.damaged = bool(result["damaged"])
+            unit.problems += [str(x) for x in result["problems"]]
+            unit.bag_span_s = float(result["bag_span_s"])
+            unit.wall_s = float(result["wall_s"])
+            for r in result.get("rejoins", []):
+                unit.interruptions.append({"node": r["node"].lstrip("/"), "rejoin": r})
+    finally:
+        if player.poll() is None:
+            player.send_signal(signal.SIGINT)
+        for _, child in children.items():  # SIGINT: each node flushes its products, then exits
             if child.poll() is None:
-                child.send_signal(_signal.SIGINT)
-        for name, child in children:
+                child.send_signal(signal.SIGINT)
+        for name, child in [("player", player), *children.items()]:
             try:
                 child.wait(timeout=120)
             except subprocess.TimeoutExpired:
                 child.kill()
                 unit.problems.append(f"node process {name} did not stop; killed")
-        if player is not None:
-            executor.remove_node(player)
-            player.destroy_node()
+        executor.remove_node(monitor)
+        monitor.destroy_node()
         executor.shutdown()
         if context.ok():
             rclpy.shutdown(context=context)
+    unit.problems += _resume_gaps(unit)
+
+
+def _resume_gaps(unit: ReplayResult) -> list[str]:
+    """What each restarted node lost: [checkpoint, resume] bag-time gaps (also in the manifest)."""
+    from gnc_replay.io import checkpoint
+
+    lines = []
+    for name in CHECKPOINTED:
+        store = checkpoint.CheckpointStore(unit.out / "checkpoints" / name, name)
+        for r in store.resumes():
+            unit.interruptions.append(
+                {"node": name, "lost_from_ns": r.checkpoint_ns, "lost_to_ns": r.resume_ns}
+            )
+            lines.append(
+                f"{name} resumed from its checkpoint: bag time [{r.checkpoint_ns / 1e9:.3f}, "
+                f"{r.resume_ns / 1e9:.3f}] s ({(r.resume_ns - r.checkpoint_ns) / 1e9:.1f} s) "
+                "not processed by it"
+            )
+    return lines
+
+
+def player_process(spec_json: str) -> int:
+    """The player of ``run --processes`` in its own process (``python -m gnc_replay.graph
+    player SPEC``): plays, waits for the final acks, writes its outcome to ``result``."""
+    import json
+
+    import rclpy
+    from rclpy.parameter import Parameter
+    from rclpy.signals import SignalHandlerOptions
+
+    from gnc_replay import rosenv
+    from gnc_replay.io.checkpoint import atomic_write
+
+    spec = json.loads(spec_json)
+    rosenv.configure(network=bool(spec["network"]) or None, domain_id=int(spec["domain_id"]))
+    rclpy.init(domain_id=int(spec["domain_id"]), signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda *_: stop.set())
+    executor = _executor(str(spec["executor"]), None)
+    overrides = [Parameter(k, value=v) for k, v in spec["parameters"].items()]
+    player = node_class("player")(parameter_overrides=overrides)
+    executor.add_node(player)
+    problems: list[str] = []
+    try:
+        started = time.monotonic()
+        while not player.done.is_set() and not stop.is_set():
+            executor.spin_once(timeout_sec=0.1)
+        wall = time.monotonic() - started
+        if stop.is_set() and not player.done.is_set():
+            problems.append("the player was stopped before the end of the bag")
+        if spec["acks"]:
+            problems += _accounting(player, executor)
+        _spin_for(executor, 0.5)
+        result = {
+            "sent": int(player.messages_sent),
+            "damaged": bool(player.damaged),
+            "problems": problems + _damage(player),
+            "bag_span_s": sum(s.duration_ns for s in player.segments) / 1e9,
+            "wall_s": wall,
+            "rejoins": list(getattr(player, "rejoins", [])),
+        }
+        path = Path(spec["result"])
+        path.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write(path, (json.dumps(result, indent=1) + "\n").encode())
+    finally:
+        executor.remove_node(player)
+        player.destroy_node()
+        executor.shutdown()
+        rclpy.utilities.try_shutdown()
+    return 0
 
 
 def run(args: argparse.Namespace) -> int:
@@ -588,7 +769,7 @@ def run(args: argparse.Namespace) -> int:
     exit_code = 0
     for unit in units:
         products.check_writable(unit.out)
-        for sub in ("attitude", "dv", "plots"):  # products of this run only
+        for sub in ("attitude", "dv", "plots", "checkpoints"):  # this run's only (no resume)
             old = unit.out / sub
             if old.is_dir():
                 for f in old.iterdir():
@@ -623,6 +804,7 @@ def run(args: argparse.Namespace) -> int:
             },
             products=summary.products,
             skipped=summary.problems,
+            interruptions=unit.interruptions,
             timings={
                 "replay_wall": unit.wall_s,
                 "bag_span": unit.bag_span_s,
@@ -677,3 +859,10 @@ def run(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
     return exit_code
+
+
+if __name__ == "__main__":
+    if len(sys.argv) == 3 and sys.argv[1] == "player":
+        sys.exit(player_process(sys.argv[2]))
+    print("usage: python -m gnc_replay.graph player SPEC_JSON (internal)", file=sys.stderr)
+    sys.exit(2)

@@ -58,12 +58,17 @@ def _clean(obj: Any) -> Any:
 def write_json(path: Path, obj: Any) -> Path:
     """Write ``obj`` as deterministic JSON (sorted keys, 12 significant digits).
 
+    Atomic: a temporary file renamed onto ``path``, so a failed write (disk full, file too
+    large) leaves the previous file as it was, never a truncated one.
+
     Raises:
         OutputError: when the file cannot be written.
     """
+    from gnc_replay.io.checkpoint import atomic_write
+
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(_clean(obj), indent=2, sort_keys=True) + "\n")
+        atomic_write(path, (json.dumps(_clean(obj), indent=2, sort_keys=True) + "\n").encode())
     except OSError as exc:
         raise OutputError(f"cannot write {path}: {exc}") from exc
     return path
@@ -114,6 +119,8 @@ class Manifest:
     products: list[str] = field(default_factory=list)
     skipped: list[str] = field(default_factory=list)
     timings: dict[str, float] = field(default_factory=dict)
+    #: node processes that died and were restarted, and the bag-time gaps they lost
+    interruptions: list[dict[str, Any]] = field(default_factory=list)
 
     def add_input(self, path: Path) -> None:
         """Record an input with its hash."""
@@ -129,6 +136,7 @@ class Manifest:
                 "products": sorted(self.products),
                 "skipped": self.skipped,
                 "timings_s": self.timings,
+                "interruptions": self.interruptions,
                 "versions": versions(),
                 "command": sys.argv,
             },

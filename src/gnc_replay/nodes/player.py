@@ -341,6 +341,9 @@ class Acknowledger:
         # reaches the player even when it is not a multiple of ``every``.
         self._acked = dict(self._counts)
         self._heard_ticks = 0
+        # This process's start (wall ns) names the incarnation in every ack's header: a
+        # restarted node's acks carry a later one, so the player can tell it came back.
+        self._life = time.time_ns()
         self._tail = node.create_timer(0.25, self._ack_tail, clock=steady)
 
     def _ack_tail(self) -> None:
@@ -355,8 +358,12 @@ class Acknowledger:
         if self._pub.get_subscription_count() == 0:
             return
         self._heard_ticks += 1
-        ready = self._heard_ticks > 20 or all(
-            self._node.count_publishers(topic) > 0 for topic in self._counts
+        # Matched, not only discovered: a restarted node's hello reopens the player's
+        # window at once, and what is sent before the match would never reach it.
+        subs = [sub for sub in self._node.subscriptions if sub.topic_name in self._counts]
+        ready = self._heard_ticks > 20 or (
+            all(self._node.count_publishers(topic) > 0 for topic in self._counts)
+            and all(sub.get_publisher_count() > 0 for sub in subs)
         )
         if ready and self._timer is not None:
             self._timer.cancel()
@@ -372,6 +379,7 @@ class Acknowledger:
     def _send(self, topic: str, count: int) -> None:
         self._acked[topic] = count
         msg = Ack()
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(self._life, NS_PER_S)
         msg.node = self._name
         msg.topic = topic
         msg.count = count
@@ -393,6 +401,17 @@ class Acknowledger:
     def flush(self) -> None:
         """Ack every topic's count now (e.g. when idle or at the end)."""
         self.hello()
+
+    def restore(self, counts: dict[str, int]) -> None:
+        """Continue from the counts of a checkpoint (before the hello of a restarted node)."""
+        for topic, count in counts.items():
+            if topic in self._counts:
+                self._counts[topic] = self._acked[topic] = int(count)
+
+    @property
+    def counts(self) -> dict[str, int]:
+        """Messages processed so far per topic (what a checkpoint saves)."""
+        return dict(self._counts)
 
 
 # --- the node -----------------------------------------------------------------------
@@ -547,6 +566,10 @@ class PlayerNode(Node):
         self._ack_sub = self._flow.create_subscription(Ack, self.ack_topic, self._on_ack, ACK_QOS)
         self._acked: dict[str, dict[str, int]] = {}
         self._ack_base: dict[tuple[str, str], int] = {}
+        self._life: dict[tuple[str, str], int] = {}  # acker incarnation (its start, ns)
+        self._skip: dict[tuple[str, str], int] = {}  # sent but never processed (restarts)
+        #: Ackers that came back (restarted): node, topic, sent and processed at the time.
+        self.rejoins: list[dict[str, Any]] = []
         self._sent: dict[str, int] = dict.fromkeys(self.outputs, 0)
         self._out_of: dict[str, str] = {o.output: n for n, o in self.outputs.items()}
 
@@ -787,13 +810,36 @@ class PlayerNode(Node):
         node = msg.node or "?"
         per = self._acked.setdefault(topic, {})
         key = (topic, node)
+        life = int(msg.header.stamp.sec) * NS_PER_S + int(msg.header.stamp.nanosec)
+        known = self._life.get(key, life)
+        if life < known:
+            return  # a late ack of an incarnation that has since been restarted
         if node not in per and not any(node in p for p in self._acked.values()):
             # A late joiner cannot have received what was sent before it: start it there.
             # (A node already acking other topics is no late joiner: its hellos come in a
             # burst, and what it missed of this topic before its hello is a loss.)
             self._ack_base[key] = max(0, self._sent[topic] - int(msg.count))
+        elif life > known:
+            # Restarted (from its checkpoint's counts, or from 0): what was sent since that
+            # state was never processed. Flow control skips it (the window reopens); the
+            # counts keep the gap, so delivery() reports it.
+            lineage = int(msg.count) + self._ack_base.get(key, 0)
+            self._skip[key] = max(0, self._sent[topic] - lineage)
+            self.rejoins.append(
+                {
+                    "node": node,
+                    "topic": msg.topic,
+                    "sent": self._sent[topic],
+                    "processed": lineage,
+                }
+            )
+            self.get_logger().warning(
+                f"{node} came back on {msg.topic}: {self._skip[key]} of {self._sent[topic]} "
+                "message(s) sent were not processed by it"
+            )
+        self._life[key] = life
         per[node] = int(msg.count) + self._ack_base.get(key, 0)
-        self._floor[topic] = min(per.values())
+        self._floor[topic] = min(v + self._skip.get((topic, n), 0) for n, v in per.items())
         self._wake()
 
     def _incompatible_handler(self, name: str) -> Callable[[Any], None]:
