@@ -1,204 +1,94 @@
-"""Benchmark: what the ops dashboard costs a replay.
+"""Benchmark: what the ops dashboard costs the whole-graph replay (issue 9: ≤ 10 %).
 
-The composed graph (player → EKF → reacquisition → ΔV) is not committed yet, so this
-measures the replay the graph will sit on: the real player in ``--max`` mode (lossless,
-paced by acks) replaying a bag shaped like the simulator's output — per bag second one
-8-sample IRU packet, 8 truth attitudes (every IRU sample, as ``sim/bagout.py`` writes
-them), one SRU fix, one onboard attitude and one EKF-style estimate — into a bare acking
-subscriber on the graph's input topics (the stand-in for the EKF), all on one
-EventsExecutor in one process. Cases, interleaved, medians of repeats:
+``gnc-replay run BAG --no-plots`` (the composed graph, all nodes on one executor, the
+player under ``--max``) with and without ``--dashboard``, interleaved, medians of
+``--repeats`` rounds; each run is a fresh process on its own private domain. In the
+dashboard case a client is connected to the page's event stream for the whole replay (an
+ops engineer watching), so the batching and JSON encoding are paid too.
 
-* ``bare``: player + acking subscriber;
-* ``dashboard``: the same plus the dashboard node on the same executor (in-process);
-* ``dashboard-process``: the same plus the dashboard in its own process
-  (``gnc-replay node dashboard``) on the same private domain.
+The figure is the graph's own replay time from the run's last progress line
+(``N messages in T s``), which excludes start-up, the summary and the products.
 
-Printed: wall time per case, messages/s, the slowdown ratio against the goal (≤ 1.10)
-and the dashboard's extra wall time per message it receives over ROS (µs; with the
-default ``truth_source: auto`` it reads the truth from the bag file in a thread, which is
-included in the extra time). A bare acking subscriber does
-no work, so this is the harshest ratio the dashboard can get; against the real graph
-(EKF ~35-80 µs per IRU sample) the same absolute cost is a smaller fraction.
-
-Run: ``.venv/bin/python bench/bench_dashboard.py [--seconds 1800] [--repeats 5]``.
+Run: ``.venv/bin/python bench/bench_dashboard.py [--bag bags/rev273_group_b] [--repeats 5]``.
 """
 
 from __future__ import annotations
 
 import argparse
-import contextlib
-import os
+import re
 import subprocess
 import sys
 import tempfile
+import threading
 import time
-from collections.abc import Iterator
+import urllib.request
 from pathlib import Path
 
-import numpy as np
-from geometry_msgs.msg import QuaternionStamped
-from gnc_msgs.msg import AttitudeEstimate, IruPacket, OnboardAttitude, SruFix
-from rclpy.experimental import EventsExecutor
-from rclpy.node import Node
-from rclpy.parameter import Parameter
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.serialization import serialize_message
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from gnc_replay.core import frames
-from gnc_replay.io.bags import open_writer
-from gnc_replay.nodes import conversions as conv
-from gnc_replay.nodes.dashboard import DashboardNode
-from gnc_replay.nodes.player import Acknowledger, PlayerNode
-from gnc_replay.testing import RosHarness
 from timing import interleaved, report_ratio
 
-T0 = 1_500_000_000 * 1_000_000_000
-NS = 1_000_000_000
-GRAPH_INPUTS = ("/iru/rates", "/sru/attitude", "/aacs/attitude")
-QOS = QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
+REPO = Path(__file__).resolve().parents[1]
+DONE = re.compile(r"(\d+) messages in ([0-9.]+) s")
+PAGE = "http://127.0.0.1:8780/"  # config/dashboard.yaml port
 
 
-def write_bag(path: Path, seconds: int) -> int:
-    """Write the benchmark bag; return its message count."""
-    n = 0
-    with open_writer(path, "sqlite3") as bag:
-        bag.add_topic("/iru/rates", "gnc_msgs/msg/IruPacket")
-        bag.add_topic("/truth/attitude", "geometry_msgs/msg/QuaternionStamped")
-        bag.add_topic("/sru/attitude", "gnc_msgs/msg/SruFix")
-        bag.add_topic("/aacs/attitude", "gnc_msgs/msg/OnboardAttitude")
-        bag.add_topic("/attitude/estimate", "gnc_msgs/msg/AttitudeEstimate")
-        for s in range(seconds):
-            t_s = T0 + s * NS
-            stamps = [t_s + k * NS // 8 for k in range(1, 9)]
-            iru = IruPacket(seq=s, sample_interval=0.125, stamp_ns=stamps)
-            iru.rate = np.zeros(24)
-            iru.delta_angle = np.zeros(24)
-            iru.header.stamp = conv.ns_to_time(stamps[-1])
-            bag.write_raw("/iru/rates", stamps[-1], serialize_message(iru))
-            for t in stamps:
-                q = frames.frame_rotation([0.0, 0.0, 1.0], 1e-4 * (t - T0) / NS)
-                truth = QuaternionStamped(quaternion=conv.array_to_quaternion(q))
-                truth.header.stamp = conv.ns_to_time(t)
-                truth.header.frame_id = "body"
-                bag.write_raw("/truth/attitude", t, serialize_message(truth))
-            sru = SruFix(seq=s, valid=True, sigma=np.array([7e-5, 2e-5, 2e-5]))
-            sru.header.stamp = conv.ns_to_time(t_s)
-            bag.write_raw("/sru/attitude", t_s, serialize_message(sru))
-            onboard = OnboardAttitude(seq=s)
-            onboard.header.stamp = conv.ns_to_time(t_s)
-            bag.write_raw("/aacs/attitude", t_s, serialize_message(onboard))
-            est = AttitudeEstimate(seq=s, n_states=15)
-            est.covariance = np.eye(15).ravel() * 1e-9
-            est.header.stamp = conv.ns_to_time(t_s)
-            bag.write_raw("/attitude/estimate", t_s, serialize_message(est))
-            n += 12
-    return n
+class Watcher(threading.Thread):
+    """An SSE client on the dashboard's /events for as long as the page is served."""
+
+    def __init__(self, stop: threading.Event) -> None:
+        super().__init__(daemon=True)
+        self.stop, self.events, self.bytes = stop, 0, 0
+
+    def run(self) -> None:
+        while not self.stop.is_set():
+            try:
+                with urllib.request.urlopen(PAGE + "events", timeout=2.0) as resp:
+                    for line in resp:
+                        self.bytes += len(line)
+                        self.events += line.startswith(b"event: ")
+                        if self.stop.is_set():
+                            return
+            except OSError:
+                time.sleep(0.05)  # the page is not up yet (or gone): try again
 
 
-class GraphStandIn(Node):
-    """Subscribes to the graph's input topics and acknowledges them (no work)."""
-
-    def __init__(self, **kwargs: object) -> None:
-        super().__init__("graph_stand_in", **kwargs)  # type: ignore[arg-type]
-        self.ack = Acknowledger(self, list(GRAPH_INPUTS), every=16)
-        self.count = 0
-        for topic, cls in zip(GRAPH_INPUTS, (IruPacket, SruFix, OnboardAttitude), strict=True):
-            self.create_subscription(cls, topic, self._callback(topic), QOS)
-
-    def _callback(self, topic: str) -> object:
-        def cb(_msg: object) -> None:
-            self.count += 1
-            self.ack.processed(topic)
-
-        return cb
-
-
-@contextlib.contextmanager
-def dashboard_process(domain_id: int) -> Iterator[subprocess.Popen[bytes]]:
-    env = dict(os.environ, GNC_REPLAY_DOMAIN_ID=str(domain_id), ROS_DOMAIN_ID=str(domain_id))
-    exe = Path(sys.executable).with_name("gnc-replay")
-    proc = subprocess.Popen(
-        [str(exe), "node", "dashboard", "--ros-args", "-p", "port:=0"],
-        env=env,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
-    try:
-        yield proc
-    finally:
-        proc.terminate()
-        proc.wait(timeout=20)
-
-
-def replay(bag: Path, total: int, mode: str) -> float:
-    """Wall time (s) of one lossless replay of ``bag``."""
-    with RosHarness.open(lambda ctx: EventsExecutor(context=ctx)) as ros:
-        graph = GraphStandIn(context=ros.context)
-        ros.add(graph)
-        extra: contextlib.AbstractContextManager[object] = contextlib.nullcontext()
-        dash = None
-        if mode == "dashboard":
-            dash = DashboardNode(
-                context=ros.context, parameter_overrides=[Parameter("port", value=0)]
-            )
-            ros.add(dash)
-        elif mode == "dashboard-process":
-            extra = dashboard_process(ros.domain_id)
-        with extra:
-            if mode == "dashboard-process":
-                ros.spin_until(
-                    lambda: ros.probe.count_subscribers("/attitude/estimate") >= 1,
-                    30.0,
-                    "dashboard process subscribed",
-                )
-            player = PlayerNode(
-                bags=[str(bag)],
-                context=ros.context,
-                parameter_overrides=[
-                    Parameter("max", value=True),
-                    Parameter("progress", value=False),
-                    Parameter("max_in_flight", value=64),
-                ],
-            )
-            start = time.perf_counter()
-            ros.add(player)
-            expected = total // 12 * len(GRAPH_INPUTS)
-            ros.spin_until(
-                lambda: player.done.is_set() and graph.count >= expected, 600.0, "replay done"
-            )
-            elapsed = time.perf_counter() - start
-            if dash is not None:
-                ros.spin_until(
-                    lambda: dash.model._counts["/attitude/estimate"] >= total // 12,
-                    30.0,
-                    "dashboard caught up",
-                )
-        return elapsed
+def replay(bag: Path, dashboard: bool, watched: list[int]) -> float:
+    """One ``gnc-replay run``; the graph's replay time, s."""
+    with tempfile.TemporaryDirectory() as out:
+        cmd = [sys.executable, "-m", "gnc_replay.cli", "run", str(bag), "-o", out, "--no-plots"]
+        stop = threading.Event()
+        watcher = Watcher(stop)
+        if dashboard:
+            cmd.append("--dashboard")
+            watcher.start()
+        proc = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, check=False)
+        stop.set()
+        if dashboard:
+            watcher.join(5.0)
+            watched.append(watcher.events)
+    found = DONE.findall(proc.stderr + proc.stdout)
+    if proc.returncode != 0 or not found:
+        raise SystemExit(f"run failed ({proc.returncode}): {proc.stderr[-800:]}")
+    return float(found[-1][1])
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
-    parser.add_argument("--seconds", type=int, default=1800, help="bag length, s")
+    parser.add_argument("--bag", type=Path, default=REPO / "bags" / "rev273_group_b")
     parser.add_argument("--repeats", type=int, default=5)
     args = parser.parse_args()
-    with tempfile.TemporaryDirectory() as tmp:
-        bag = Path(tmp) / "bench"
-        total = write_bag(bag, args.seconds)
-        cases = {
-            mode: (lambda m=mode: replay(bag, total, m))
-            for mode in ("bare", "dashboard", "dashboard-process")
-        }
-        med = interleaved(cases, repeats=args.repeats)
-    seen = total // 12 * 2  # estimate + SRU per bag second; truth comes from the bag file
-    print(f"bag: {args.seconds} s, {total} messages ({seen} to the dashboard over ROS)")
-    for mode, t in med.items():
-        print(
-            f"  {mode:18s} {t:7.3f} s  {total / t:8.0f} msg/s  {args.seconds / t:7.0f} x real time"
-        )
-    for mode in ("dashboard", "dashboard-process"):
-        extra_us = (med[mode] - med["bare"]) / seen * 1e6
-        print(f"  {mode}: {extra_us:.1f} us per message the dashboard receives")
-        report_ratio(f"{mode} / bare wall time", med[mode], med["bare"] * 1.10, "<= 1.00")
+    watched: list[int] = []
+    cases = {
+        "graph": lambda: replay(args.bag, False, watched),
+        "graph + dashboard": lambda: replay(args.bag, True, watched),
+    }
+    med = interleaved(cases, repeats=args.repeats)
+    print(f"bag: {args.bag.name}, medians of {args.repeats} interleaved runs")
+    for name, t in med.items():
+        print(f"  {name:18s} {t:7.2f} s")
+    print(f"  page events read by the connected client per run: {watched}")
+    report_ratio("graph + dashboard / graph", med["graph + dashboard"], med["graph"], "<= 1.10")
 
 
 if __name__ == "__main__":
