@@ -248,13 +248,9 @@ def _executor(kind: str, context: Any) -> Any:
     from rclpy.executors import SingleThreadedExecutor
 
     if kind == "events":
-        import contextlib
+        from gnc_replay.nodes.common import events_executor
 
-        from rclpy.experimental.events_executor import EventsExecutor
-
-        # EventsExecutor enables faulthandler on sys.stderr, which needs a real descriptor.
-        with contextlib.redirect_stderr(sys.__stderr__ or sys.stderr):
-            return EventsExecutor(context=context)
+        return events_executor(context)
     return SingleThreadedExecutor(context=context)
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import sys
 from collections.abc import Sequence
 from typing import Any
@@ -47,3 +48,15 @@ def main_for(name: str, args: Sequence[str] | None = None) -> int:
     from gnc_replay.cli import main
 
     return main(["node", name, *(sys.argv[1:] if args is None else args)])
+
+
+def events_executor(context: Any) -> Any:
+    """rclpy's EventsExecutor on ``context``.
+
+    It enables faulthandler on ``sys.stderr``, which needs a real file descriptor (not a
+    capture object), so it is created with the process's own stderr in place.
+    """
+    from rclpy.experimental.events_executor import EventsExecutor
+
+    with contextlib.redirect_stderr(sys.__stderr__ or sys.stderr):
+        return EventsExecutor(context=context)

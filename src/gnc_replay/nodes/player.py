@@ -60,6 +60,7 @@ from std_srvs.srv import Trigger
 
 from gnc_replay.errors import BagError, ConfigError
 from gnc_replay.io.bag_reader import Bag, BagMessage, TopicInfo, is_damage, merge
+from gnc_replay.nodes.common import events_executor
 from gnc_replay.params import declare, node_defaults
 
 NS_PER_S = 1_000_000_000
@@ -560,7 +561,9 @@ class PlayerNode(Node):
         # Flow control and waking: a hidden node spun by the playback thread only.
         flow_name = f"_{self.get_name()}_flow"
         self._flow = Node(flow_name, namespace=self.get_namespace(), context=self.context)
-        self._flow_exec = SingleThreadedExecutor(context=self.context)
+        # rclpy's EventsExecutor: ~10 % of a whole-graph replay is this thread's
+        # spinning, and the SingleThreadedExecutor rebuilds its wait set in Python each time.
+        self._flow_exec = events_executor(self.context)
         self._flow_exec.add_node(self._flow)
         self.ack_topic = self.resolve_topic_name(opts.ack_topic)
         self._ack_sub = self._flow.create_subscription(Ack, self.ack_topic, self._on_ack, ACK_QOS)
@@ -1495,14 +1498,8 @@ def run(args: argparse.Namespace) -> int:
         except BagError as exc:
             print(f"gnc-replay play: {exc}", file=sys.stderr)
             return 1
-        if args.executor == "events":
-            from rclpy.experimental.events_executor import EventsExecutor
-
-            # It enables faulthandler on sys.stderr, which needs a real file descriptor.
-            with contextlib.redirect_stderr(sys.__stderr__ or sys.stderr):
-                executor = EventsExecutor()
-        else:
-            executor = SingleThreadedExecutor()
+        events = args.executor == "events"
+        executor = events_executor(None) if events else SingleThreadedExecutor()
         executor.add_node(player)
         while not player.done.is_set():
             executor.spin_once(timeout_sec=0.1)
