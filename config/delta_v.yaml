@@ -26,6 +26,15 @@ delta_v:
     # Buffers older than this (bag time, s) before the oldest pending event are dropped.
     # ASSUMPTION: 6 h, longer than any Cassini maneuver sequence (Roth08 Fig. 1, 5).
     history_s: 21600.0
+    # Unnamed RCS activity (/aacs/mode without an event id: deadband limit cycling, RCS spells
+    # between RWA periods) is one "other RCS" event per arc from one named event to the next,
+    # not one per RWA<->RCS switch: [Roth08] §III-C treats non-maneuver activity as ΔV the
+    # navigation team models as small forces over arcs. An arc longer than this (bag time, s)
+    # is cut every this many seconds from its start. ASSUMPTION: 4 h, the longest
+    # non-maneuver RCS spell [Roth08] §III-C names (RPWS observations "in RCS mode for 4 hour
+    # intervals near many Saturn periapsis passages"), so one record never smears more than
+    # one such spell; shorter than history_s.
+    other_rcs_max_span_s: 14400.0
     # A-priori Gates models (names in config/cassini_propulsion.yaml gates_model.models);
     # "" = the file's defaults (goodson_ml for ME, goodson_table2_rcs for RCS maneuvers).
     gates_main_engine: ""

@@ -17,7 +17,7 @@ from gnc_msgs.msg import AacsMode, AccelCounts, DeltaVEvent, ThrusterPulses
 from numpy.testing import assert_allclose
 from rclpy.parameter import Parameter
 
-from gnc_replay.core import dv
+from gnc_replay.core import dv, frames
 from gnc_replay.core import telemetry as tm
 from gnc_replay.nodes import conversions as cv
 from gnc_replay.nodes.delta_v import EVENT_QOS, DeltaVNode
@@ -88,6 +88,19 @@ def attitude_msgs(att: dv.AttitudeHistory, step: int) -> list[QuaternionStamped]
     return out
 
 
+def taken(node: DeltaVNode) -> int:
+    """Input messages the node has buffered (nothing is pruned in these short tests)."""
+    return len(node._pulses) + len(node._accel) + len(node._modes) + len(node._att)
+
+
+def n_published(node: DeltaVNode) -> int:
+    """/dv/increment messages the node has published."""
+    c = node.counts
+    return sum(
+        c.get(k, 0) for k in ("increments_streamed", "increments_at_event", "increments_revised")
+    )
+
+
 def replay(
     ros: RosHarness,
     node: DeltaVNode,
@@ -115,13 +128,13 @@ def replay(
             for m in msgs[k : k + 200]:
                 pub.publish(m)
             ros.spin_for(0.05)
-    ros.spin_for(0.3)
     for m in modes:
         pubs["m"].publish(cv.mode_to_msg(m))
-    ros.spin_for(0.5)
+    n_sent = sum(len(msgs) for _, msgs in batches) + len(modes)
+    ros.spin_until(lambda: taken(node) >= n_sent, 20.0, "every message taken")
     node.flush()  # end of the replay: the last event has no attitude past its end
     ros.spin_until(lambda: len(events) >= n_events, 20.0, f"{n_events} event(s)")
-    ros.spin_for(0.2)
+    ros.spin_until(lambda: len(incs) >= n_published(node), 20.0, "every increment")
     return events, incs, diags
 
 
@@ -191,3 +204,128 @@ def test_bad_input_flags_the_event_and_reports(ros: RosHarness) -> None:
         "diagnostics with the rejection",
     )
     assert node.counts["unknown_thruster"] == 1
+
+
+def replay_in_order(
+    ros: RosHarness,
+    node: DeltaVNode,
+    modes: list[tm.AacsModeState],
+    pulses: dv.PulseTable,
+    accel: dv.AccelTable,
+    att_msgs: list[QuaternionStamped],
+    burst: int = 5,
+    watch: int | None = None,
+) -> tuple[list[DeltaVEvent], list[Vector3Stamped], tuple[int, int]]:
+    """Publish everything in bag-time order, as the player does, in small bursts the node
+    takes before the next. Returns events, increments and, at the first message stamped
+    at or after ``watch`` (ns), (increments received, events received) so far."""
+    events = ros.subscribe("/dv/event", DeltaVEvent, EVENT_QOS)
+    incs = ros.subscribe("/dv/increment", Vector3Stamped)
+    pubs = [
+        ros.probe.create_publisher(t, name, PROBE_QOS)
+        for t, name in (
+            (AacsMode, "/aacs/mode"),
+            (QuaternionStamped, "/truth/attitude"),
+            (ThrusterPulses, "/thrusters/pulses"),
+            (AccelCounts, "/accel/counts"),
+        )
+    ]
+    for pub in pubs:
+        ros.wait_for_subscribers(pub)
+    stream: list[tuple[int, int, Any]] = []
+    for kind, msgs in enumerate(
+        ([cv.mode_to_msg(m) for m in modes], att_msgs, pulse_msgs(pulses), accel_msgs(accel))
+    ):
+        for m in msgs:
+            stream.append((m.header.stamp.sec * tm.NS_PER_S + m.header.stamp.nanosec, kind, m))
+    stream.sort(key=lambda e: (e[0], e[1]))
+
+    seen = (-1, -1)
+    for k in range(0, len(stream), burst):
+        chunk = stream[k : k + burst]
+        if watch is not None and seen[0] < 0 and chunk[-1][0] >= watch:
+            ros.spin_for(0.05)
+            seen = (len(incs), len(events))
+        for _, kind, m in chunk:
+            pubs[kind].publish(m)
+        sent = min(k + burst, len(stream))
+        ros.spin_until(lambda n=sent: taken(node) >= n, 10.0, "burst taken")
+    ros.spin_for(0.1)
+    node.flush()
+    ros.spin_until(lambda: len(events) >= len(node.events), 10.0, "events")
+    ros.spin_until(lambda: len(incs) >= n_published(node), 20.0, "every increment")
+    return events, incs, seen
+
+
+def test_increments_are_live_and_equal_the_core(ros: RosHarness) -> None:
+    """/dv/increment per control interval while the maneuver is still open (the burn's 240
+    intervals before the event is computed), each once, equal to the core's, summing to the
+    event's telemetry ΔV."""
+    mv = scen.build_me_maneuver()
+    step = 8
+    node = make_node(ros, history_s=1e8)
+    watch = round((mv.burn[1] + 60.0) * tm.NS_PER_S)  # during the unwinds
+    events, incs, (n_live, n_ev_live) = replay_in_order(
+        ros, node, mv.modes, mv.pulses, mv.accel, attitude_msgs(mv.attitude, step), watch=watch
+    )
+    stamps = np.array([cv.time_to_ns(m.header.stamp) for m in incs], dtype=np.int64)
+    vals = np.array([cv.vector3_to_array(m.vector) for m in incs])
+    assert np.unique(stamps).size == stamps.size  # no revision messages
+    assert node.counts.get("increments_revised", 0) == 0
+    b0, b1 = round(mv.burn[0] * tm.NS_PER_S), round(mv.burn[1] * tm.NS_PER_S)
+    n_burn = round((mv.burn[1] - mv.burn[0]) / scen.DT)
+    assert n_ev_live == 0 and n_live >= n_burn  # live: before the event exists
+    assert int(np.sum((stamps[:n_live] > b0) & (stamps[:n_live] <= b1))) == n_burn
+    assert node.counts["increments_streamed"] >= n_live
+    # equal to the core on the same records (times as ns, attitude at 1 Hz)
+    p_recs = dv.PulseTable.from_messages([cv.pulses_from_msg(m) for m in pulse_msgs(mv.pulses)])
+    a_recs = dv.AccelTable.from_messages([cv.accel_from_msg(m) for m in accel_msgs(mv.accel)])
+    t_att = np.array([round(t * tm.NS_PER_S) for t in mv.attitude.t[::step]]) / tm.NS_PER_S
+    att = dv.AttitudeHistory.from_arrays(t_att, mv.attitude.q[::step])
+    core = dv.compute_events(mv.modes, p_recs, a_recs, att, CFG)
+    want = dv.per_interval(core.increments)
+    order = np.argsort(stamps)
+    assert_allclose(stamps[order], want.stamp_ns)
+    assert_allclose(vals[order], want.dv_icrf, rtol=1e-9, atol=1e-15)
+    ev = next(cv.dv_event_from_msg(e) for e in events if e.event_id == "OTM-042")
+    core_ev = next(e for e in core.events if e.event_id == "OTM-042")
+    assert_allclose(ev["dv_icrf"], core_ev.dv_icrf, rtol=1e-9)
+    assert_allclose(vals.sum(axis=0), core_ev.dv_telemetry_icrf, atol=1e-12)
+
+
+def test_other_rcs_is_one_event_per_arc_cut_at_the_span(ros: RosHarness) -> None:
+    """RWA<->RCS switches outside named events: one 'other RCS' event per arc, cut every
+    other_rcs_max_span_s, the same events as the core's segmentation of the whole bag."""
+    t0 = scen.T0
+    q = frames.from_rotvec([0.1, -0.4, 0.2])
+    modes, rows_t = [], []
+    for k in range(12):  # RCS 60 s then RWA 240 s, limit-cycle pulses in each RCS spell
+        t = t0 + 300.0 * k
+        if k == 6:
+            modes.append(tm.AacsModeState(scen.ns(t), tm.ControlMode.RCS, tm.Phase.WHEEL_BIAS, "B"))
+        else:
+            modes.append(tm.AacsModeState(scen.ns(t), tm.ControlMode.RCS, tm.Phase.NONE, ""))
+        modes.append(tm.AacsModeState(scen.ns(t + 60), tm.ControlMode.RWA, tm.Phase.NONE, ""))
+        rows_t += [t + 10.0, t + 30.0]
+    pulses = dv.PulseTable.from_arrays(rows_t, [1, 3] * 12, [0.02] * 24, scen.DT)
+    t_att = t0 - 5 + 2.0 * np.arange(1830)
+    att = dv.AttitudeHistory.from_arrays(t_att, np.repeat(q[None], t_att.size, axis=0))
+    node = make_node(ros, other_rcs_max_span_s=1000.0)
+    events, incs, _ = replay_in_order(
+        ros, node, modes, pulses, dv.AccelTable.from_messages([]), attitude_msgs(att, 1), 40
+    )
+    got = [cv.dv_event_from_msg(e) for e in events]
+    p_recs = dv.PulseTable.from_messages([cv.pulses_from_msg(m) for m in pulse_msgs(pulses)])
+    core = dv.compute_events(
+        modes, p_recs, dv.AccelTable.from_messages([]), att, CFG, other_rcs_max_span_s=1000.0
+    )
+    assert [g["event_id"] for g in got] == [e.event_id for e in core.events]
+    # first arc 0-1800 s cut at 1000 s; the bias; the arc after it
+    assert [e.kind for e in core.events] == [dv.EventKind.OTHER_RCS] * 2 + [
+        dv.EventKind.WHEEL_BIAS
+    ] + [dv.EventKind.OTHER_RCS] * 2
+    for g, e in zip(got, core.events, strict=True):
+        assert_allclose(g["dv_icrf"], e.dv_icrf, rtol=1e-9)
+    total = np.sum([cv.vector3_to_array(m.vector) for m in incs], axis=0)
+    assert_allclose(total, sum(e.dv_telemetry_icrf for e in core.events), rtol=1e-9)
+    assert node.describe_parameter("other_rcs_max_span_s").floating_point_range

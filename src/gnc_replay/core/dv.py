@@ -756,15 +756,18 @@ def _thruster_lookup(rcs: RcsConfig) -> tuple[IntArray, Array, BoolArray]:
 
 
 def validate_pulses(
-    pulses: PulseTable, rcs: RcsConfig, topic: str = "/thrusters/pulses"
+    pulses: PulseTable,
+    rcs: RcsConfig,
+    topic: str = "/thrusters/pulses",
+    lookup: IntArray | None = None,
 ) -> tuple[IntArray, BoolArray, list[Rejection]]:
-    """Check thruster ids and on-times.
+    """Check thruster ids and on-times (``lookup``: id → table index, when precomputed).
 
     Returns:
         ``(k, valid, rejections)``: thruster table index per row (−1 if unknown), the
         rows that passed, and one :class:`Rejection` per failed row.
     """
-    index, _, _ = _thruster_lookup(rcs)
+    index = _thruster_lookup(rcs)[0] if lookup is None else lookup
     ids = pulses.thruster_id
     known = (ids >= 0) & (ids < index.shape[0])
     k = np.where(known, index[np.clip(ids, 0, index.shape[0] - 1)], -1)
@@ -2185,6 +2188,11 @@ class TimeBuffer(Generic[_T]):
         return self._keys[-1] if len(self) else None
 
     @property
+    def last(self) -> _T | None:
+        """The item of the largest key (the last added of them), or None when empty."""
+        return self._items[-1] if len(self) else None
+
+    @property
     def first_key(self) -> int | None:
         """Smallest key, or None when empty."""
         return self._keys[self._head] if len(self) else None
@@ -2311,6 +2319,7 @@ class IncrementStream:
         self._modes: list[AacsModeState] = []
         self._carry = PulseTable.from_arrays([], [], [])
         self._carry_base = np.zeros(0)
+        self._carry_due = math.inf  # a carried piece may end its pulse once the horizon passes
         self._spans: list[tuple[Array, Array]] = []
         self._quiet: list[AccelCounts] = []
         self._held: list[AccelCounts] = []
@@ -2346,15 +2355,15 @@ class IncrementStream:
             InputError: on a non-finite attitude sample.
         """
         if horizon_ns <= self.horizon_ns:
-            return Increments.empty()
+            return _NO_INCREMENTS
         self.horizon_ns = int(horizon_ns)
         h = horizon_ns / NS_PER_S
-        ready_p = [p for p in self._pulses if p.stamp_ns <= horizon_ns]
+        ready_p = [p for p in self._pulses if p.stamp_ns <= horizon_ns] if self._pulses else []
         if ready_p:
             self._pulses = [p for p in self._pulses if p.stamp_ns > horizon_ns]
-        if ready_p or len(self._carry):
+        if ready_p or (len(self._carry) and h > self._carry_due):
             self._rcs(PulseTable.from_messages(ready_p), h, attitude)
-        if self.event_id:
+        if self.event_id and self._accel:
             ready_a = [a for a in self._accel if a.stamp_ns <= horizon_ns]
             if ready_a:
                 self._accel = [a for a in self._accel if a.stamp_ns > horizon_ns]
@@ -2374,7 +2383,7 @@ class IncrementStream:
         )
         base = np.concatenate((self._carry_base, np.zeros(len(fresh))))
         self.rows_processed += len(p)
-        k, valid, _ = validate_pulses(p, rcs)
+        k, valid, _ = validate_pulses(p, rcs, lookup=self._index)
         coupled = np.zeros(len(p), dtype=np.bool_)
         coupled[valid] = self._coupled[k[valid]]
         use = valid & ~coupled
@@ -2386,6 +2395,7 @@ class IncrementStream:
         rows = np.flatnonzero(use)
         if rows.size == 0:
             self._carry, self._carry_base = PulseTable.from_arrays([], [], []), np.zeros(0)
+            self._carry_due = math.inf
             return
         srt = rows[np.lexsort((p.t[rows], p.thruster_id[rows]))]
         t, w = p.t[srt], p.on_time[srt]
@@ -2398,6 +2408,11 @@ class IncrementStream:
             p.t[keep], p.thruster_id[keep], p.on_time[keep], p.interval[keep], p.seq[keep]
         )
         self._carry_base = (e - w)[open_]
+        self._carry_due = (
+            float(np.min(t[open_] + w[open_])) + rcs.contiguity_tolerance_s
+            if np.any(open_)
+            else math.inf
+        )
         done = ~open_
         if not np.any(done):
             return
@@ -2491,22 +2506,29 @@ class IncrementStream:
 
     def _emit(self) -> Increments:
         if not self._out_keys:
-            return Increments.empty()
-        hold = [self.horizon_ns]
+            return _NO_INCREMENTS
+        frontier = self.horizon_ns
         if len(self._carry):
             iv = self._carry.interval
             ends = self._carry.t + np.where(np.isfinite(iv), iv, self._carry.on_time)
-            hold.append(int(np.min(_ns(ends))) - 1)
+            frontier = min(frontier, int(np.min(_ns(ends))) - 1)
         if self._held:
-            hold.append(min(a.stamp_ns for a in self._held) - 1)
-        frontier = min(hold)
-        keys = np.concatenate(self._out_keys)
+            frontier = min(frontier, min(a.stamp_ns for a in self._held) - 1)
+        keys = np.concatenate(self._out_keys) if len(self._out_keys) > 1 else self._out_keys[0]
+        if int(np.min(keys)) > frontier:
+            self._out_keys = [keys]
+            self._out_dv = [np.concatenate(self._out_dv).reshape(-1, 3)]
+            return _NO_INCREMENTS
         dv = np.concatenate(self._out_dv).reshape(-1, 3)
         now = keys <= frontier
-        self._out_keys, self._out_dv = [keys[~now]], [dv[~now]]
-        if not np.any(now):
-            return Increments.empty()
+        if np.all(now):
+            self._out_keys, self._out_dv = [], []
+        else:
+            self._out_keys, self._out_dv = [keys[~now]], [dv[~now]]
         return Increments.of_rows(keys[now], dv[now])
+
+
+_NO_INCREMENTS = Increments.empty()
 
 
 # --- serialization -------------------------------------------------------------------------

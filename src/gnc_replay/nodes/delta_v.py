@@ -3,12 +3,20 @@
 Subscribes ``/thrusters/pulses`` (gnc_msgs/ThrusterPulses), ``/accel/counts``
 (gnc_msgs/AccelCounts), ``/aacs/mode`` (gnc_msgs/AacsMode) and an attitude topic
 (``attitude_topic``: ``/attitude/estimate``, ``/aacs/attitude`` or ``/truth/attitude``).
-An event ends when ``/aacs/mode`` moves to another event; once the attitude has reached
-``settle_s`` past its end (or at :meth:`DeltaVNode.flush`), the event is computed by
-:func:`gnc_replay.core.dv.compute_events` (Roth eq. 1–3, uncertainty) and published:
-``/dv/event`` (gnc_msgs/DeltaVEvent, transient local), ``/dv/increment``
-(geometry_msgs/Vector3Stamped, ICRF, one per control interval, stamp = interval end) and
-``/diagnostics``. With ``output_dir`` set, ``dv_events.json`` (the records of
+An event window ends when ``/aacs/mode`` moves to another event id; unnamed activity is one
+"other RCS" window per arc between named events, cut every ``other_rcs_max_span_s``.
+
+``/dv/increment`` (geometry_msgs/Vector3Stamped, ICRF, one per control interval, stamp =
+interval end) is live: per attitude message the open window's intervals up to the latest
+attitude − ``settle_s`` are computed by :class:`gnc_replay.core.dv.IncrementStream` and
+published once. When the attitude has reached ``settle_s`` past a window's end (or at
+:meth:`DeltaVNode.flush`), the window is computed by
+:func:`gnc_replay.core.dv.compute_events` (Roth eq. 1–3, uncertainty): ``/dv/event``
+(gnc_msgs/DeltaVEvent, transient local) and ``/diagnostics``; its intervals not streamed
+yet are published then, and an interval streamed with another value (input that arrived
+out of time order) gets one more message at its stamp with the difference (counted as
+``increments_revised``), so the increments always sum to the events' telemetry ΔV. With
+``output_dir`` set, ``dv_events.json`` (the records of
 :func:`gnc_replay.core.dv.event_to_dict`) and ``small_forces.csv`` (the ``dv-export``
 format) are rewritten after every event.
 """
@@ -17,7 +25,9 @@ from __future__ import annotations
 
 import json
 import sys
+from collections import OrderedDict, deque
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -55,6 +65,13 @@ _FLOATS = (
         1e5,
     ),
     ("history_s", "buffer retention before the oldest pending event, s", 1.0, 1e8),
+    (
+        "other_rcs_max_span_s",
+        "longest 'other RCS' event: unnamed RCS activity between named events is one event, "
+        "cut at this span, s (Roth III-C: small forces over arcs)",
+        1.0,
+        1e8,
+    ),
     ("diagnostics_period_s", "/diagnostics period, s (wall time)", 0.01, 3600.0),
 )
 _STRINGS = (
@@ -111,16 +128,22 @@ class DeltaVNode(Node):
         self.history_ns = round(float(v["history_s"]) * tm.NS_PER_S)
         self.output_dir = Path(v["output_dir"]) if v["output_dir"] else None
 
-        self._modes: list[tm.AacsModeState] = []
-        self._pulses: list[tm.ThrusterPulses] = []
-        self._accel: list[tm.AccelCounts] = []
-        self._att_t: list[int] = []
-        self._att_q: list[np.ndarray] = []
+        self.span_s = float(v["other_rcs_max_span_s"])
+        self._margin_ns = round((self.config.rcs.max_on_time_s + 1.0) * tm.NS_PER_S)
+
+        self._modes: dv.TimeBuffer[tm.AacsModeState] = dv.TimeBuffer()
+        self._pulses: dv.TimeBuffer[tm.ThrusterPulses] = dv.TimeBuffer()
+        self._accel: dv.TimeBuffer[tm.AccelCounts] = dv.TimeBuffer()  # key: mid-interval
+        self._att = dv.AttitudeBuffer(self.max_gap_s)
         self._latest_att: int | None = None
         self._pruned_cut: int | None = None
         self._open_start: int | None = None
-        self._open_key: tuple[str, int | None] | None = None
-        self._pending: list[tuple[int, int]] = []
+        self._open_id = ""
+        self._last_end = -(2**63)  # end of the last window closed
+        self._stream: dv.IncrementStream | None = None
+        self._pending: deque[tuple[int, int, str]] = deque()
+        #: streamed increments not yet compared with their window's compute_events
+        self._streamed: OrderedDict[int, np.ndarray] = OrderedDict()
         self.events: list[dv.DvEvent] = []
         self.counts: dict[str, int] = {}
         #: input rejected or products lost, by kind (a subset of ``counts``' meaning)
@@ -172,15 +195,27 @@ class DeltaVNode(Node):
 
     def _on_pulses(self, msg: ThrusterPulses) -> None:
         try:
-            self._pulses.append(cv.pulses_from_msg(msg))
+            p = cv.pulses_from_msg(msg)
         except SampleRejected as exc:
             self._malformed(exc)
+            return
+        self._tick(p.stamp_ns, p.stamp_ns)
+        self._pulses.add(p.stamp_ns, p)
+        if self._stream is not None and p.stamp_ns >= self._stream.start_ns:
+            self._stream.add_pulses(p)
 
     def _on_accel(self, msg: AccelCounts) -> None:
         try:
-            self._accel.append(cv.accel_from_msg(msg))
+            a = cv.accel_from_msg(msg)
         except SampleRejected as exc:
             self._malformed(exc)
+            return
+        # the row's window: its mid-interval, as compute_events assigns it
+        key = round((a.stamp_ns / tm.NS_PER_S - 0.5 * a.interval) * tm.NS_PER_S)
+        self._tick(a.stamp_ns, key - round(0.5 * a.interval * tm.NS_PER_S))
+        self._accel.add(key, a)
+        if self._stream is not None and key >= self._stream.start_ns:
+            self._stream.add_accel(a)
 
     def _on_mode(self, msg: AacsMode) -> None:
         try:
@@ -188,23 +223,24 @@ class DeltaVNode(Node):
         except SampleRejected as exc:
             self._malformed(exc)
             return
-        key = (m.event_id, None if m.event_id else int(m.control))
-        if self._open_key is None:
-            first = self._first_data_ns()
-            if first is not None and first < m.stamp_ns:
-                self._pending.append((first, m.stamp_ns))
-            self._open_start, self._open_key = m.stamp_ns, key
-        elif key != self._open_key and self._open_start is not None:
-            self._pending.append((self._open_start, m.stamp_ns))
-            self._open_start, self._open_key = m.stamp_ns, key
-        self._modes.append(m)
+        self._tick(m.stamp_ns, m.stamp_ns)
+        self._modes.add(m.stamp_ns, m)
+        if self._open_start is None or m.event_id != self._open_id:
+            self._close(m.stamp_ns)
+            self._open(m.stamp_ns, m.event_id, m)
+        elif self._stream is not None:
+            if m.stamp_ns < self._open_start and m.stamp_ns >= self._last_end:
+                # the first record of this window, overtaken by data of another topic
+                self._open_start = self._stream.start_ns = m.stamp_ns
+            self._stream.add_mode(m)
         self._process(final=False)
 
     def _add_attitude(self, stamp_ns: int, q: np.ndarray) -> None:
-        self._att_t.append(stamp_ns)
-        self._att_q.append(q)
+        self._att.add(stamp_ns, q)
         if self._latest_att is None or stamp_ns > self._latest_att:
             self._latest_att = stamp_ns
+        self._tick(stamp_ns)
+        self._advance()
         self._process(final=False)
 
     def _on_estimate(self, msg: AttitudeEstimate) -> None:
@@ -231,41 +267,86 @@ class DeltaVNode(Node):
             return
         self._add_attitude(stamp, q)
 
-    # ------------------------------------------------------------------ processing
-    def _first_data_ns(self) -> int | None:
-        firsts = [p.stamp_ns for p in self._pulses[:1]] + [
-            a.stamp_ns - round(a.interval * tm.NS_PER_S) for a in self._accel[:1]
-        ]
-        return min(firsts) if firsts else None
+    # ------------------------------------------------------------------ windows
+    def _open(self, start_ns: int, event_id: str, record: tm.AacsModeState | None = None) -> None:
+        self._open_start, self._open_id = start_ns, event_id
+        self._stream = dv.IncrementStream(self.config, start_ns, event_id)
+        if record is not None:
+            self._stream.add_mode(record)
+
+    def _close(self, end_ns: int) -> None:
+        """End the open window (a window of no length, e.g. before a late mode, is dropped:
+        its data are in the buffers for the window that covers them)."""
+        if self._open_start is not None and end_ns > self._open_start:
+            self._pending.append((self._open_start, end_ns, self._open_id))
+            self._last_end = end_ns
+
+    def _tick(self, stamp_ns: int, data_start_ns: int | None = None) -> None:
+        """Time reached ``stamp_ns``: the first data open an unnamed window; an unnamed
+        window is cut at its maximum span (as :func:`gnc_replay.core.dv.segment` cuts)."""
+        if self._open_start is None:
+            if data_start_ns is None:
+                return
+            self._open(data_start_ns if data_start_ns < stamp_ns else stamp_ns, "")
+        span = round(self.span_s * tm.NS_PER_S)
+        while not self._open_id and self._open_start is not None:
+            cut = self._open_start + span
+            if stamp_ns < cut:
+                break
+            self._close(cut)
+            self._open(cut, "")
+
+    def _advance(self) -> None:
+        """Stream the open window's intervals up to the latest attitude − settle_s."""
+        if self._stream is None or self._latest_att is None:
+            return
+        horizon = self._latest_att - self.settle_ns
+        if horizon <= self._stream.horizon_ns:
+            return
+        try:
+            inc = self._stream.advance(horizon, self._att)
+        except GncReplayError as exc:
+            self._count("stream_failed", rejected=True)
+            self.last_problem = f"live increments: {exc}"
+            return
+        for k, dv_i in zip(inc.stamp_ns.tolist(), inc.dv_icrf, strict=True):
+            self.pub_increment.publish(cv.dv_increment_to_msg(k, dv_i))
+            self._streamed[k] = dv_i
+        if len(inc):
+            self._count("increments_streamed", len(inc))
 
     def _process(self, final: bool) -> None:
         latest_att = self._latest_att
         while self._pending:
-            start, end = self._pending[0]
+            start, end, event_id = self._pending[0]
             if not final and (latest_att is None or latest_att < end + self.settle_ns):
-                return
-            self._pending.pop(0)
-            self._compute(start, end)
+                break
+            self._pending.popleft()
+            self._compute(start, end, event_id)
         self._prune()
 
-    def _compute(self, start_ns: int, end_ns: int) -> None:
-        s_s, e_s = start_ns / tm.NS_PER_S, end_ns / tm.NS_PER_S
-        modes = [m for m in self._modes if start_ns <= m.stamp_ns < end_ns]
-        pulses = dv.PulseTable.from_messages(
-            [p for p in self._pulses if start_ns <= p.stamp_ns < end_ns]
-        )
-        accel = dv.AccelTable.from_messages(
-            [a for a in self._accel if s_s <= a.stamp_ns / tm.NS_PER_S - a.interval / 2 < e_s]
-        )
+    def _compute(self, start_ns: int, end_ns: int, event_id: str) -> None:
+        modes = self._modes.window(start_ns, end_ns)
+        if not event_id and (not modes or modes[0].stamp_ns > start_ns):
+            prev = self._modes.last_before(start_ns)  # an arc cut at its span: its state
+            if prev is not None and not prev.event_id:
+                modes = [replace(prev, stamp_ns=start_ns), *modes]
+        pulses = dv.PulseTable.from_messages(self._pulses.window(start_ns, end_ns))
+        accel = dv.AccelTable.from_messages(self._accel.window(start_ns, end_ns))
         if not len(pulses) and not len(accel) and not any(m.event_id for m in modes):
+            self._reconcile(dv.Increments.empty(), end_ns)
             return
-        order = np.argsort(self._att_t, kind="stable")
-        t = np.asarray(self._att_t, dtype=np.int64)[order] / tm.NS_PER_S
-        q = np.asarray(self._att_q, dtype=np.float64).reshape(-1, 4)[order]
         try:
-            att = dv.AttitudeHistory.from_arrays(t, q, self.max_gap_s)
+            att = self._att.history(start_ns - self._margin_ns, end_ns + self._margin_ns)
             res = dv.compute_events(
-                modes, pulses, accel, att, self.config, start_ns=start_ns, end_ns=end_ns
+                modes,
+                pulses,
+                accel,
+                att,
+                self.config,
+                start_ns=start_ns,
+                end_ns=end_ns,
+                other_rcs_max_span_s=self.span_s,
             )
         except GncReplayError as exc:
             self._count("compute_failed", rejected=True)
@@ -281,14 +362,7 @@ class DeltaVNode(Node):
         if res.rejections:
             r = res.rejections[-1]
             self.last_problem = f"{r.kind.value} {r.where}: {r.message}"
-        inc = res.increments
-        if len(inc):
-            ends = np.round(inc.t_end * tm.NS_PER_S).astype(np.int64)
-            keys, inv = np.unique(ends, return_inverse=True)
-            sums = np.zeros((keys.size, 3))
-            np.add.at(sums, inv, inc.dv_icrf)
-            for k, dv_i in zip(keys, sums, strict=True):
-                self.pub_increment.publish(cv.dv_increment_to_msg(int(k), dv_i))
+        self._reconcile(dv.per_interval(res.increments), end_ns)
         for e in res.events:
             self._event_seq += 1
             self.pub_event.publish(cv.dv_event_to_msg(e, self._event_seq))
@@ -302,22 +376,47 @@ class DeltaVNode(Node):
             self._write_products()
             self.publish_diagnostics()
 
+    def _reconcile(self, batch: dv.Increments, end_ns: int) -> None:
+        """Publish the window's intervals that were not streamed, and the difference where a
+        streamed one differs from the window's compute_events (or has no counterpart)."""
+        revised = 0
+        late = 0
+        for k, b in zip(batch.stamp_ns.tolist(), batch.dv_icrf, strict=True):
+            s = self._streamed.pop(k, None)
+            if s is None:
+                self.pub_increment.publish(cv.dv_increment_to_msg(k, b))
+                late += 1
+            elif float(np.linalg.norm(b - s)) > 1e-9 * float(np.linalg.norm(b)) + 1e-15:
+                self.pub_increment.publish(cv.dv_increment_to_msg(k, b - s))
+                revised += 1
+        while self._streamed:
+            k = next(iter(self._streamed))
+            if k > end_ns:
+                break
+            self.pub_increment.publish(cv.dv_increment_to_msg(k, -self._streamed.pop(k)))
+            revised += 1
+        if late:
+            self._count("increments_at_event", late)
+        if revised:
+            self._count("increments_revised", revised)
+            self.last_problem = (
+                f"{revised} streamed increment(s) revised at the event ending {end_ns} "
+                "(input out of time order)"
+            )
+
     def _prune(self) -> None:
         oldest = self._pending[0][0] if self._pending else self._open_start
         if oldest is None:
             return
         cut = oldest - self.history_ns
-        # the cut moves only when an event opens or is computed: prune then, not on every
-        # message (a per-message O(buffer) pass made replays quadratic)
+        # the cut moves only when a window opens or is computed: prune then
         if cut == self._pruned_cut:
             return
         self._pruned_cut = cut
-        self._modes = [m for m in self._modes if m.stamp_ns >= cut] or self._modes[-1:]
-        self._pulses = [p for p in self._pulses if p.stamp_ns >= cut]
-        self._accel = [a for a in self._accel if a.stamp_ns >= cut]
-        keep = [i for i, s in enumerate(self._att_t) if s >= cut]
-        self._att_t = [self._att_t[i] for i in keep]
-        self._att_q = [self._att_q[i] for i in keep]
+        self._modes.prune(cut, keep=1)
+        self._pulses.prune(cut)
+        self._accel.prune(cut)
+        self._att.prune(cut, keep=1)
 
     def _write_products(self) -> None:
         if self.output_dir is None:
@@ -337,14 +436,19 @@ class DeltaVNode(Node):
             self.get_logger().error(f"delta_v: {self.last_problem}")
 
     def flush(self) -> None:
-        """Close the open event at the end of the data and compute everything pending."""
+        """Close the open window at the end of the data and compute everything pending."""
         if self._open_start is not None:
-            ends = [p.stamp_ns + round(max(p.interval, 0.0) * tm.NS_PER_S) for p in self._pulses]
-            ends += [a.stamp_ns for a in self._accel] + [m.stamp_ns for m in self._modes]
-            end = max(ends) + 1
+            ends = [m.stamp_ns + 1 for m in (self._modes.last,) if m is not None]
+            ends += [a.stamp_ns + 1 for a in (self._accel.last,) if a is not None]
+            ends += [
+                p.stamp_ns + round(p.interval * tm.NS_PER_S) + 1
+                for p in (self._pulses.last,)
+                if p is not None
+            ]
+            end = max(ends, default=self._open_start)
             if end > self._open_start:
-                self._pending.append((self._open_start, end))
-            self._open_start = end
+                self._close(end)
+                self._open(end, self._open_id)
         self._process(final=True)
 
     # ------------------------------------------------------------------ diagnostics
@@ -359,6 +463,9 @@ class DeltaVNode(Node):
             "pulses": str(c.get("pulses", 0)),
             "pulses_accepted": str(c.get("pulses_accepted", 0)),
             "accel_samples": str(c.get("accel_samples", 0)),
+            "increments_streamed": str(c.get("increments_streamed", 0)),
+            "increments_at_event": str(c.get("increments_at_event", 0)),
+            "increments_revised": str(c.get("increments_revised", 0)),
             "rejected_total": str(rejected),
         }
         for k in sorted(c):
