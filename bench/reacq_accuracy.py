@@ -16,19 +16,26 @@ per-axis RMS, fraction of samples inside the 1σ band per axis, and two floors:
   σ_arw·√(T/6) per axis plus the reacquisition measurement's error (RMS over the suspend
   of (τ/T)·v: √(C_ii/3) per axis), as the RMS magnitude √Σ_i (σ²T/6 + C_ii/3);
 * model floor: the RMS magnitude of the fit's own 1σ band — what the priors and the one
-  3-vector θ_reacq leave; the two coincide when the parameters are observable.
+  3-vector θ_reacq leave; the two coincide when the parameters are observable. For a
+  linear-Gaussian model the posterior mean is the minimum-mean-square-error estimator,
+  so this is also the lowest RMS any estimator using the same data and priors can
+  expect (a Bayesian Cramér–Rao bound).
 
 Usage::
 
-    .venv/bin/python bench/reacq_accuracy.py [--seeds N] [--markdown] [--revs 272 283]
+    .venv/bin/python bench/reacq_accuracy.py [--seeds N] [--revs 272 283] [--priors] [--floors]
 
 ``--seeds N`` adds N more seeds per scenario for the coverage statistic (the table shows
-the default seeds). Takes ~2 s per scenario and seed on one core.
+the default seeds). Takes ~2 s per scenario and seed on one core. ``--priors`` prints the
+derivation of the onboard-filter priors (start attitude error, bias-estimate error) from
+``config/cassini_sensors.yaml``; ``--floors`` the model floor of groups A and D under
+other priors (what the goal of 40 µrad would take).
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import sys
 from dataclasses import dataclass
@@ -42,6 +49,7 @@ import numpy as np
 from gnc_replay.core import evaluation, frames
 from gnc_replay.core import reacq as rq
 from gnc_replay.params import node_defaults
+from gnc_replay.sim import params as sim_params
 from gnc_replay.sim import scenario, simulate
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -211,15 +219,132 @@ def print_table(rows: list[Row], title: str) -> None:
         )
     cov = coverage(rows)
     print(f"\nPooled 1σ coverage per axis: {' '.join(f'{v:.2f}' for v in cov)} (goal ≈ 0.68)")
+    print(group_summary(rows))
+
+
+def group_summary(rows: list[Row]) -> str:
+    """Goals met, RMS over the group and coverage, per group."""
+    parts = []
+    for grp in "ABCD":
+        sel = [r for r in rows if r.group == grp]
+        if not sel:
+            continue
+        met = sum(r.meets for r in sel)
+        rms = np.sqrt(np.mean([r.corrected_rms**2 for r in sel]))
+        floor = np.sqrt(np.mean([r.model_floor**2 for r in sel]))
+        cov = " ".join(f"{v:.2f}" for v in coverage(sel))
+        parts.append(
+            f"{grp}: goals met {met}/{len(sel)}, RMS {_u(rms)} µrad (model floor {_u(floor)}), "
+            f"coverage {cov}"
+        )
+    return "Per group — " + "; ".join(parts)
+
+
+def onboard_loop_priors(fixed_s: tuple[float, ...] = (300.0, 420.0)) -> None:
+    """The onboard filter's attitude and bias-estimate error (1σ per axis) from its design.
+
+    The simulator's onboard estimator (``config/cassini_sensors.yaml`` ``onboard``) is a
+    constant-gain loop on 1 Hz fixes: attitude gain T/τ_a, bias gain T²/(τ_a τ_b). Its error
+    covariance, propagated with the IRU's angle and rate random walk and updated with the
+    fixes' noise (roll about +X and cross-boresight), from the configured initial 1σ, is
+    what an analyst knows of the estimate frozen at a suspend start.
+    """
+    cfg = sim_params.sensors_config()
+    ob, iru, sru, tm = cfg["onboard"], cfg["iru"], cfg["sru"], cfg["timing"]
+    period = 1.0 / float(tm["sru_rate_hz"])
+    k1 = period / float(ob["attitude_time_constant_s"])
+    k2 = period**2 / (float(ob["attitude_time_constant_s"]) * float(ob["bias_time_constant_s"]))
+    f = np.array([[1.0, period], [0.0, 1.0]])
+    q = np.diag(
+        [
+            float(iru["angle_random_walk_rad_rts"]) ** 2 * period,
+            float(iru["rate_random_walk_rad_s15"]) ** 2 * period,
+        ]
+    )
+    gain = np.array([[k1], [k2 / period]])
+    update = np.eye(2) - gain @ np.array([[1.0, 0.0]])
+    print("Onboard-loop priors (config/cassini_sensors.yaml onboard, iru, sru):")
+    for name, fix in (
+        ("roll (+X)", float(sru["roll_sigma_rad"])),
+        ("cross-boresight", float(sru["cross_boresight_sigma_rad"])),
+    ):
+        p = np.diag(
+            [
+                float(ob["initial_attitude_sigma_rad"]) ** 2,
+                float(ob["initial_bias_sigma_rad_s"]) ** 2,
+            ]
+        )
+        marks = {}
+        for k in range(1, 200_001):
+            p = f @ p @ f.T + q
+            p = update @ p @ update.T + gain @ gain.T * fix**2
+            if k * period in fixed_s:
+                marks[k * period] = np.sqrt(np.diag(p))
+        after = ", ".join(
+            f"{t:.0f} s: {v[0] * 1e6:.2f} µrad, {v[1] * 1e9:.3f} nrad/s" for t, v in marks.items()
+        )
+        steady = np.sqrt(np.diag(p))
+        print(
+            f"  {name:16s} fix {fix * 1e6:.0f} µrad — after {after}; steady state "
+            f"{steady[0] * 1e6:.2f} µrad, {steady[1] * 1e9:.3f} nrad/s"
+        )
+
+
+def floor_study(paths: list[Path], config: rq.ReacqConfig) -> None:
+    """Model floor (the expected RMS under the priors) of groups A and D under other priors."""
+    products = []
+    for path in paths:
+        scn = scenario.load(path)
+        if scn.group not in ("A", "D"):
+            continue
+        res = simulate.run(scn)
+        products += [(path.name[3:6], p) for p in run_pipeline(res, config) if p.fit.suspend_ended]
+    if not products:
+        return
+    sf, dr = config.scale_factor_sigma, config.drift_sigma
+    cases = {
+        "as configured": config,
+        "drift σ / 2": dataclasses.replace(config, drift_sigma=dr / 2),
+        "drift σ / 4": dataclasses.replace(config, drift_sigma=dr / 4),
+        "ε σ / 2": dataclasses.replace(config, scale_factor_sigma=sf / 2),
+        "ε_x σ / 4 (0.005 %)": dataclasses.replace(config, scale_factor_sigma=sf * [0.25, 1, 1]),
+        "drift and ε σ / 2": dataclasses.replace(
+            config, drift_sigma=dr / 2, scale_factor_sigma=sf / 2
+        ),
+        "drift known": dataclasses.replace(config, drift_sigma=np.full(3, 1e-13)),
+        "ε known": dataclasses.replace(config, scale_factor_sigma=np.full(3, 1e-10)),
+        "ε, misalignments known": dataclasses.replace(
+            config, scale_factor_sigma=np.full(3, 1e-10), misalignment_sigma=1e-13
+        ),
+    }
+    print("\nModel floor of A and D (µrad; RMS magnitude of the 1σ band = expected RMS):\n")
+    print("| priors | " + " | ".join(r for r, _ in products) + " | RMS over A, D |")
+    print("|---|" + "---|" * (len(products) + 1))
+    for name, cfg in cases.items():
+        floors = []
+        for _rev, prod in products:
+            model = rq.build_model(prod.model.history, cfg.n_gyro, cfg.scale_factor_mean)
+            cor = rq.correct(model, rq.fit_suspend(model, prod.fit.reacq, cfg), cfg)
+            floors.append(float(np.sqrt(np.mean(np.sum(cor.sigma**2, axis=1)))))
+        total = float(np.sqrt(np.mean(np.square(floors))))
+        print(f"| {name} | " + " | ".join(_u(f) for f in floors) + f" | {_u(total)} |")
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=0, help="extra seeds for coverage")
     parser.add_argument("--revs", nargs="*", help="revs to run (default all 14)")
+    parser.add_argument("--priors", action="store_true", help="onboard-loop prior derivation")
+    parser.add_argument("--floors", action="store_true", help="A/D model floor under other priors")
     args = parser.parse_args(argv)
     config = node_config()
     paths = scenario_paths(args.revs)
+    if args.priors:
+        onboard_loop_priors()
+        return 0
+    if args.floors:
+        floor_study(paths, config)
+        return 0
     single, joint = evaluate(paths, config)
     print_table(single, "Per-suspend fits (default seeds)")
     print_table(joint, "Joint fit over the suite (shared scale factors, drift per suspend)")
@@ -237,6 +362,7 @@ def main(argv: list[str] | None = None) -> int:
                 f"{args.seeds + 1} seeds, {name}: 1σ coverage {' '.join(f'{v:.2f}' for v in cov)};"
                 f" goals met {met}/{len(rows)}; median corrected/noise floor {ratio:.2f}"
             )
+            print("  " + group_summary(rows))
     return 0
 
 

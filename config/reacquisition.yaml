@@ -35,15 +35,36 @@ reacquisition:
     # eps_z = theta_reacq / theta_slew = 0.027-0.028 % [Burk17 sec. V] with room.
     scale_factor_sigma: [2.0e-4, 5.0e-5, 5.0e-5]
     # Drift-rate prior 1-sigma per J2000 component, rad/s, mean 0. [Burk17 sec. V]: quiescent
-    # drift magnitudes 4.7e-8 - 6.9e-8 rad/s; Tables 2, 4, 5 components up to 1.0e-7 (2 sigma).
-    drift_sigma: [5.0e-8, 5.0e-8, 5.0e-8]
+    # drift magnitudes 4.7e-8 - 6.9e-8 rad/s; an isotropic prior with per-component sigma s
+    # has an RMS magnitude sqrt(3) s, so s = 6.9e-8 / sqrt(3) = 4.0e-8 puts the top of that
+    # range at 1 sigma (the RMS of the 30 components of Tables 2, 4, 5 is 3.9e-8). The former
+    # 5e-8 implied an RMS magnitude of 8.7e-8, above every sec. V value.
+    drift_sigma: [4.0e-8, 4.0e-8, 4.0e-8]
     # Misalignment prior 1-sigma, rad; 0 = not in the model, as [Burk17 sec. IV eq. 6]
-    # ("misalignment errors are not included as separate error sources"). >0 adds the six
-    # misalignments of [Burk17 eq. 2] as nuisance parameters ([Sensors]: 5-20 urad).
-    misalignment_sigma: 0.0
+    # ("misalignment errors are not included as separate error sources"). [Sensors]: 5-20 urad
+    # left by the yearly calibrations; 1.3e-5 is the RMS of a magnitude uniform in 5-20 urad.
+    # They matter in the band: a long roll about Z turns theta_xz, theta_yz into an error
+    # circling in J2000 (~18 urad RMS over Rev 273) that no end vector can see.
+    misalignment_sigma: 1.3e-5
     # Angle random walk, rad/sqrt(s): the ARW bridge sigma^2 t (T - t) / T of the band.
     # [Sensors] iru.angle_random_walk_rad_rts (HRG class, [Issue3] ~2.4e-7).
     angle_random_walk: 2.4e-7
+    # Rate random walk, rad/s^1.5: the bias wanders off the estimate frozen at the suspend
+    # start (~14 urad per axis over 5 h). [Sensors] iru.rate_random_walk_rad_s15 (HRG class).
+    rate_random_walk: 1.0e-11
+    # Error of the onboard rate-bias estimate frozen at the suspend start, 1-sigma per body
+    # axis, rad/s (body-fixed: its J2000 effect follows the rotation). [Sensors] onboard: the
+    # constant-gain loop (attitude 60 s, bias 6 h) started at 2e-10 rad/s and run over the
+    # 300-420 s of 1 Hz fixes (18/72 urad) before the suspends gives 3.9e-10 - 5.2e-10
+    # (`bench/reacq_accuracy.py --priors`); in steady state, after hours of star-aided data,
+    # it would be 1.6e-9 (the rate random walk outruns the 6 h bias gain): use that for
+    # real telemetry.
+    bias_error_sigma: 5.0e-10
+    # The corrected history's own attitude error at the suspend start, 1-sigma per body axis
+    # X Y Z, rad (0 = the correction is identity there, as [Burk17 eq. 3]). [Sensors] onboard:
+    # the same loop's steady state, 6.7 urad about the +X SRU boresight (roll, 72 urad fixes)
+    # and 2.1 urad cross-boresight (18 urad fixes) (`bench/reacq_accuracy.py --priors`).
+    start_attitude_sigma: [6.7e-6, 2.1e-6, 2.1e-6]
 
     # --- methods -----------------------------------------------------------------------
     # Total rotation (integral of |omega| dt, rad) below which a suspend is "quiescent" and

@@ -37,6 +37,9 @@ def simulate(
     misalignment: np.ndarray | None = None,
     q0: np.ndarray | None = None,
     seed: int = 0,
+    bias: np.ndarray | None = None,
+    rrw: float = 0.0,
+    start_error: np.ndarray | None = None,
 ) -> Truth:
     """Integrate true rates, and a gyro with Burk eq. 2's errors, exactly (frames.integrate).
 
@@ -48,6 +51,10 @@ def simulate(
         misalignment: (3, 3) off-diagonal misalignment matrix (Burk eq. 2).
         q0: initial attitude.
         seed: noise seed.
+        bias: body rate-bias error left by the estimate (rad/s), constant.
+        rrw: rate random walk of that bias after the start, rad/s^1.5.
+        start_error: body rad, the gyro-only history's error at the start
+            (``q_true = q(e) ⊗ q_gyro`` there).
     """
     rng = np.random.default_rng(seed)
     n = rates.shape[0] + 1
@@ -63,7 +70,14 @@ def simulate(
         meas = meas + np.einsum("nij,j->ni", r_mid, drift) * DT
     if arw > 0:
         meas = meas + rng.normal(0.0, arw * np.sqrt(DT), meas.shape)
-    q_gyro = frames.integrate(q0, meas)
+    rate_error = np.zeros(meas.shape)
+    if bias is not None:
+        rate_error += np.asarray(bias, dtype=float)
+    if rrw > 0:
+        rate_error += np.cumsum(rng.normal(0.0, rrw * np.sqrt(DT), meas.shape), axis=0)
+    meas = meas + rate_error * DT
+    g0 = q0 if start_error is None else frames.multiply(frames.from_rotvec(-start_error), q0)
+    q_gyro = frames.integrate(g0, meas)
     theta = frames.attitude_error(q_true[-1], q_gyro[-1])
     return Truth(stamp, q_true, q_gyro, theta)
 
@@ -88,6 +102,18 @@ def measurement(truth: Truth, sigma: np.ndarray, seed: int = 1) -> rq.ReacqMeasu
 SRU_SIGMA = np.array([54e-6, 18e-6, 18e-6])  # roll about +X boresight 3x cross-boresight
 
 
+def burk_only(**kw: object) -> rq.ReacqConfig:
+    """Burk's model alone: scale factors, drift, ARW; none of the terms beyond it."""
+    base: dict[str, object] = {
+        "misalignment_sigma": 0.0,
+        "rate_random_walk": 0.0,
+        "bias_error_sigma": 0.0,
+        "start_attitude_sigma": np.zeros(3),
+    }
+    base.update(kw)
+    return rq.ReacqConfig(**base)  # type: ignore[arg-type]
+
+
 # ----------------------------------------------------------------- analytic cases
 
 
@@ -103,7 +129,7 @@ def test_pure_z_roll_reacquisition_error_is_eps_times_slew_angle() -> None:
     # The model's own forward prediction (Burk eq. 4–8) at the end is the same vector.
     hist = rq.SuspendHistory("z", truth.stamp_ns, truth.q_gyro)
     model = rq.build_model(hist, eps_ref=eps)
-    z = np.concatenate((eps, np.zeros(6)))
+    z = np.concatenate((eps, np.zeros(rq.N_OWN)))
     assert_allclose(model.end_design() @ z, truth.theta_reacq, atol=1e-12)
     # Without the measured → true rescaling the model is off by ε² θ_slew.
     naive = rq.build_model(hist).end_design() @ z
@@ -116,7 +142,7 @@ def test_pure_z_roll_fit_recovers_eps_and_corrects_every_sample() -> None:
     rates = profile([(3600.0, (0.0, 0.0, -3.9e-3))])
     truth = simulate(rates, eps=eps)
     # Tiny drift prior and tiny noise: the Z error must all be scale factor.
-    cfg = rq.ReacqConfig(drift_sigma=np.full(3, 1e-12), angle_random_walk=1e-12)
+    cfg = burk_only(drift_sigma=np.full(3, 1e-12), angle_random_walk=1e-12)
     meas = rq.ReacqMeasurement(int(truth.stamp_ns[-1]), truth.theta_reacq, np.eye(3) * 1e-16)
     fit, cor = rq.reconstruct(rq.SuspendHistory("z", truth.stamp_ns, truth.q_gyro), meas, cfg)
     assert fit.method is rq.Method.SCALE_FACTOR_DRIFT
@@ -158,13 +184,22 @@ def test_quiescent_suspend_is_interpolated_linearly_in_time() -> None:
     assert np.max(np.linalg.norm(err, axis=1)) < 1e-9
     frac = (truth.stamp_ns - truth.stamp_ns[0]) / (truth.stamp_ns[-1] - truth.stamp_ns[0])
     assert_allclose(cor.correction, frac[:, None] * truth.theta_reacq[None, :], atol=1e-9)
-    # Band: 0 at the start, the measurement's σ at the end, bridge + (τ/T)² C in between.
-    assert_allclose(cor.sigma[0], 0.0, atol=1e-15)
+    # Band: the start error's σ at the start, the measurement's σ at the end, and in
+    # between both bridges (ARW; rate walk about its chord, closed form for R constant:
+    # τ³/3 − (τ/T)·2(τ²T/2 − τ³/6) + (τ/T)² T³/3), (1 − τ/T)² σ_start² and (τ/T)² C.
+    assert_allclose(cor.sigma[0], cfg.start_attitude_sigma, rtol=1e-9)
     assert_allclose(cor.sigma[-1], SRU_SIGMA, rtol=1e-6)
-    mid = len(frac) // 2
+    mid = len(frac) // 3
     f = frac[mid]
+    tau = f * duration
     bridge = cfg.angle_random_walk**2 * duration * f * (1 - f)
-    assert_allclose(cor.sigma[mid], np.sqrt(bridge + (f * SRU_SIGMA) ** 2), rtol=1e-3)
+    walk = cfg.rate_random_walk**2 * (
+        tau**3 / 3 - 2 * f * (tau**2 * duration / 2 - tau**3 / 6) + f**2 * duration**3 / 3
+    )
+    start = ((1 - f) * cfg.start_attitude_sigma) ** 2
+    expect = np.sqrt(bridge + walk + start + (f * SRU_SIGMA) ** 2)
+    assert_allclose(cor.sigma[mid], expect, rtol=1e-3)
+    assert walk > 0.01 * bridge  # the rate walk's share is not negligible here
     # The drift that absorbs everything is the reported J2000 rate.
     assert_allclose(fit.drift_rate_j2000, drift, rtol=1e-5)
 
@@ -291,8 +326,18 @@ def test_joint_fit_recovers_shared_scale_factors_and_beats_single_fits() -> None
 
 
 def test_band_is_honest_over_many_noise_realizations() -> None:
-    """Truth drawn from the prior: ±1σ holds ~68 % per axis and the z-score variance ~1."""
-    cfg = rq.ReacqConfig()
+    """Truth drawn from the prior: ±1σ holds ~68 % per axis and the z-score variance ~1.
+
+    Every error source of the model is drawn (scale factors, misalignments, drift, ARW,
+    bias error, rate random walk, start error); the last three are inflated so that each
+    carries weight in the band, which then is only right if its own algebra is.
+    """
+    cfg = rq.ReacqConfig(
+        misalignment_sigma=2e-5,
+        rate_random_walk=2e-10,
+        bias_error_sigma=1e-8,
+        start_attitude_sigma=np.array([30e-6, 10e-6, 10e-6]),
+    )
     rng = np.random.default_rng(7)
     segments = [
         (300.0, (0.0, 0.0, 0.0)),
@@ -307,7 +352,20 @@ def test_band_is_honest_over_many_noise_realizations() -> None:
     for trial in range(120):
         eps = cfg.scale_factor_mean + rng.normal(0, cfg.scale_factor_sigma)
         drift = rng.normal(0, cfg.drift_sigma)
-        truth = simulate(rates, eps=eps, drift=drift, arw=cfg.angle_random_walk, seed=trial)
+        mis = np.zeros((3, 3))
+        for i, j in rq.MISALIGNMENT_AXES:
+            mis[i, j] = rng.normal(0, cfg.misalignment_sigma)
+        truth = simulate(
+            rates,
+            eps=eps,
+            drift=drift,
+            arw=cfg.angle_random_walk,
+            seed=trial,
+            misalignment=mis,
+            bias=rng.normal(0, cfg.bias_error_sigma, 3),
+            rrw=cfg.rate_random_walk,
+            start_error=rng.normal(0, cfg.start_attitude_sigma),
+        )
         meas = measurement(truth, SRU_SIGMA, seed=1000 + trial)
         _, cor = rq.reconstruct(rq.SuspendHistory("e", truth.stamp_ns, truth.q_gyro), meas, cfg)
         err = frames.attitude_error(truth.q_true, cor.attitude)[1::50]
@@ -361,10 +419,10 @@ def test_report_has_burk_table_quantities_and_magnetometer_nt() -> None:
     )
     # Burk eq. 8 with and without drift, by hand from the state.
     model = rq.build_model(
-        rq.SuspendHistory("rev285", truth.stamp_ns, truth.q_gyro), 3, cfg.scale_factor_mean
+        rq.SuspendHistory("rev285", truth.stamp_ns, truth.q_gyro), cfg.n_gyro, cfg.scale_factor_mean
     )
     r_end = model.matrix[-1]
-    no_drift = r_end @ model.sensitivity[-1] @ fit.scale_factors
+    no_drift = r_end @ model.sensitivity[-1] @ fit.state[: cfg.n_gyro]
     assert_allclose(fit.accum_error_end_no_drift_body, no_drift, atol=1e-15)
     assert_allclose(
         fit.accum_error_end_body,
@@ -390,16 +448,19 @@ def test_misalignment_option_extends_the_state() -> None:
     )
     meas = measurement(truth, SRU_SIGMA)
     fit, _cor = rq.reconstruct(rq.SuspendHistory("m", truth.stamp_ns, truth.q_gyro), meas, cfg)
-    assert fit.state.shape == (15,)
+    assert fit.state.shape == (9 + rq.N_OWN,)
     assert fit.covariance.shape == (6, 6)
     assert fit.misalignments.shape == (6,)
     # The model's forward prediction with the true misalignment matches the truth.
     model = rq.build_model(
         rq.SuspendHistory("m", truth.stamp_ns, truth.q_gyro), 9, [-7.6e-5, 2.6e-4, -2.9e-4]
     )
-    z = np.zeros(15)
+    z = np.zeros(9 + rq.N_OWN)
     z[:3] = [-7.6e-5, 2.6e-4, -2.9e-4]
     z[3 + rq.MISALIGNMENT_AXES.index((1, 0))] = 3e-5
+    # Per-sample accumulation and the grid's sensitivities agree on the parameter order.
+    p9 = np.arange(1.0, 10.0) * 1e-5
+    assert_allclose(model.accumulated(p9, np.zeros(3))[-1], model.sensitivity[-1] @ p9, rtol=1e-12)
     with_mis = np.linalg.norm(model.end_design() @ z - truth.theta_reacq)
     z[3:9] = 0.0
     without = np.linalg.norm(model.end_design() @ z - truth.theta_reacq)
@@ -424,7 +485,9 @@ def test_bad_inputs_are_rejected() -> None:
 # --------------------------------------------------- θ_reacq from several fixes
 
 
-def _post_reacq(seed: int, n_fix: int, rate: tuple[float, float, float]):
+def _post_reacq(
+    seed: int, n_fix: int, rate: tuple[float, float, float]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Truth after reacquisition: a slow slew, fixes every 2 s, IRU at 8 Hz."""
     rng = np.random.default_rng(seed)
     n = int(320 / DT)
@@ -522,13 +585,20 @@ def test_posterior_is_psd_and_band_is_sane(
         scale = np.sqrt(np.clip(np.diag(cov), 1e-300, None))
         corr = cov / np.outer(scale, scale)
         assert np.min(np.linalg.eigvalsh(corr)) > -1e-9
-    _prior_mean, prior_sig = rq._prior(cfg, fit.duration, 3)
+    model = rq.build_model(
+        rq.SuspendHistory("h", truth.stamp_ns, truth.q_gyro), 9, cfg.scale_factor_mean
+    )
+    _prior_mean, root = rq._prior(cfg, model)
+    prior_var = np.diag(root @ root.T)
     assert fit.method is rq.Method.LINEAR_INTERPOLATION or np.all(
-        np.diag(fit.state_covariance) <= prior_sig**2 * (1 + 1e-9) + 1e-30
+        np.diag(fit.state_covariance) <= prior_var * (1 + 1e-9) + 1e-30
     )
     assert np.all(np.isfinite(cor.sigma)) and np.all(cor.sigma >= 0)
     assert_allclose(np.linalg.norm(cor.attitude, axis=1), 1.0, atol=1e-12)
-    assert_allclose(cor.correction[0], 0.0, atol=1e-18)
+    # At the start the correction is the estimated start error, nothing else.
+    assert_allclose(
+        cor.correction[0], model.matrix[0] @ fit.start_error_j2000, rtol=1e-9, atol=1e-18
+    )
     # Never worse than the measurement at the end by more than the noise allows.
     end_err = np.linalg.norm(frames.attitude_error(truth.q_true[-1], cor.attitude[-1]))
     assert end_err < 6 * fix_sigma * np.sqrt(3) + 1e-9
@@ -568,7 +638,9 @@ def test_core_defaults_are_the_config_file_values() -> None:
 # ------------------------------------------------------------------- pipeline
 
 
-def _stream(seed: int = 3, cut_before_end: bool = False):
+def _stream(
+    seed: int = 3, cut_before_end: bool = False
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int, int]:
     """Onboard-like telemetry: 10 min star-aided, a 1 h X-spin suspend, 6 min after.
 
     The onboard history comes every 2 s (as /aacs/attitude), the IRU at 8 Hz, fixes at
@@ -659,3 +731,84 @@ def test_gyro_rotation_handles_partial_intervals() -> None:
     )
     elapsed = (t[50] + 10_000_000 - t[3] - 40_000_000) / 1e9
     assert_allclose(d[0], frames.from_rotvec(-w * elapsed), atol=1e-15)
+
+
+@settings(max_examples=20, deadline=None)
+@given(
+    rate=st.tuples(*[st.floats(-3e-3, 3e-3)] * 3),
+    turn=st.tuples(*[st.floats(-3e-3, 3e-3)] * 3),
+    minutes=st.integers(5, 60),
+)
+def test_rate_walk_moments_match_a_brute_force_double_sum(
+    rate: tuple[float, float, float], turn: tuple[float, float, float], minutes: int
+) -> None:
+    """V(τ) and C(τ) = Cov(X(τ), X(T)) of X = ∫ Rᵀ r ds (r Brownian) by O(N) cumulative
+    sums equal the O(N²) double sum Σ_i Σ_j R_iᵀ R_j ∬ min(s₁, s₂) over each pair of
+    intervals; V(τ) and the band term V − C V(T)⁻¹ Cᵀ are positive semi-definite."""
+    seconds = minutes * 60.0
+    rates = profile([(seconds / 2, rate), (seconds / 2, turn)])[::40]  # 5 s steps
+    n = rates.shape[0]
+    stamp = T0_NS + np.arange(n + 1, dtype=np.int64) * 5_000_000_000
+    q = frames.integrate(frames.normalize([0.1, 0.4, -0.2, 0.9]), rates * 5.0)
+    model = rq.build_model(rq.SuspendHistory("w", stamp, q))
+    rt = (0.5 * (model.matrix[1:] + model.matrix[:-1])).transpose(0, 2, 1)
+    s_mid = 0.5 * (model.tau[1:] + model.tau[:-1])
+    ds = np.diff(model.tau)
+    weight = np.minimum.outer(s_mid, s_mid) * np.outer(ds, ds)
+    # Within one interval [a, a + Δ]: ∬ min(s₁, s₂) = a Δ² + Δ³/3 (not the midpoint's).
+    weight[np.diag_indices(n)] = model.tau[:-1] * ds**2 + ds**3 / 3
+    pair = np.einsum("iab,jcb->ijac", rt, rt) * weight[:, :, None, None]
+    cum = np.cumsum(np.cumsum(pair, axis=0), axis=1)  # [a-1, b-1]: sums over i < a, j < b
+    for k in (n // 3, n // 2, n):
+        v_brute, c_brute = cum[k - 1, k - 1], cum[k - 1, n - 1]
+        assert_allclose(model.walk_cov[k], v_brute, rtol=0, atol=1e-9 * np.max(np.abs(v_brute)))
+        top = np.max(np.abs(c_brute))
+        assert_allclose(model.walk_cross[k], c_brute, rtol=0, atol=1e-9 * top)
+    v_end = model.walk_cov[-1]
+    assert_allclose(model.walk_cross[-1], v_end, rtol=1e-12, atol=1e-30)
+    gain = model.walk_gain()
+    top = np.max(np.abs(v_end))
+    for k in range(0, n + 1, max(1, n // 7)):
+        v = model.walk_cov[k]
+        cond = v - gain[k] @ model.walk_cross[k].T
+        assert np.min(np.linalg.eigvalsh(0.5 * (v + v.T))) > -1e-9 * top
+        assert np.min(np.linalg.eigvalsh(0.5 * (cond + cond.T))) > -1e-9 * top
+
+
+def test_rate_walk_moments_closed_form_without_rotation() -> None:
+    """R constant: M(τ) = τ Rᵀ, V(τ) = τ³/3 I and C(τ) = (τ² T/2 − τ³/6) I (integrated
+    Brownian motion)."""
+    n = 3600
+    stamp = T0_NS + np.arange(n + 1, dtype=np.int64) * 1_000_000_000
+    q = np.tile(frames.normalize([0.3, -0.1, 0.2, 0.9]), (n + 1, 1))
+    model = rq.build_model(rq.SuspendHistory("still", stamp, q))
+    tau, t_end = model.tau, model.duration
+    r0 = model.matrix[0]
+    eye = np.eye(3)
+    for k in (1, 600, 1800, n):
+        t = tau[k]
+        assert_allclose(model.walk_cov[k], t**3 / 3 * eye, rtol=1e-9, atol=1e-12 * t**3)
+        expect = (t**2 * t_end / 2 - t**3 / 6) * eye
+        assert_allclose(model.walk_cross[k], expect, rtol=1e-9, atol=1e-12 * t_end**3)
+        assert_allclose(r0 @ model.bias_sensitivity[k], t * eye, rtol=1e-12, atol=1e-9)
+
+
+def test_band_on_the_one_second_grid_equals_every_sample() -> None:
+    """The J2000 covariance and the rate-walk moments on the 1 s grid, interpolated, give
+    the 8 Hz band and correction of a full per-sample evaluation (spin at 4.5 mrad/s)."""
+    cfg = rq.ReacqConfig(rate_random_walk=1e-9)  # the rate walk weighs in the band
+    truth = simulate(
+        profile(GROUP_A_LIKE[:2]), eps=np.array([-7.6e-5, 2.6e-4, -2.9e-4]), arw=2.4e-7
+    )
+    hist = rq.SuspendHistory("g", truth.stamp_ns, truth.q_gyro)
+    meas = measurement(truth, SRU_SIGMA)
+    out = []
+    for grid_s in (rq.GRID_S, 0.0):
+        model = rq.build_model(hist, cfg.n_gyro, cfg.scale_factor_mean, grid_s=grid_s)
+        out.append((model, rq.correct(model, rq.fit_suspend(model, meas, cfg), cfg)))
+    (coarse, c_cor), (full, f_cor) = out
+    assert coarse.grid.size < len(hist) // 7 and full.grid.size == len(hist)
+    assert_allclose(coarse.walk_cov[-1], full.walk_cov[-1], rtol=1e-4)
+    # Linear interpolation over 1 s of terms growing with the spin: < 1e-3 of the band.
+    assert_allclose(c_cor.sigma, f_cor.sigma, rtol=1e-3, atol=1e-12)
+    assert_allclose(c_cor.correction, f_cor.correction, rtol=0, atol=1e-10)

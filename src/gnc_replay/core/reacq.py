@@ -13,9 +13,9 @@ This module does the same automatically, as a linear-Gaussian MAP problem.
 
 Model (all rad; body frame at sample k is ``R_k = R(q_k)``, J2000 → body):
 
-    θ_J2000(t_k) = A(t_k) p + τ_k w + β(t_k)         (eq. 5–7, accumulated in J2000)
-    θ_body(t_k) = R_k θ_J2000(t_k)                    (eq. 8)
-    θ_reacq     = θ_body(T) + v                        (the measurement)
+    θ_J2000(t_k) = c + A(t_k) p + τ_k w + M(t_k) d + β(t_k) + X(t_k)   (eq. 5–7 and more)
+    θ_body(t_k) = R_k θ_J2000(t_k)                                      (eq. 8)
+    θ_reacq     = θ_body(T) + v                                          (the measurement)
 
 * ``p`` are the gyro error parameters: the three scale-factor errors ε (fractions,
   measured = (1 + ε) · true, Burk eq. 2) and optionally the six misalignments
@@ -27,6 +27,20 @@ Model (all rad; body frame at sample k is ``R_k = R(q_k)``, J2000 → body):
   ``b = β(T)``, is carried as a state so the residual the parameters do not explain is
   split between random walk and measurement noise by their variances. Given b, β(t) is a
   Brownian bridge: mean (τ/T) b, variance σ_arw² τ (T − τ)/T per axis.
+* Beyond Burk's model, the error sources his fit leaves out, each with a prior from the
+  sensor specification (``config/reacquisition.yaml``):
+
+  - ``c``: the gyro-only history's own error at the suspend start (J2000 rad), prior
+    from the onboard filter's attitude accuracy (roll about the SRU boresight larger);
+  - ``d``: the error of the rate-bias estimate frozen at the start (body rad/s), with
+    ``M(t_k) = Σ_{j<k} R_j+½ᵀ Δt_j``;
+  - ``X``: the rate random walk of the bias after the start (σ_rrw, body),
+    ``X(τ) = ∫₀^τ R(s)ᵀ r(s) ds`` with r a Brownian motion; like β it is carried by its
+    end value ``ρ = X(T)`` (prior covariance σ_rrw² V(T), full 3 × 3 in J2000), and given
+    ρ the path has mean ``C(τ) V(T)⁻¹ ρ`` and covariance ``σ_rrw² (V(τ) − C V(T)⁻¹ Cᵀ)``
+    with ``V(τ) = ∫₀^τ (Rᵀ Kᵀ + K R) ds``, ``K(τ) = ∫₀^τ s R(s)ᵀ ds`` and
+    ``C(τ) = V(τ) + K(τ) (M(T) − M(τ))ᵀ`` (all per unit σ_rrw²);
+  - the six misalignments as gyro parameters (``misalignment_sigma`` > 0).
 * ``v`` is the reacquisition measurement's own noise (covariance from the SRU fixes).
 
 Sign convention (the project's, see ``msg/ReacquisitionEvent.msg``): θ is the small body
@@ -63,6 +77,9 @@ NS_PER_S = 1_000_000_000
 #: Order of the misalignment parameters (Burk eq. 2, row i column j: δω_i = θ_ij ω_j),
 #: as in ``gnc_msgs/AttitudeEstimate.misalignment``.
 MISALIGNMENT_AXES: tuple[tuple[int, int], ...] = ((0, 1), (0, 2), (1, 0), (1, 2), (2, 0), (2, 1))
+#: Entry 3 i + j of the flattened error matrix (i, j) for each of the 9 gyro parameters
+#: (ε_x, ε_y, ε_z, then :data:`MISALIGNMENT_AXES`).
+_GYRO_COLUMNS = np.array([0, 4, 8] + [3 * i + j for i, j in MISALIGNMENT_AXES])
 
 
 class Method(IntEnum):
@@ -92,8 +109,16 @@ class ReacqConfig:
             §V: quiescent drift magnitudes 4.7e-8–6.9e-8 rad/s; Tables 2, 4, 5 components
             up to 1.0e-7 rad/s (2σ).
         misalignment_sigma: prior 1σ of each misalignment (rad); 0 leaves them out of the
-            model, as Burk eq. 6 does.
+            model, as Burk eq. 6 does. Default 1.3e-5: the RMS of a magnitude uniform in the
+            5–20 µrad left by the yearly calibrations (``config/cassini_sensors.yaml``).
         angle_random_walk: gyro angle random walk σ_arw, rad/√s (HRG class, 2.4e-7).
+        rate_random_walk: gyro rate random walk σ_rrw, rad/s^1.5 (HRG class, 1e-11): the
+            bias wanders from the estimate frozen at the suspend start.
+        bias_error_sigma: prior 1σ per body axis of the frozen rate-bias estimate's error,
+            rad/s.
+        start_attitude_sigma: (3,) prior 1σ per body axis (X Y Z) of the history's own
+            attitude error at the suspend start, rad; 0 pins the correction to identity
+            there (Burk eq. 3).
         quiescent_threshold: total rotation ∫|ω|dt (rad) below which the suspend is
             interpolated linearly in time.
         reacq_window: s of fixes after reacquisition used to estimate θ_reacq.
@@ -111,9 +136,12 @@ class ReacqConfig:
     scale_factor_sigma: Array = field(
         default_factory=lambda: np.array([0.02e-2, 0.005e-2, 0.005e-2])
     )
-    drift_sigma: Array = field(default_factory=lambda: np.full(3, 5.0e-8))
-    misalignment_sigma: float = 0.0
+    drift_sigma: Array = field(default_factory=lambda: np.full(3, 4.0e-8))
+    misalignment_sigma: float = 1.3e-5
     angle_random_walk: float = 2.4e-7
+    rate_random_walk: float = 1.0e-11
+    bias_error_sigma: float = 5.0e-10
+    start_attitude_sigma: Array = field(default_factory=lambda: np.array([6.7e-6, 2.1e-6, 2.1e-6]))
     quiescent_threshold: float = 0.05
     reacq_window: float = 300.0
     reacq_max_fixes: int = 600
@@ -126,6 +154,7 @@ class ReacqConfig:
             "scale_factor_sigma",
             "drift_sigma",
             "joint_scale_factor_spread",
+            "start_attitude_sigma",
         ):
             value = np.asarray(getattr(self, name), dtype=np.float64).reshape(-1)
             if value.shape != (3,) or not np.all(np.isfinite(value)):
@@ -135,11 +164,14 @@ class ReacqConfig:
             np.any(self.scale_factor_sigma < 0)
             or np.any(self.drift_sigma < 0)
             or np.any(self.joint_scale_factor_spread < 0)
+            or np.any(self.start_attitude_sigma < 0)
         ):
             raise ConfigError("reacquisition: prior sigmas must be >= 0")
         if not (
             self.misalignment_sigma >= 0
             and self.angle_random_walk >= 0
+            and self.rate_random_walk >= 0
+            and self.bias_error_sigma >= 0
             and self.quiescent_threshold >= 0
             and self.reacq_window > 0
             and self.reacq_max_fixes >= 1
@@ -160,10 +192,17 @@ class ReacqConfig:
             "scale_factor_sigma",
             "drift_sigma",
             "joint_scale_factor_spread",
+            "start_attitude_sigma",
         ):
             if key in kwargs:
                 kwargs[key] = np.asarray(kwargs[key], dtype=np.float64)
-        for key in ("misalignment_sigma", "angle_random_walk", "quiescent_threshold"):
+        for key in (
+            "misalignment_sigma",
+            "angle_random_walk",
+            "rate_random_walk",
+            "bias_error_sigma",
+            "quiescent_threshold",
+        ):
             if key in kwargs:
                 kwargs[key] = float(kwargs[key])
         return cls(**kwargs)
@@ -252,9 +291,11 @@ class ReacqMeasurement:
 class SuspendFit:
     """Result of the fit of one suspend (Burk Tables 2–5, plus the posterior).
 
-    The state is ``z = [p (n_gyro), w (3), b (3)]``: gyro parameters (ε first, then the
-    misalignments if modelled), the J2000 drift rate (rad/s) and the random-walk angle at
-    the end (J2000 rad).
+    The state is ``z = [p (n_gyro), w (3), b (3), d (3), c (3), ρ (3)]``: gyro parameters
+    (ε first, then the misalignments if modelled), the J2000 drift rate (rad/s), the
+    angle-random-walk angle at the end (J2000 rad), the rate-bias estimate's error (body
+    rad/s), the history's attitude error at the start (J2000 rad) and the rate random
+    walk's accumulated angle at the end (J2000 rad); see the module doc.
 
     Attributes:
         suspend_id: as the history.
@@ -264,8 +305,8 @@ class SuspendFit:
         duration: s.
         total_rotation: ∫|ω|dt over the suspend, rad.
         n_gyro: number of gyro parameters (3 or 9).
-        state: (n_gyro + 6,) posterior mean of z.
-        state_covariance: (n_gyro + 6, n_gyro + 6) posterior covariance of z.
+        state: (n_gyro + 15,) posterior mean of z.
+        state_covariance: (n_gyro + 15, n_gyro + 15) posterior covariance of z.
         reacq: the measurement used (None when the suspend did not end).
         accum_error_end_body: (3,) rad, model at the end without the random-walk angle:
             ``R_T (A_T p + T w)`` (Burk eq. 8, θ_accum_error_end).
@@ -305,8 +346,23 @@ class SuspendFit:
 
     @property
     def random_walk_end_j2000(self) -> Array:
-        """(3,) estimated random-walk angle at the end, rad, J2000."""
-        return self.state[self.n_gyro + 3 :].copy()
+        """(3,) estimated angle-random-walk angle at the end, rad, J2000."""
+        return self.state[self.n_gyro + 3 : self.n_gyro + 6].copy()
+
+    @property
+    def bias_error_body(self) -> Array:
+        """(3,) estimated error of the frozen rate-bias estimate, rad/s, body."""
+        return self.state[self.n_gyro + 6 : self.n_gyro + 9].copy()
+
+    @property
+    def start_error_j2000(self) -> Array:
+        """(3,) estimated attitude error of the history at the start, rad, J2000."""
+        return self.state[self.n_gyro + 9 : self.n_gyro + 12].copy()
+
+    @property
+    def rate_walk_end_j2000(self) -> Array:
+        """(3,) estimated rate-random-walk angle at the end, rad, J2000."""
+        return self.state[self.n_gyro + 12 : self.n_gyro + 15].copy()
 
     @property
     def covariance(self) -> Array:
@@ -337,7 +393,7 @@ class SuspendFit:
 
     @property
     def sigma(self) -> Array:
-        """(n_gyro + 6,) posterior 1σ of the state."""
+        """(n_gyro + 15,) posterior 1σ of the state."""
         return np.sqrt(np.clip(np.diag(self.state_covariance), 0.0, None))
 
 
@@ -441,17 +497,37 @@ class SuspendModel:
         history: the history this was built from.
         tau: (N,) s since the first sample.
         matrix: (N, 3, 3) attitude matrices R_k (J2000 → body).
-        sensitivity: (N, 3, n_gyro) A(t_k): J2000 accumulated error per unit gyro param.
+        grid: (G,) sample indices of the band grid: every ``grid_s`` seconds and the last
+            sample. The band's J2000 covariance and the rate-random-walk moments are
+            evaluated there and interpolated linearly in time between (they vary on the
+            scale of minutes; the body-frame rotation is applied at every sample).
+        axes_mid: (N − 1, 3, 3) Rᵀ at each interval's midpoint (columns: the body axes
+            in J2000).
+        rotation: (N − 1, 3) body rotation vector of each interval, rad (divided by
+            1 + ε_ref).
+        sensitivity: (G, 3, n_gyro) A(t_k) on the grid: J2000 accumulated error per unit
+            gyro parameter.
         total_rotation: ∫|ω|dt, rad.
         n_gyro: 3 or 9.
+        bias_sensitivity: (G, 3, 3) M(t_k) = ∫ Rᵀ dt on the grid: J2000 error per unit
+            body rate, s.
+        walk_cov: (G, 3, 3) V(t_k) on the grid: covariance of the rate-random-walk angle
+            X(t_k) per unit σ_rrw², J2000, s³.
+        walk_cross: (G, 3, 3) C(t_k) = Cov(X(t_k), X(T)) per unit σ_rrw², s³.
     """
 
     history: SuspendHistory
     tau: Array
     matrix: Array
+    grid: IntArray
+    axes_mid: Array
+    rotation: Array
     sensitivity: Array
     total_rotation: float
     n_gyro: int
+    bias_sensitivity: Array
+    walk_cov: Array
+    walk_cross: Array
 
     @property
     def duration(self) -> float:
@@ -459,10 +535,81 @@ class SuspendModel:
         return float(self.tau[-1])
 
     def end_design(self) -> Array:
-        """(3, n_gyro + 6) body-frame map from z = [p, w, b] to θ_body(T)."""
+        """(3, n_gyro + 15) body-frame map from z = [p, w, b, d, c, ρ] to θ_body(T)."""
         r_end = self.matrix[-1]
-        cols = np.concatenate((self.sensitivity[-1], self.duration * np.eye(3), np.eye(3)), axis=1)
+        eye = np.eye(3)
+        cols = np.concatenate(
+            (
+                self.sensitivity[-1],
+                self.duration * eye,
+                eye,
+                self.bias_sensitivity[-1],
+                eye,
+                eye,
+            ),
+            axis=1,
+        )
         return np.asarray(r_end @ cols, dtype=np.float64)
+
+    def walk_gain(self) -> Array:
+        """(G, 3, 3) G(t_k) = C(t_k) V(T)⁻¹ on the grid: mean of X(t_k) per unit ρ = X(T)."""
+        cross = self.walk_cross
+        out: Array = (cross.reshape(-1, 3) @ self.walk_inverse()).reshape(cross.shape)
+        return out
+
+    def accumulated(self, gyro: Array, bias: Array) -> Array:
+        """(N, 3) J2000 accumulated error A(t_k) p + M(t_k) d at every sample, rad."""
+        body = self.rotation @ error_matrix(gyro).T + np.diff(self.tau)[:, None] * bias
+        return _accumulate(np.einsum("nij,nj->ni", self.axes_mid, body))
+
+    def to_samples(self, on_grid: Array) -> Array:
+        """Interpolate rows given on the grid, (G, ...), linearly in time to every sample."""
+        n = self.tau.shape[0]
+        if self.grid.size == n:
+            return on_grid
+        tg = self.tau[self.grid]
+        flat = on_grid.reshape(self.grid.size, -1)
+        out = np.empty((n, flat.shape[1]))
+        for col in range(flat.shape[1]):
+            out[:, col] = np.interp(self.tau, tg, flat[:, col])
+        return out.reshape((n, *on_grid.shape[1:]))
+
+    def walk_inverse(self) -> Array:
+        """(3, 3) V(T)⁺ (pseudo-inverse; zero when the suspend has no duration)."""
+        v_end = self.walk_cov[-1]
+        if not np.any(v_end):
+            return np.zeros((3, 3))
+        out: Array = np.linalg.pinv(v_end, hermitian=True)
+        return out
+
+
+def error_matrix(gyro: ArrayLike) -> Array:
+    """(3, 3) E + Θ of Burk eq. 2 (measured − true = (E + Θ) · true) from 3 or 9 gyro
+    parameters (ε, then :data:`MISALIGNMENT_AXES`)."""
+    p = np.asarray(gyro, dtype=np.float64).reshape(-1)
+    out = np.diag(p[:3])
+    if p.size == 9:
+        for value, (i, j) in zip(p[3:], MISALIGNMENT_AXES, strict=True):
+            out[i, j] = value
+    return out
+
+
+def _accumulate(inc: Array) -> Array:
+    """Cumulative sums over the first axis with a leading zero: out[k] = Σ_{j<k} inc[j].
+
+    Blocks of rows keep the running sums in cache (numpy's cumsum over the first axis of
+    a wide array is several times slower).
+    """
+    n = inc.shape[0]
+    flat = inc.reshape(n, -1)
+    out = np.empty((n + 1, flat.shape[1]))
+    out[0] = 0.0
+    block = 2048
+    for start in range(0, n, block):
+        stop = min(n, start + block)
+        np.cumsum(flat[start:stop], axis=0, out=out[start + 1 : stop + 1])
+        out[start + 1 : stop + 1] += out[start]
+    return out.reshape((n + 1, *inc.shape[1:]))
 
 
 def body_increments(attitude: ArrayLike) -> Array:
@@ -474,8 +621,16 @@ def body_increments(attitude: ArrayLike) -> Array:
     return -frames.to_rotvec(frames.multiply(q[1:], frames.conjugate(q[:-1])))
 
 
+#: Spacing (s) of the band grid of :class:`SuspendModel`.
+GRID_S = 1.0
+
+
 def build_model(
-    history: SuspendHistory, n_gyro: int = 3, eps_ref: ArrayLike | None = None
+    history: SuspendHistory,
+    n_gyro: int = 3,
+    eps_ref: ArrayLike | None = None,
+    *,
+    grid_s: float = GRID_S,
 ) -> SuspendModel:
     """Sensitivities of Burk eq. 4–8 for one history (vectorized, O(N)).
 
@@ -488,6 +643,9 @@ def build_model(
         n_gyro: 3 (scale factors) or 9 (scale factors and misalignments).
         eps_ref: (3,) scale factors assumed to turn measured into true rotation
             (:func:`reconstruct` passes the prior mean); zeros when None.
+        grid_s: spacing of the band grid, s (0: every sample). On it, the rate random
+            walk's moments take the attitude as constant within each grid step (at the
+            step's mean Rᵀ, exact for M).
 
     Returns:
         The :class:`SuspendModel`.
@@ -505,44 +663,121 @@ def build_model(
     # Rows of R at the interval midpoint (trapezoid): row i of R is R^T's column i, the
     # body axis i expressed in J2000.
     r_mid = 0.5 * (r[1:] + r[:-1])
-    inc = np.empty((n - 1, 3, n_gyro))
-    # Scale factors: body error along axis i is ε_i Δφ_i → J2000: R[i, :] Δφ_i.
-    np.multiply(r_mid.transpose(0, 2, 1), dphi[:, None, :], out=inc[:, :, :3])
-    if n_gyro == 9:
-        for col, (i, j) in enumerate(MISALIGNMENT_AXES, start=3):
-            inc[:, :, col] = r_mid[:, i, :] * dphi[:, j : j + 1]
-    sens = np.empty((n, 3, n_gyro))
-    sens[0] = 0.0
-    np.cumsum(inc, axis=0, out=sens[1:])
+    rt_mid = np.ascontiguousarray(r_mid.transpose(0, 2, 1))
+    step = float(np.median(np.diff(tau)))
+    stride = max(1, int(grid_s / step)) if grid_s > 0 and step > 0 else 1
+    grid = np.unique(np.r_[np.arange(0, n, stride), n - 1]).astype(np.int64)
+    # Entry (i, j) of the error matrix gives the body error θ_ij Δφ_j along axis i, in
+    # J2000 R[i, :] θ_ij Δφ_j: summed over each grid step, Σ Rᵀ[:, i] Δφ_j (a matmul).
+    outer = _accumulate_on(rt_mid.reshape(n - 1, 9), dphi, grid, stride)  # (G, 9, 3)
+    outer = outer.reshape(grid.size, 3, 3, 3).reshape(grid.size, 3, 9)  # [a, 3 i + j]
+    gyro_cols = _GYRO_COLUMNS if n_gyro == 9 else np.array([0, 4, 8])
+    sens = np.ascontiguousarray(outer[:, :, gyro_cols])
+    # Rate bias (body-fixed): R[i, :] Δt.
+    dt = np.diff(tau)[:, None]
+    bias_sens = _accumulate_on(rt_mid.reshape(n - 1, 9), dt, grid, stride).reshape(-1, 3, 3)
+    tg = tau[grid]
+    rt_mean = np.diff(bias_sens, axis=0) / np.diff(tg)[:, None, None]
+    walk_cov, walk_cross = _walk_moments(tg, rt_mean, bias_sens)
     return SuspendModel(
-        history=history, tau=tau, matrix=r, sensitivity=sens, total_rotation=total, n_gyro=n_gyro
+        history=history,
+        tau=tau,
+        matrix=r,
+        grid=grid,
+        axes_mid=rt_mid,
+        rotation=dphi,
+        sensitivity=sens,
+        total_rotation=total,
+        n_gyro=n_gyro,
+        bias_sensitivity=bias_sens,
+        walk_cov=walk_cov,
+        walk_cross=walk_cross,
     )
+
+
+def _accumulate_on(left: Array, right: Array, grid: IntArray, stride: int) -> Array:
+    """Σ_{j<k} left[j] ⊗ right[j] at the grid's samples k (grid = 0, s, 2s, …, and the
+    last): (G, a, b) from (N − 1, a) and (N − 1, b)."""
+    g = grid.size
+    a, b = left.shape[1], right.shape[1]
+    blocks = np.empty((g - 1, a, b))
+    whole = (g - 2) * stride
+    lw = left[:whole].reshape(g - 2, stride, a).transpose(0, 2, 1)
+    np.matmul(lw, right[:whole].reshape(g - 2, stride, b), out=blocks[:-1])
+    blocks[-1] = left[whole:].T @ right[whole:]
+    out = np.zeros((g, a, b))
+    np.cumsum(blocks, axis=0, out=out[1:])
+    return out
+
+
+def _walk_moments(tau: Array, rt_mid: Array, m: Array) -> tuple[Array, Array]:
+    """V(τ) and C(τ) = Cov(X(τ), X(T)) of the rate random walk (module doc).
+
+    Exact when the attitude is constant within each interval (at the given value).
+
+    Args:
+        tau: (N,) s since the start.
+        rt_mid: (N − 1, 3, 3) Rᵀ (body → J2000) within each interval.
+        m: (N, 3, 3) M(τ) = ∫ Rᵀ ds, s.
+
+    Returns:
+        (N, 3, 3) each, per unit σ_rrw² (s³).
+    """
+    s0 = tau[:-1, None, None]
+    s1 = tau[1:, None, None]
+    dt = s1 - s0
+    # K(τ) = ∫₀^τ s Rᵀ ds; within an interval K(s) = K_j + Rᵀ (s² − s_j²)/2.
+    k = _accumulate(rt_mid * (0.5 * (s1**2 - s0**2)))
+    k_int = k[:-1] * dt + rt_mid * ((s1**3 - s0**3) / 6.0 - 0.5 * s0**2 * dt)
+    dv = k_int @ rt_mid.transpose(0, 2, 1)
+    dv += dv.transpose(0, 2, 1)
+    v = _accumulate(dv)
+    c = v + k @ (m[-1][None] - m).transpose(0, 2, 1)
+    return v, c
 
 
 # ---------------------------------------------------------------------------- prior
 
 
-def _prior(config: ReacqConfig, duration: float, n_gyro: int) -> tuple[Array, Array]:
-    """Prior mean and 1σ of z = [p, w, b] for a suspend of the given duration."""
-    mean = np.zeros(n_gyro + 6)
+#: Per-suspend states after the gyro parameters: w, b, d, c, ρ (3 each).
+N_OWN = 15
+
+
+def _sqrt_psd(cov: Array) -> Array:
+    """Symmetric square root of a PSD matrix (negative rounding clipped)."""
+    val, vec = np.linalg.eigh(0.5 * (cov + cov.T))
+    out: Array = (vec * np.sqrt(np.clip(val, 0.0, None))) @ vec.T
+    return out
+
+
+def _prior(config: ReacqConfig, model: SuspendModel) -> tuple[Array, Array]:
+    """Prior mean and square-root factor S (P₀ = S Sᵀ) of z = [p, w, b, d, c, ρ]."""
+    n_g = model.n_gyro
+    mean = np.zeros(n_g + N_OWN)
     mean[:3] = config.scale_factor_mean
-    sig = np.empty(n_gyro + 6)
+    sig = np.empty(n_g + 9)
     sig[:3] = config.scale_factor_sigma
-    sig[3:n_gyro] = config.misalignment_sigma
-    sig[n_gyro : n_gyro + 3] = config.drift_sigma
-    sig[n_gyro + 3 :] = config.angle_random_walk * np.sqrt(max(duration, 0.0))
-    return mean, sig
+    sig[3:n_g] = config.misalignment_sigma
+    sig[n_g : n_g + 3] = config.drift_sigma
+    sig[n_g + 3 : n_g + 6] = config.angle_random_walk * np.sqrt(max(model.duration, 0.0))
+    sig[n_g + 6 : n_g + 9] = config.bias_error_sigma
+    root = np.zeros((n_g + N_OWN, n_g + N_OWN))
+    root[: n_g + 9, : n_g + 9] = np.diag(sig)
+    # Start error: body 1σ at the first sample, carried into J2000 (c = R₀ᵀ e₀).
+    root[n_g + 9 : n_g + 12, n_g + 9 : n_g + 12] = model.matrix[0].T * config.start_attitude_sigma
+    root[n_g + 12 :, n_g + 12 :] = config.rate_random_walk * _sqrt_psd(model.walk_cov[-1])
+    return mean, root
 
 
 def _gaussian_update(
-    mean: Array, sig: Array, design: Array, y: Array, noise: Array
+    mean: Array, root: Array, design: Array, y: Array, noise: Array
 ) -> tuple[Array, Array]:
-    """Posterior of z ~ N(mean, diag(sig²)) given y = design @ z + v, v ~ N(0, noise).
+    """Posterior of z ~ N(mean, S Sᵀ) given y = design @ z + v, v ~ N(0, noise).
 
-    Solved in prior-whitened coordinates (z = mean + sig ∘ u, u ~ N(0, I)) so parameters
+    Solved in prior-whitened coordinates (z = mean + S u, u ~ N(0, I)) so parameters
     of very different scales (1e-4, 1e-8 rad/s, 1e-5 rad) stay well conditioned.
     """
-    hs = design * sig[None, :]
+    hs = design @ root
     s = hs @ hs.T + noise
     s = 0.5 * (s + s.T)
     try:
@@ -554,11 +789,12 @@ def _gaussian_update(
     innov = y - design @ mean
     u = k_u @ innov
     # Joseph form in whitened coordinates: (I − K H) (I − K H)ᵀ + K N Kᵀ
-    i_kh = np.eye(sig.shape[0]) - k_u @ hs
+    i_kh = np.eye(root.shape[1]) - k_u @ hs
     p_u = i_kh @ i_kh.T + k_u @ noise @ k_u.T
     p_u = 0.5 * (p_u + p_u.T)
-    post_mean = mean + sig * u
-    post_cov = p_u * np.outer(sig, sig)
+    post_mean = mean + root @ u
+    post_cov = root @ p_u @ root.T
+    post_cov = 0.5 * (post_cov + post_cov.T)
     return post_mean, post_cov
 
 
@@ -595,9 +831,9 @@ def _linear_fit(model: SuspendModel, reacq: ReacqMeasurement) -> tuple[Array, Ar
     n_g = model.n_gyro
     t_end = model.duration
     r_end = model.matrix[-1]
-    state = np.zeros(n_g + 6)
+    state = np.zeros(n_g + N_OWN)
     state[n_g : n_g + 3] = r_end.T @ reacq.theta / t_end
-    cov = np.zeros((n_g + 6, n_g + 6))
+    cov = np.zeros((n_g + N_OWN, n_g + N_OWN))
     cov[n_g : n_g + 3, n_g : n_g + 3] = r_end.T @ reacq.covariance @ r_end / t_end**2
     return state, cov
 
@@ -627,9 +863,9 @@ def fit_suspend(
     """
     hist = model.history
     n_g = model.n_gyro
-    mean, sig = _prior(config, model.duration, n_g)
+    mean, root = _prior(config, model)
     if reacq is None:
-        state, cov = mean, np.diag(sig**2)
+        state, cov = mean, root @ root.T
         method = Method.SCALE_FACTOR_DRIFT
     else:
         _check_reacq(model, reacq)
@@ -642,7 +878,7 @@ def fit_suspend(
             state, cov = _linear_fit(model, reacq)
         else:
             state, cov = _gaussian_update(
-                mean, sig, model.end_design(), reacq.theta, reacq.covariance
+                mean, root, model.end_design(), reacq.theta, reacq.covariance
             )
     if method is Method.LINEAR_INTERPOLATION and reacq is not None:
         with_drift = reacq.theta.copy()
@@ -687,7 +923,7 @@ def fit_joint(
 
     Returns:
         One :class:`SuspendFit` per suspend, in order; slewing ones have method JOINT and
-        the marginal posterior of [p, w_m, b_m].
+        the marginal posterior of [p, w_m, b_m, d_m, c_m, ρ_m].
     """
     if len(models) != len(reacqs):
         raise ValueError("one reacquisition per model")
@@ -705,22 +941,24 @@ def fit_joint(
         k = len(slewing)
         spread = config.joint_scale_factor_spread
         n_d = 3 if np.any(spread > 0) else 0  # per-suspend deviations δ_m of ε
-        blk = 6 + n_d
+        blk = N_OWN + n_d
         dim = n_g + blk * k
         mean = np.zeros(dim)
-        sig = np.zeros(dim)
+        root = np.zeros((dim, dim))
         design = np.zeros((3 * k, dim))
         y = np.zeros(3 * k)
         noise = np.zeros((3 * k, 3 * k))
         for slot, i in enumerate(slewing):
             m, r = models[i], reacqs[i]
             _check_reacq(m, r)
-            mu_i, sig_i = _prior(config, m.duration, n_g)
-            mean[:n_g], sig[:n_g] = mu_i[:n_g], sig_i[:n_g]
-            own = slice(n_g + blk * slot, n_g + blk * slot + 6)
-            mean[own], sig[own] = mu_i[n_g:], sig_i[n_g:]
+            mu_i, root_i = _prior(config, m)
+            mean[:n_g] = mu_i[:n_g]
+            root[:n_g, :n_g] = root_i[:n_g, :n_g]
+            own = slice(n_g + blk * slot, n_g + blk * slot + N_OWN)
+            mean[own] = mu_i[n_g:]
+            root[own, own] = root_i[n_g:, n_g:]
             dev = slice(own.stop, own.stop + n_d)
-            sig[dev] = spread[:n_d]
+            root[dev, dev] = np.diag(spread[:n_d])
             h = m.end_design()
             rows = slice(3 * slot, 3 * slot + 3)
             design[rows, :n_g] = h[:, :n_g]
@@ -728,14 +966,14 @@ def fit_joint(
             design[rows, dev] = h[:, :n_d]
             y[rows] = r.theta
             noise[rows, rows] = r.covariance
-        post, cov = _gaussian_update(mean, sig, design, y, noise)
+        post, cov = _gaussian_update(mean, root, design, y, noise)
         for slot, i in enumerate(slewing):
-            # z_m = L_m z: p = ε̄ (+ δ_m on the scale factors), then w_m, b_m.
-            lmap = np.zeros((n_g + 6, dim))
+            # z_m = L_m z: p = ε̄ (+ δ_m on the scale factors), then the suspend's own states.
+            lmap = np.zeros((n_g + N_OWN, dim))
             lmap[:n_g, :n_g] = np.eye(n_g)
             first = n_g + blk * slot
-            lmap[n_g:, first : first + 6] = np.eye(6)
-            lmap[:n_d, first + 6 : first + 6 + n_d] = np.eye(n_d)
+            lmap[n_g:, first : first + N_OWN] = np.eye(N_OWN)
+            lmap[:n_d, first + N_OWN : first + N_OWN + n_d] = np.eye(n_d)
             state = lmap @ post
             sub = lmap @ cov @ lmap.T
             sub = 0.5 * (sub + sub.T)
@@ -765,15 +1003,23 @@ def fit_joint(
 def correct(model: SuspendModel, fit: SuspendFit, config: ReacqConfig) -> CorrectedHistory:
     """Corrected history (Burk eq. 3) and its 1σ band.
 
-    θ_J2000(τ) = A(τ) p + τ (w + b/T) is the conditional mean of the accumulated error
-    given the fit; its covariance is ``G P Gᵀ`` with ``G = [A(τ), τ I, (τ/T) I]`` plus the
-    Brownian bridge σ_arw² τ (T − τ)/T per axis. When the suspend did not end, b is the
-    prior random walk and the same formula gives σ_arw² τ (plain random walk).
+    θ_J2000(τ) = c + A(τ) p + τ (w + b/T) + M(τ) d + G(τ) ρ is the conditional mean of the
+    accumulated error given the fit; its covariance is ``H P Hᵀ`` with
+    ``H = [A, τ I, (τ/T) I, M, I, G]`` plus what the two random walks leave given their end
+    values: the Brownian bridge σ_arw² τ (T − τ)/T per axis and σ_rrw² (V − G Cᵀ). When the
+    suspend did not end, b and ρ keep their prior and the same formulas give the plain
+    random walks σ_arw² τ and σ_rrw² V(τ).
+
+    Linear interpolation (quiescent) is θ_J2000(τ) = (τ/T) R_Tᵀ θ_reacq; its band is what
+    that leaves of every term: (τ/T)² times the measurement noise, both random walks about
+    their straight lines (σ_rrw² (V − (τ/T)(C + Cᵀ) + (τ/T)² V(T)) for the rate walk), and
+    the prior of ε, the misalignments, d and c mapped through the deviation of their
+    design from a straight line (e.g. (1 − τ/T) c).
 
     Args:
         model: from :func:`build_model`, the history the fit used.
         fit: from :func:`fit_suspend` or :func:`fit_joint`.
-        config: settings (σ_arw).
+        config: settings (σ_arw, σ_rrw and, for linear interpolation, the priors).
 
     Returns:
         The :class:`CorrectedHistory`.
@@ -781,25 +1027,67 @@ def correct(model: SuspendModel, fit: SuspendFit, config: ReacqConfig) -> Correc
     n_g = model.n_gyro
     t_end = model.duration
     tau = model.tau
-    # Collapse w and b into one rate u = w + b/T: z6 = L z, with G6 = [A, τ I].
-    lmap = np.zeros((n_g + 3, n_g + 6))
+    n = tau.shape[0]
+    inv_t = 1.0 / t_end if t_end > 0 else 0.0
+    eye3 = np.eye(3)
+    # Collapse w and b into one rate u = w + b/T: x = L z = [p, u, d, c, ρ].
+    nx = n_g + 12
+    lmap = np.zeros((nx, n_g + N_OWN))
     lmap[:n_g, :n_g] = np.eye(n_g)
-    lmap[n_g:, n_g : n_g + 3] = np.eye(3)
-    lmap[n_g:, n_g + 3 :] = np.eye(3) / t_end if t_end > 0 else 0.0
+    lmap[n_g : n_g + 3, n_g : n_g + 3] = eye3
+    lmap[n_g : n_g + 3, n_g + 3 : n_g + 6] = eye3 * inv_t
+    lmap[n_g + 3 :, n_g + 6 :] = np.eye(9)
     x = lmap @ fit.state
     p = lmap @ fit.state_covariance @ lmap.T
-    r = model.matrix
-    # Body-frame design H = R [A, τ I]: (N, 3, n_g + 3).
-    h = np.empty((tau.shape[0], 3, n_g + 3))
+    # Mean at every sample (J2000), then into the body frame.
+    x_p, x_u, x_d, x_c, x_r = x[:n_g], x[n_g : n_g + 3], x[n_g + 3 : n_g + 6], x[-6:-3], x[-3:]
+    theta_j = model.accumulated(x_p, x_d)
+    theta_j += model.to_samples(model.walk_cross @ (model.walk_inverse() @ x_r))
+    theta_j += tau[:, None] * x_u + x_c
+    theta = np.einsum("nij,nj->ni", model.matrix, theta_j)
+    # J2000 covariance on the grid (it is smooth), interpolated to every sample.
+    grid = model.grid
+    tg = tau[grid]
+    gain = model.walk_gain()
+    g = np.empty((grid.size, 3, nx))
+    g[:, :, :n_g] = model.sensitivity
+    g[:, :, n_g : n_g + 3] = tg[:, None, None] * eye3
+    g[:, :, n_g + 3 : n_g + 6] = model.bias_sensitivity
+    g[:, :, n_g + 6 : n_g + 9] = eye3
+    g[:, :, n_g + 9 :] = gain
+    gp = (g.reshape(-1, nx) @ p).reshape(g.shape)
+    cov_j = gp @ g.transpose(0, 2, 1)
+    v, c = model.walk_cov, model.walk_cross
     if fit.method is Method.LINEAR_INTERPOLATION:
-        h[:, :, :n_g] = 0.0
+        f3 = (tg * inv_t)[:, None, None]
+        cov_j += config.rate_random_walk**2 * (
+            v - f3 * (c + c.transpose(0, 2, 1)) + f3**2 * model.walk_cov[-1][None]
+        )
+        _mean, root = _prior(config, model)
+        # Deviation from a straight line of the designs of p, d and c (prior, unused by
+        # the interpolation): columns of z.
+        idx = np.r_[0:n_g, n_g + 6 : n_g + 12]
+        dev = np.empty((grid.size, 3, idx.size))
+        dev[:, :, :n_g] = model.sensitivity - f3 * model.sensitivity[-1][None]
+        dev[:, :, n_g : n_g + 3] = model.bias_sensitivity - f3 * model.bias_sensitivity[-1][None]
+        dev[:, :, n_g + 3 :] = (1.0 - f3) * eye3
+        dev_root = (dev.reshape(-1, idx.size) @ root[np.ix_(idx, idx)]).reshape(dev.shape)
+        cov_j += dev_root @ dev_root.transpose(0, 2, 1)
     else:
-        np.matmul(r, model.sensitivity, out=h[:, :, :n_g])
-    np.multiply(r, tau[:, None, None], out=h[:, :, n_g:])
-    flat = h.reshape(-1, n_g + 3)
-    theta = (flat @ x).reshape(-1, 3)
-    var = np.einsum("mj,mj->m", flat @ p, flat).reshape(-1, 3)
-    var += (config.angle_random_walk**2 * tau * (t_end - tau) / max(t_end, 1e-300))[:, None]
+        cov_j += config.rate_random_walk**2 * (v - gain @ c.transpose(0, 2, 1))
+    # The six distinct components xx yy zz xy xz yz, interpolated in τ between grid points
+    # (grid = 0, s, 2s, …, and the last sample).
+    pairs = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
+    cov6 = model.to_samples(
+        np.stack([0.5 * (cov_j[:, i, j] + cov_j[:, j, i]) for i, j in pairs], axis=1)
+    )
+    # Body variance per axis: Σ_jk R_ij R_ik C_jk.
+    r = model.matrix
+    var = np.zeros((n, 3))
+    for col, (j, k) in enumerate(pairs):
+        weight = 1.0 if j == k else 2.0
+        var += (weight * cov6[:, col])[:, None] * r[:, :, j] * r[:, :, k]
+    var += (config.angle_random_walk**2 * tau * (t_end - tau) * inv_t)[:, None]
     sigma = np.sqrt(np.clip(var, 0.0, None))
     q_corr = frames.from_rotvec(theta)
     attitude = frames.normalize(frames.multiply(q_corr, model.history.attitude))
