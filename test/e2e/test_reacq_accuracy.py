@@ -92,8 +92,8 @@ def test_group_a_and_d_reachable_levels(suite: dict) -> None:
     a, d = suite["272"][2], suite["283"][2]
     assert a.ratio <= ra.GOAL_RATIO["A"]
     assert a.corrected_rms < 70e-6
-    assert d.ratio < 0.20
-    assert d.corrected_rms < 200e-6
+    assert d.ratio < 0.15
+    assert d.corrected_rms < 150e-6
     # Far better than no correction at all, and never worse on any axis.
     for row in (a, d):
         assert np.all(row.rms_axis < 0.3 * row.uncorrected_rms)
@@ -107,6 +107,24 @@ def test_bands_are_not_overconfident(suite: dict) -> None:
         assert row.model_floor >= 0.9 * row.noise_floor
     pooled = float(np.mean(ra.coverage(rows)))
     assert 0.45 < pooled < 0.9
+
+
+def test_group_b_band_carries_the_misalignment_circle(suite: dict, config: rq.ReacqConfig) -> None:
+    """Rev 273 (5 h roll about −Z): θ_xz, θ_yz × ω_z make an X/Y error circling in J2000
+    (~18 µrad RMS) that θ_reacq cannot see; without the misalignments in the model the
+    band is the ARW bridge alone and holds only a third of the samples on X and Y."""
+    res, product, row = suite["273"]
+    assert np.all(row.within[:2] > 0.6), row.within
+    burk = dataclasses.replace(config, misalignment_sigma=0.0)
+    model = rq.build_model(product.model.history, burk.n_gyro, burk.scale_factor_mean)
+    fit = rq.fit_suspend(model, product.fit.reacq, burk)
+    cor = rq.correct(model, fit, burk)
+    graded = ra.grade(res, rq.SuspendProduct(fit, cor, rq.summarize(fit, cor, burk), model), burk)
+    assert np.all(graded.within[:2] < 0.5), graded.within
+    # The band's X/Y RMS exceeds the ARW bridge σ√(T/6) by the circle's size.
+    bridge = config.angle_random_walk * np.sqrt(product.fit.duration / 6)
+    band_xy = np.sqrt(np.mean(product.corrected.sigma[:, :2] ** 2, axis=0))
+    assert np.all(band_xy > 1.3 * bridge), (band_xy, bridge)
 
 
 def test_hierarchical_joint_fit_between_shared_and_per_suspend(
