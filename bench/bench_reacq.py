@@ -3,7 +3,9 @@
 The limit is one vectorized numpy pass over the same samples, in the same run: Burk's
 forward model with *known* parameters (eq. 4–8: body increments ε∘Δφ rotated into J2000,
 accumulated with the drift, rotated back) applied as the correction (eq. 3). The full
-reconstruction adds the MAP fit, the posterior band and input checks. Goal ≤ 3×.
+reconstruction adds the MAP fit over the default state (9 gyro parameters, drift, both
+random walks, bias-estimate and start error), the posterior band and input checks.
+Goal ≤ 3×.
 """
 
 from __future__ import annotations
@@ -71,7 +73,7 @@ def main() -> None:
         {
             "reconstruct": lambda: wall(lambda: rq.reconstruct(hist, meas, cfg)),
             "one_pass": lambda: wall(lambda: one_pass(hist.attitude, hist.stamp_ns, eps, w)),
-            "build_model": lambda: wall(lambda: rq.build_model(hist, 3, eps)),
+            "build_model": lambda: wall(lambda: rq.build_model(hist, cfg.n_gyro, eps)),
         },
         repeats=7,
     )
