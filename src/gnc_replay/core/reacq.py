@@ -106,8 +106,9 @@ class ReacqConfig:
         scale_factor_sigma: (3,) prior 1σ of ε, fractions. X covers Burk's spread
             −0.0356 … −0.003 % (0.02 %: −0.0356 % is 1.6σ from the mean).
         drift_sigma: (3,) prior 1σ of each J2000 drift-rate component, rad/s, mean 0.
-            §V: quiescent drift magnitudes 4.7e-8–6.9e-8 rad/s; Tables 2, 4, 5 components
-            up to 1.0e-7 rad/s (2σ).
+            §V: quiescent drift magnitudes 4.7e-8–6.9e-8 rad/s; 4e-8 = 6.9e-8/√3 puts the
+            top of that range at the prior's RMS magnitude (Tables 2, 4, 5: components
+            RMS 3.9e-8, up to 1.0e-7 = 2.5σ).
         misalignment_sigma: prior 1σ of each misalignment (rad); 0 leaves them out of the
             model, as Burk eq. 6 does. Default 1.3e-5: the RMS of a magnitude uniform in the
             5–20 µrad left by the yearly calibrations (``config/cassini_sensors.yaml``).
