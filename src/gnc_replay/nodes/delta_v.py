@@ -403,6 +403,7 @@ class DeltaVNode(Node):
                 f"{revised} streamed increment(s) revised at the event ending {end_ns} "
                 "(input out of time order)"
             )
+            self.get_logger().warning(f"delta_v: {self.last_problem}")
 
     def _prune(self) -> None:
         oldest = self._pending[0][0] if self._pending else self._open_start
