@@ -22,6 +22,7 @@ player:
     max: false                  # as fast as downstream acks allow, without loss
     max_in_flight: 64           # --max: unacknowledged messages per topic and acker
     ackers: 1                   # --max: ackers to wait for before playing
+    wait_for_ackers: false      # wait for them at a rate too (run --processes -r: no node misses the start)
     ack_topic: "~/ack"          # gnc_msgs/Ack flow-control acks (/player/ack)
     ack_wait_timeout: 10.0      # s to wait for the ackers, then play anyway (warning)
     wait_for_subscribers: 0     # wait until every topic has this many subscribers

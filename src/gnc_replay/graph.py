@@ -204,6 +204,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--dashboard", action="store_true", help="serve the ops dashboard")
     parser.add_argument("--foxglove", action="store_true", help="serve the Foxglove bridge")
+    parser.add_argument(
+        "--dashboard-port",
+        type=int,
+        default=None,
+        metavar="PORT",
+        help="TCP port of the dashboard (default: config/dashboard.yaml; 0: a free one, logged)",
+    )
+    parser.add_argument(
+        "--foxglove-port",
+        type=int,
+        default=None,
+        metavar="PORT",
+        help="TCP port of the Foxglove bridge (default: config/dashboard.yaml; 0: a free one)",
+    )
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     parser.add_argument(
         "--restarts",
@@ -308,17 +322,34 @@ def _spin_for(executor: Any, seconds: float) -> None:
         executor.spin_once(timeout_sec=0.02)
 
 
-def _downstream_overrides(name: str, out: Path, acks: bool) -> list[Any]:
+def _downstream_overrides(name: str, out: Path) -> list[Any]:
+    """A pipeline node's parameters in the run. It acknowledges what it processed in every
+    mode: under ``--max`` that is the flow control, and in any mode the player waits for
+    every acker's hello before it plays (so a node process that starts late misses nothing).
+    """
     from rclpy.parameter import Parameter
 
-    values: dict[str, Any] = {"use_sim_time": True}
-    if acks:
-        values["ack_every"] = ACK_EVERY
+    values: dict[str, Any] = {"use_sim_time": True, "ack_every": ACK_EVERY}
     if name == "reacquisition":
         values["output_dir"] = str(out / "attitude")
     elif name == "delta_v":
         values["output_dir"] = str(out / "dv")
     return [Parameter(k, value=v) for k, v in values.items()]
+
+
+def _extras(args: argparse.Namespace) -> dict[str, list[Any]]:
+    """The display nodes asked for (``--dashboard``, ``--foxglove``) and their overrides."""
+    from rclpy.parameter import Parameter
+
+    wanted = {
+        "dashboard": (args.dashboard, args.dashboard_port),
+        "foxglove": (args.foxglove, args.foxglove_port),
+    }
+    return {
+        name: [] if port is None else [Parameter("port", value=int(port))]
+        for name, (on, port) in wanted.items()
+        if on
+    }
 
 
 def _player_overrides(bags: list[Path], args: argparse.Namespace, ackers: int) -> list[Any]:
@@ -333,8 +364,9 @@ def _player_overrides(bags: list[Path], args: argparse.Namespace, ackers: int) -
     }
     if getattr(args, "qos_profile_overrides_path", None):
         values["qos_overrides_path"] = str(args.qos_profile_overrides_path)
+    values.update(ackers=ackers, wait_for_ackers=True, ack_wait_timeout=60.0)
     if args.rate is None:
-        values.update(max=True, ackers=ackers, max_in_flight=MAX_IN_FLIGHT, ack_wait_timeout=60.0)
+        values.update(max=True, max_in_flight=MAX_IN_FLIGHT)
     else:
         values["rate"] = float(args.rate)
     return [Parameter(k, value=v) for k, v in values.items()]
@@ -353,13 +385,12 @@ def _replay_in_process(unit: ReplayResult, args: argparse.Namespace, domain_id: 
         for name in PIPELINE:
             node = node_class(name)(
                 context=context,
-                parameter_overrides=_downstream_overrides(name, unit.out, acks),
+                parameter_overrides=_downstream_overrides(name, unit.out),
             )
             nodes.append(node)
             executor.add_node(node)
-        extras = [n for n, on in (("dashboard", args.dashboard), ("foxglove", args.foxglove)) if on]
-        for name in extras:
-            node = node_class(name)(context=context)
+        for name, overrides in _extras(args).items():
+            node = node_class(name)(context=context, parameter_overrides=overrides)
             nodes.append(node)
             executor.add_node(node)
         ackers = sum(1 for n in nodes if getattr(n, "_ack", None) is not None)
@@ -499,7 +530,7 @@ def _node_command(name: str, unit: ReplayResult, args: argparse.Namespace) -> li
     if args.network:
         cmd.append("--network")
     cmd.append("--ros-args")
-    params = _downstream_overrides(name, unit.out, args.rate is None)
+    params = _downstream_overrides(name, unit.out)
     values = {p.name: p.value for p in params}
     if name in CHECKPOINTED:
         values["checkpoint_path"] = str(unit.out / "checkpoints" / name)
@@ -553,14 +584,21 @@ def _replay_processes(unit: ReplayResult, args: argparse.Namespace, domain_id: i
     acks = args.rate is None
     commands = {name: _node_command(name, unit, args) for name in PIPELINE}
     children = {name: subprocess.Popen(cmd, env=env) for name, cmd in commands.items()}
+    displays = {  # not supervised: they take no part in the products
+        name: subprocess.Popen(
+            [sys.executable, "-m", "gnc_replay.cli", "node", name, "--executor", args.executor]
+            + (["--network"] if args.network else [])
+            + ["--ros-args"]
+            + [a for p in overrides for a in ("-p", f"{p.name}:={p.value}")],
+            env=env,
+        )
+        for name, overrides in _extras(args).items()
+    }
     restarts = dict.fromkeys(PIPELINE, 0)
     result_path = unit.out / "checkpoints" / "player.json"
     result_path.unlink(missing_ok=True)
     spec = {
-        "parameters": {
-            p.name: p.value
-            for p in _player_overrides(unit.bags, args, len(PIPELINE) if acks else 0)
-        },
+        "parameters": {p.name: p.value for p in _player_overrides(unit.bags, args, len(PIPELINE))},
         "executor": args.executor,
         "domain_id": domain_id,
         "acks": acks,
@@ -649,7 +687,10 @@ def _replay_processes(unit: ReplayResult, args: argparse.Namespace, domain_id: i
         for _, child in children.items():  # SIGINT: each node flushes its products, then exits
             if child.poll() is None:
                 child.send_signal(signal.SIGINT)
-        for name, child in [("player", player), *children.items()]:
+        for child in displays.values():
+            if child.poll() is None:
+                child.send_signal(signal.SIGINT)
+        for name, child in [("player", player), *children.items(), *displays.items()]:
             try:
                 child.wait(timeout=120)
             except subprocess.TimeoutExpired:

@@ -7,15 +7,9 @@ binary message data, playback control request) to check what the Foxglove app re
 
 from __future__ import annotations
 
-import base64
 import json
-import os
-import queue
-import socket
 import struct
-import threading
 from collections.abc import Iterator
-from typing import Any
 
 import numpy as np
 import pytest
@@ -25,96 +19,10 @@ from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
 
 from gnc_replay.nodes.foxglove_bridge import FoxgloveBridgeNode, ros2msg_schema
-from gnc_replay.testing import RosHarness, StandInPlayer
+from gnc_replay.testing import Frames, RosHarness, StandInPlayer, WsClient
 
 T0 = 1_500_000_000 * 1_000_000_000
 NS = 1_000_000_000
-
-
-class WsClient:
-    """Blocking RFC 6455 client; a reader thread puts (opcode, payload) on ``frames``."""
-
-    def __init__(self, port: int, subprotocol: str = "foxglove.sdk.v1") -> None:
-        self.sock = socket.create_connection(("127.0.0.1", port), timeout=10)
-        key = base64.b64encode(os.urandom(16)).decode()
-        self.sock.sendall(
-            (
-                f"GET / HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nUpgrade: websocket\r\n"
-                f"Connection: Upgrade\r\nSec-WebSocket-Key: {key}\r\n"
-                f"Sec-WebSocket-Version: 13\r\nSec-WebSocket-Protocol: {subprotocol}\r\n\r\n"
-            ).encode()
-        )
-        self.file = self.sock.makefile("rb")
-        status = self.file.readline()
-        assert b" 101 " in status, status
-        while self.file.readline() not in (b"\r\n", b""):
-            pass
-        self.frames: queue.Queue[tuple[int, bytes]] = queue.Queue()
-        self.sock.settimeout(None)
-        threading.Thread(target=self._read, daemon=True).start()
-
-    def _read(self) -> None:
-        try:
-            while True:
-                head = self.file.read(2)
-                if len(head) < 2:
-                    return
-                n = head[1] & 0x7F
-                if n == 126:
-                    n = struct.unpack(">H", self.file.read(2))[0]
-                elif n == 127:
-                    n = struct.unpack(">Q", self.file.read(8))[0]
-                self.frames.put((head[0] & 0x0F, self.file.read(n)))
-        except (OSError, ValueError):
-            return
-
-    def send(self, opcode: int, payload: bytes) -> None:
-        mask = os.urandom(4)
-        n = len(payload)
-        if n < 126:
-            length = bytes([0x80 | n])
-        elif n < 65536:
-            length = bytes([0x80 | 126]) + struct.pack(">H", n)
-        else:
-            length = bytes([0x80 | 127]) + struct.pack(">Q", n)
-        masked = bytes(b ^ mask[i % 4] for i, b in enumerate(payload))
-        self.sock.sendall(bytes([0x80 | opcode]) + length + mask + masked)
-
-    def send_json(self, obj: Any) -> None:
-        self.send(0x1, json.dumps(obj).encode())
-
-    def close(self) -> None:
-        try:
-            self.send(0x8, b"")
-        finally:
-            self.sock.close()
-
-
-class Frames:
-    """What a client has received so far, drained from its queue while ROS spins."""
-
-    def __init__(self, client: WsClient) -> None:
-        self.client = client
-        self.json: list[dict[str, Any]] = []
-        self.binary: list[bytes] = []
-
-    def drain(self) -> None:
-        while True:
-            try:
-                opcode, payload = self.client.frames.get_nowait()
-            except queue.Empty:
-                return
-            if opcode == 0x1:
-                self.json.append(json.loads(payload))
-            elif opcode == 0x2:
-                self.binary.append(payload)
-
-    def ops(self, op: str) -> list[dict[str, Any]]:
-        self.drain()
-        return [m for m in self.json if m.get("op") == op]
-
-    def channels(self) -> dict[str, dict[str, Any]]:
-        return {c["topic"]: c for m in self.ops("advertise") for c in m["channels"]}
 
 
 @pytest.fixture

@@ -117,6 +117,7 @@ class PlayerOptions:
     max: bool = False
     max_in_flight: int = 64
     ackers: int = 1
+    wait_for_ackers: bool = False
     ack_topic: str = "~/ack"
     ack_wait_timeout: float = 10.0
     wait_for_subscribers: int = 0
@@ -652,6 +653,9 @@ class PlayerNode(Node):
                 "max_in_flight", "--max: unacknowledged messages per topic and acker", 1, 100_000
             ),
             ackers=num("ackers", "--max: ackers to wait for before playing", 0, 1000),
+            wait_for_ackers=num(
+                "wait_for_ackers", "wait for the ackers before playing without --max too"
+            ),
             ack_topic=num("ack_topic", "topic of gnc_msgs/Ack flow-control acks"),
             ack_wait_timeout=num("ack_wait_timeout", "--max: how long to wait for ackers, s", 0.0),
             wait_for_subscribers=num(
@@ -1083,24 +1087,19 @@ class PlayerNode(Node):
                 opts.subscriber_wait_timeout,
             ):
                 self.get_logger().warning("not every topic has its subscribers; playing anyway")
-        if (
-            opts.max
-            and opts.ackers > 0
-            and not self._wait_until(
-                lambda: len(self.ackers_known()) >= opts.ackers, opts.ack_wait_timeout
-            )
+        # Under --max the ackers are the flow control; at a rate, waiting for them keeps a
+        # node that is not up yet (its own process) from missing the start of the bag.
+        wait = (opts.max or opts.wait_for_ackers) and opts.ackers > 0
+        if wait and not self._wait_until(
+            lambda: len(self.ackers_known()) >= opts.ackers, opts.ack_wait_timeout
         ):
             self.get_logger().warning(
-                f"--max: {len(self.ackers_known())} of {opts.ackers} acker(s) on "
+                f"{len(self.ackers_known())} of {opts.ackers} acker(s) on "
                 f"{self.ack_topic} after {opts.ack_wait_timeout:.1f} s; playing anyway"
             )
-        if (
-            opts.max
-            and opts.ackers > 0
-            and not self._wait_until(self._ackers_matched, opts.ack_wait_timeout)
-        ):
+        if wait and not self._wait_until(self._ackers_matched, opts.ack_wait_timeout):
             self.get_logger().warning(
-                "--max: not every acker's subscription is matched to its topic; playing anyway"
+                "not every acker's subscription is matched to its topic; playing anyway"
             )
         if not self.segments:
             self.state = PlayState.FINISHED
@@ -1417,6 +1416,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     a("--max", action="store_true", default=None, help="as fast as acks allow, losslessly")
     a("--max-in-flight", type=int, help="--max: unacknowledged messages per topic (64)")
     a("--ackers", type=int, help="--max: ackers to wait for (1)")
+    a(
+        "--wait-for-ackers",
+        action="store_true",
+        default=None,
+        help="wait for the ackers without --max too",
+    )
     a("--wait-for-subscribers", type=int, help="wait until each topic has N subscribers")
     a("--read-ahead-queue-size", type=int, help="read-ahead queue, batches")
     a("--no-progress", action="store_true", help="no progress line")
@@ -1445,6 +1450,7 @@ def _overrides(args: argparse.Namespace) -> list[Parameter]:
         "max": "max",
         "max_in_flight": "max_in_flight",
         "ackers": "ackers",
+        "wait_for_ackers": "wait_for_ackers",
         "wait_for_subscribers": "wait_for_subscribers",
         "read_ahead_queue_size": "read_ahead_batches",
     }
