@@ -840,6 +840,20 @@ def dashboard_estimate_raw(
 # --- delta_v ---
 
 
+def estimate_attitude_raw(data: bytes, topic: str = "/attitude/estimate") -> tuple[int, Array]:
+    """Serialized gnc_msgs/AttitudeEstimate (CDR) → (stamp_ns, q J2000→body), without
+    decoding the covariance: all the ΔV node needs of the EKF's stream.
+
+    Raises:
+        SampleRejected: on a buffer that is not little-endian CDR of the type, or a
+            non-unit quaternion.
+    """
+    stamp, q_at, _, _, _, _ = _estimate_layout(data)
+    seq = int.from_bytes(data[q_at - 8 : q_at], "little")
+    q = np.frombuffer(data, dtype="<f8", count=4, offset=q_at).astype(np.float64)
+    return stamp, tm.check_unit_quaternion(q, _where(topic, seq))
+
+
 def dv_event_to_msg(e: Any, seq: int, frame_id: str = "icrf") -> Any:
     """:class:`gnc_replay.core.dv.DvEvent` → gnc_msgs/DeltaVEvent (stamp: event end)."""
     from gnc_msgs.msg import DeltaVComponent, DeltaVEvent

@@ -174,7 +174,8 @@ class DeltaVNode(Node):
             ),
         ):
             callback = flow.acking(self._ack, name, on_msg) if name in player_topics else on_msg
-            self.create_subscription(msg_type, name, callback, SENSOR_QOS)
+            raw = name == "/attitude/estimate"  # only stamp and attitude are read of it
+            self.create_subscription(msg_type, name, callback, SENSOR_QOS, raw=raw)
         self.create_timer(float(v["diagnostics_period_s"]), self.publish_diagnostics)
         for kind, xs in dv.configured_crossovers(self.config).items():
             text = "; ".join(c.describe() for c in xs)
@@ -243,13 +244,13 @@ class DeltaVNode(Node):
         self._advance()
         self._process(final=False)
 
-    def _on_estimate(self, msg: AttitudeEstimate) -> None:
+    def _on_estimate(self, data: bytes) -> None:
         try:
-            est = cv.estimate_from_msg(msg)
+            stamp_ns, q = cv.estimate_attitude_raw(data)
         except SampleRejected as exc:
             self._malformed(exc)
             return
-        self._add_attitude(est.stamp_ns, est.quaternion)
+        self._add_attitude(stamp_ns, q)
 
     def _on_onboard(self, msg: OnboardAttitude) -> None:
         try:

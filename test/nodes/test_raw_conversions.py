@@ -1,4 +1,4 @@
-"""The dashboard's raw CDR readers agree with rclpy's own deserialization."""
+"""The raw CDR readers (dashboard, ΔV node) agree with rclpy's own deserialization."""
 
 from __future__ import annotations
 
@@ -65,3 +65,28 @@ def test_truncated_buffers_are_rejected() -> None:
         conv.dashboard_sru_state_raw(serialize_message(SruFix())[:20])
     with pytest.raises(SampleRejected):
         conv.dashboard_estimate_mode_raw(b"\x00\x00\x00\x00" + data[4:])  # big-endian mark
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    frame=st.text(alphabet="abz_/", max_size=11),
+    q=st.tuples(*[st.floats(-1.0, 1.0)] * 4).filter(lambda v: sum(x * x for x in v) > 0.1),
+    n=st.sampled_from([6, 15]),
+)
+def test_estimate_attitude_raw_matches_rclpy(frame: str, q: tuple[float, ...], n: int) -> None:
+    unit = np.asarray(q) / np.linalg.norm(q)
+    msg = AttitudeEstimate(n_states=n, covariance=[1e-9] * (n * n), seq=77)
+    msg.header.stamp.sec = 1_500_000_000
+    msg.header.frame_id = frame
+    msg.attitude.x, msg.attitude.y, msg.attitude.z, msg.attitude.w = unit.tolist()
+    stamp, got = conv.estimate_attitude_raw(serialize_message(msg))
+    ref = conv.estimate_from_msg(msg)
+    assert stamp == ref.stamp_ns
+    np.testing.assert_array_equal(got, ref.quaternion)
+
+
+def test_estimate_attitude_raw_rejects_a_non_unit_quaternion_by_seq() -> None:
+    msg = AttitudeEstimate(n_states=6, covariance=[0.0] * 36, seq=41)
+    msg.attitude.w = 0.5
+    with pytest.raises(SampleRejected, match="seq 41"):
+        conv.estimate_attitude_raw(serialize_message(msg))
