@@ -146,7 +146,10 @@ def run_player(bag: Path, domain_id: int) -> Figure:
         started = time.monotonic()
         while not player.done.is_set():
             executor.spin_once(timeout_sec=0.1)
-        graph._spin_until_quiet(executor)
+        problems = graph._accounting(player, executor)  # the tail acks, as the graph waits
+        graph._spin_for(executor, 0.5)  # and its drain, so both cases pay the same
+        if problems:
+            print(f"  warning: {problems}", file=sys.stderr)
         wall_s = time.monotonic() - started
         sent = int(player.messages_sent)
         span_s = sum(s.duration_ns for s in player.segments) / 1e9
@@ -156,6 +159,83 @@ def run_player(bag: Path, domain_id: int) -> Figure:
         return Figure(sent, wall_s, span_s)
     finally:
         for node in (player, sink):
+            if node is not None:
+                executor.remove_node(node)
+                node.destroy_node()
+        executor.shutdown()
+        if context.ok():
+            rclpy.shutdown(context=context)
+
+
+#: The graph's subscriptions per node (player topics acked), as the real nodes make them.
+SKELETON = {
+    "ekf": ("/iru/rates", "/sru/attitude", "/aacs/mode"),
+    "reacquisition": ("/iru/rates", "/sru/attitude", "/aacs/attitude"),
+    "delta_v": ("/thrusters/pulses", "/accel/counts", "/aacs/mode"),
+}
+
+
+def run_skeleton(bag: Path, domain_id: int) -> Figure:
+    """The graph's message flow with no work in it: the same nodes' subscriptions and acks,
+    and an "EKF" that republishes one prebuilt estimate per IRU packet to a "ΔV" node.
+
+    What rclpy and DDS alone cost in this topology: the most the graph could keep of
+    the player-alone rate with callbacks that cost nothing.
+    """
+    import rclpy
+    from gnc_msgs.msg import AttitudeEstimate
+    from rclpy.context import Context
+    from rclpy.node import Node
+
+    from gnc_replay import graph
+    from gnc_replay.nodes import flow
+    from gnc_replay.nodes import player as player_mod
+    from gnc_replay.nodes.common import sensor_qos
+
+    args = graph_args([])
+    types = dict(played_topics(bag))
+    context = Context()
+    rclpy.init(context=context, domain_id=domain_id)
+    executor = graph._executor(args.executor, context)
+    qos = sensor_qos(100)
+    nodes: list[Any] = []
+    player = None
+    try:
+        estimate = AttitudeEstimate(n_states=6, covariance=[0.0] * 36)
+        for name, topics in SKELETON.items():
+            node = Node(f"skeleton_{name}", context=context)
+            nodes.append(node)
+            present = [t for t in topics if t in types]
+            ack = flow.acknowledger(node, present, graph.ACK_EVERY)
+            pub = node.create_publisher(AttitudeEstimate, "/attitude/estimate", 100)
+            for topic in present:
+                cls = player_mod._import_type(types[topic])
+                if name == "ekf" and topic == "/iru/rates":
+                    cb = flow.acking(ack, topic, lambda _m, p=pub: p.publish(estimate))
+                else:
+                    cb = flow.acking(ack, topic, lambda _m: None)
+                node.create_subscription(cls, topic, cb, qos)
+            if name == "delta_v":
+                node.create_subscription(
+                    AttitudeEstimate, "/attitude/estimate", lambda _m: None, qos
+                )
+            executor.add_node(node)
+        player = graph.node_class("player")(
+            context=context, parameter_overrides=graph._player_overrides([bag], args, len(nodes))
+        )
+        executor.add_node(player)
+        started = time.monotonic()
+        while not player.done.is_set():
+            executor.spin_once(timeout_sec=0.1)
+        problems = graph._accounting(player, executor)
+        graph._spin_for(executor, 0.5)
+        if problems:
+            print(f"  warning: {problems}", file=sys.stderr)
+        wall_s = time.monotonic() - started
+        span_s = sum(s.duration_ns for s in player.segments) / 1e9
+        return Figure(int(player.messages_sent), wall_s, span_s)
+    finally:
+        for node in [player, *nodes]:
             if node is not None:
                 executor.remove_node(node)
                 node.destroy_node()
@@ -203,7 +283,12 @@ def bench_bag(
     bag: Path, repeats: int, p_repeats: int, domain_id: int, out: Path
 ) -> dict[str, Figure]:
     """Median figures of each case on one bag (player and in-process interleaved)."""
-    figs: dict[str, list[Figure]] = {"player": [], "in-process": [], "processes": []}
+    figs: dict[str, list[Figure]] = {
+        "player": [],
+        "skeleton": [],
+        "in-process": [],
+        "processes": [],
+    }
 
     def case(name: str, fn: Callable[[], Figure]) -> Callable[[], float]:
         def run() -> float:
@@ -217,6 +302,7 @@ def bench_bag(
     interleaved(
         {
             "player": case("player", lambda: run_player(bag, domain_id)),
+            "skeleton": case("skeleton", lambda: run_skeleton(bag, domain_id)),
             "in-process": case("in-process", lambda: run_graph(bag, False, domain_id, out)),
         },
         repeats=repeats,
@@ -245,7 +331,7 @@ def summary(results: dict[str, dict[str, Figure]]) -> None:
     print("\nratios against the goals (issue 8):")
     for name, figs in results.items():
         alone = figs["player"]
-        for case in ("in-process", "processes"):
+        for case in ("skeleton", "in-process", "processes"):
             if case in figs:
                 r = figs[case].rate / alone.rate
                 ok = "ok" if r >= GOAL_FRACTION else "MISSED"
