@@ -19,8 +19,12 @@ import contextlib
 import json
 import os
 import queue
+import re
+import signal
 import socket
 import struct
+import subprocess
+import sys
 import threading
 import time
 from collections.abc import Callable, Iterator
@@ -463,3 +467,67 @@ class Frames:
 
     def channels(self) -> dict[str, dict[str, Any]]:
         return {c["topic"]: c for m in self.ops("advertise") for c in m["channels"]}
+
+
+# --------------------------------------------------------------------------- CLI runs
+
+
+class CliRun:
+    """``gnc-replay run ARGS`` in a process (and session) of its own, its stderr collected
+    by a thread; every wait polls with a deadline."""
+
+    def __init__(self, args: list[str], *extra: str, cwd: str | None = None) -> None:
+        cmd = [sys.executable, "-m", "gnc_replay.cli", "run", *args]
+        self.proc = subprocess.Popen(
+            [*cmd, *extra],
+            cwd=cwd,
+            stderr=subprocess.PIPE,
+            stdout=subprocess.DEVNULL,
+            text=True,
+            start_new_session=True,
+        )
+        self.lines: list[str] = []
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+
+    def _read(self) -> None:
+        assert self.proc.stderr is not None
+        for line in self.proc.stderr:
+            self.lines.append(line)
+
+    def wait_for(self, what: str, cond: Callable[[], Any], timeout: float = 60.0) -> Any:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            value = cond()
+            if value:
+                return value
+            assert self.proc.poll() is None, f"run ended ({self.proc.returncode}) before {what}"
+            time.sleep(0.05)  # polling the run's log / page with a deadline
+        raise AssertionError(f"timed out waiting for {what}; log tail: {self.log()[-1500:]}")
+
+    def port(self, pattern: str) -> int:
+        def found() -> int | None:
+            m = re.search(pattern, self.log())
+            return int(m.group(1)) if m else None
+
+        port: int = self.wait_for(pattern, found)
+        return port
+
+    def log(self) -> str:
+        return "".join(self.lines)
+
+    def finish(self, timeout: float = 120.0) -> int:
+        try:
+            self.proc.wait(timeout=timeout)
+        finally:
+            if self.proc.poll() is None:
+                os.killpg(self.proc.pid, signal.SIGKILL)
+                self.proc.wait()
+        self._reader.join(5.0)
+        return self.proc.returncode
+
+    def kill(self) -> None:
+        """Kill the run's whole process group if it is still running (test cleanup)."""
+        if self.proc.poll() is None:
+            os.killpg(self.proc.pid, signal.SIGKILL)
+            self.proc.wait()

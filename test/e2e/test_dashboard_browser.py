@@ -39,7 +39,7 @@ from gnc_replay.io.bags import open_writer
 from gnc_replay.nodes import conversions as conv
 from gnc_replay.nodes.dashboard import DashboardNode
 from gnc_replay.nodes.player import PlayerNode, PlayState
-from gnc_replay.testing import RosHarness
+from gnc_replay.testing import CliRun, RosHarness
 
 CHROMIUM = os.environ.get("GNC_REPLAY_CHROMIUM", "/usr/bin/chromium")
 FLAGS = [
@@ -55,6 +55,8 @@ FLAGS = [
 ]
 T0 = 1_500_000_000 * 1_000_000_000
 NS = 1_000_000_000
+#: The corpus' clean bag: 7.5 min with a suspend, an RCS event and a main-engine burn.
+CLEAN = Path(__file__).resolve().parents[1] / "data" / "bad" / "clean"
 
 pytestmark = pytest.mark.skipif(
     not (Path(CHROMIUM).exists() or shutil.which("chromium")),
@@ -357,3 +359,66 @@ def _utc(t_ns: int) -> str:
 def _screenshot(page: Cdp, path: Path) -> None:
     data = page.call("Page.captureScreenshot", format="png", captureBeyondViewport=True)["data"]
     path.write_bytes(base64.b64decode(data))
+
+
+def _page_state(port: int) -> dict[str, Any]:
+    with urllib.request.urlopen(f"http://127.0.0.1:{port}/api/state", timeout=5) as resp:
+        data: dict[str, Any] = json.loads(resp.read())["state"]
+        return data
+
+
+def test_the_whole_graph_with_its_dashboard(tmp_path: Path) -> None:
+    """``gnc-replay run --dashboard`` (player → EKF → reacquisition → ΔV + dashboard, one
+    process) on a real bag at 15 × real time, watched and paused from Chromium."""
+    run = CliRun(
+        [str(CLEAN), "-o", str(tmp_path / "out"), "--no-plots", "-r", "15"],
+        "--dashboard",
+        "--dashboard-port",
+        "0",
+    )
+    try:
+        port = run.port(r"dashboard on http://127\.0\.0\.1:(\d+)/")
+
+        def wake(seconds: float) -> None:  # on the run itself: it must not end early
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                code = run.proc.wait(timeout=seconds)
+                raise AssertionError(f"the run ended ({code}) during the browser checks")
+
+        def heartbeats(n: int) -> None:
+            start = _page_state(port)["counts"].get("playback_state", 0)
+            until(
+                lambda: _page_state(port)["counts"].get("playback_state", 0) >= start + n,
+                10,
+                f"{n} player state heartbeats",
+                wake,
+            )
+
+        with chromium(tmp_path / "profile") as page:
+            page.call("Page.enable")
+            page.call("Page.navigate", url=f"http://127.0.0.1:{port}/")
+            text = "document.getElementById('{}').textContent".format
+            until(lambda: page.eval(text("conn")) == "live", 20, "page connected", wake)
+            first = until(
+                lambda: (v := page.eval(text("sim-time"))) != "–" and v, 20, "sim time", wake
+            )
+            until(lambda: page.eval(text("sim-time")) != first, 20, "sim time moving", wake)
+            until(lambda: page.eval(text("sigma")) != "–", 20, "the EKF's 1σ", wake)
+            shots = tmp_path / "screenshots"
+            shots.mkdir()
+            page.eval("document.getElementById('btn-pause').click()")
+            until(lambda: page.eval(text("play-state")) == "paused", 10, "paused shown", wake)
+            heartbeats(2)  # what was in flight at the pause has landed
+            frozen = page.eval(text("sim-time"))
+            heartbeats(2)
+            assert page.eval(text("sim-time")) == frozen
+            assert _page_state(port)["playback"]["state_name"] == "paused"
+            _screenshot(page, shots / "graph_paused.png")
+            page.eval("document.getElementById('btn-resume').click()")
+            until(lambda: page.eval(text("sim-time")) != frozen, 20, "moving again", wake)
+        code = run.finish()
+    finally:
+        run.kill()
+    assert code == 0, run.log()[-2000:]
+    assert (shots / "graph_paused.png").stat().st_size > 10_000
+    summary = json.loads((tmp_path / "out" / "clean" / "summary.json").read_text())["summary"]
+    assert [s["rev"] for s in summary["suspends"]] == ["s1"]

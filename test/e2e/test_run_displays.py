@@ -11,78 +11,17 @@ the run's log.
 from __future__ import annotations
 
 import json
-import os
-import re
-import signal
-import subprocess
-import sys
-import threading
-import time
 import urllib.request
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import pytest
 
-from gnc_replay.testing import Frames, WsClient
+from gnc_replay.testing import CliRun, Frames, WsClient
 
 REPO = Path(__file__).resolve().parents[2]
 BAG = REPO / "test" / "data" / "bad" / "clean"
-
-
-class Run:
-    """``gnc-replay run`` in a process of its own, its stderr collected by a thread."""
-
-    def __init__(self, out: Path, *extra: str) -> None:
-        cmd = [sys.executable, "-m", "gnc_replay.cli", "run", str(BAG), "-o", str(out)]
-        self.proc = subprocess.Popen(
-            [*cmd, "--no-plots", "-r", "40", *extra],
-            cwd=REPO,
-            stderr=subprocess.PIPE,
-            stdout=subprocess.DEVNULL,
-            text=True,
-            start_new_session=True,
-        )
-        self.lines: list[str] = []
-        self._reader = threading.Thread(target=self._read, daemon=True)
-        self._reader.start()
-
-    def _read(self) -> None:
-        assert self.proc.stderr is not None
-        for line in self.proc.stderr:
-            self.lines.append(line)
-
-    def wait_for(self, what: str, cond: Callable[[], Any], timeout: float = 60.0) -> Any:
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            value = cond()
-            if value:
-                return value
-            assert self.proc.poll() is None, f"run ended ({self.proc.returncode}) before {what}"
-            time.sleep(0.05)  # polling the run's log / page with a deadline
-        raise AssertionError(f"timed out waiting for {what}; log tail: {self.log()[-1500:]}")
-
-    def port(self, pattern: str) -> int:
-        def found() -> int | None:
-            m = re.search(pattern, self.log())
-            return int(m.group(1)) if m else None
-
-        port: int = self.wait_for(pattern, found)
-        return port
-
-    def log(self) -> str:
-        return "".join(self.lines)
-
-    def finish(self, timeout: float = 120.0) -> int:
-        try:
-            self.proc.wait(timeout=timeout)
-        finally:
-            if self.proc.poll() is None:
-                os.killpg(self.proc.pid, signal.SIGKILL)
-                self.proc.wait()
-        self._reader.join(5.0)
-        return self.proc.returncode
 
 
 def page_state(port: int) -> dict[str, Any] | None:
@@ -100,8 +39,8 @@ def mode(request: pytest.FixtureRequest) -> Iterator[list[str]]:
 
 
 def test_dashboard_and_bridge_follow_the_replay(tmp_path: Path, mode: list[str]) -> None:
-    run = Run(
-        tmp_path / "out",
+    run = CliRun(
+        [str(BAG), "-o", str(tmp_path / "out"), "--no-plots", "-r", "40"],
         "--dashboard",
         "--dashboard-port",
         "0",
@@ -150,8 +89,7 @@ def test_dashboard_and_bridge_follow_the_replay(tmp_path: Path, mode: list[str])
             client.close()
         code = run.finish()
     finally:
-        if run.proc.poll() is None:
-            os.killpg(run.proc.pid, signal.SIGKILL)
+        run.kill()
     assert code == 0, run.log()[-2000:]
     summary = json.loads((tmp_path / "out" / "clean" / "summary.json").read_text())
     assert summary["summary"]["suspends"], (summary, run.log()[-3000:])
