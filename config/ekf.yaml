@@ -69,6 +69,11 @@ ekf:
     # `gnc-replay run`) unacknowledged messages per topic, i.e. 32 s of 1 Hz packets and
     # fixes, so 40 s keeps the result independent of arrival order. Costs only latency.
     merge_latency_s: 40.0
+    # Without a fix to apply (a suspend), IRU samples are propagated once this much data
+    # time is pending, s: a batch goes through in one vectorized pass (same estimates to
+    # rounding, tested), instead of one pass per 1-s packet. ASSUMPTION: 10 s, a quarter of
+    # merge_latency_s, so it adds little latency (bench/bench_graph.py measures the gain).
+    batch_s: 10.0
     # A fix stamped more than this ahead of the newest IRU sample is "future" and rejected,
     # s. Same skew bound as merge_latency_s (a valid fix may arrive before its IRU packet).
     max_fix_lead_s: 40.0

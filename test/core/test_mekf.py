@@ -275,6 +275,26 @@ def test_gyro_only_attitude_matches_independent_integration(
     assert np.linalg.norm(frames.attitude_error(q, r.gyro_only_quaternion)) < 1e-6
 
 
+def test_batched_propagation_gives_the_same_estimates(
+    suspend_run: tuple[Synth, StepResult],
+) -> None:
+    """batch_s > 0: a suspend goes through in vectorized multi-second batches; every
+    estimate (stamp, attitude, covariance) and the reacquisition are those of the
+    packet-by-packet filter, to rounding."""
+    syn, ref = suspend_run
+    res = feed(Mekf(MekfConfig(batch_s=10.0)), syn)
+    assert [e.stamp_ns for e in res.estimates] == [e.stamp_ns for e in ref.estimates]
+    q = np.array([e.quaternion for e in res.estimates])
+    q_ref = np.array([e.quaternion for e in ref.estimates])
+    assert np.abs(frames.attitude_error(q_ref, q)).max() < 1e-12
+    p = np.array([e.covariance for e in res.estimates])
+    p_ref = np.array([e.covariance for e in ref.estimates])
+    assert_allclose(p, p_ref, rtol=1e-9, atol=1e-24)
+    (r,), (r_ref,) = res.reacquisitions, ref.reacquisitions
+    assert_allclose(r.error_body, r_ref.error_body, rtol=0, atol=1e-12)
+    assert_allclose(r.covariance, r_ref.covariance, rtol=1e-9)
+
+
 def test_bias_unaffected_by_reacquisition_jump(suspend_run: tuple[Synth, StepResult]) -> None:
     syn, res = suspend_run
     r = res.reacquisitions[0]

@@ -7,7 +7,7 @@ import pytest
 from gnc_msgs.msg import AttitudeEstimate, SruFix
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from rclpy.serialization import serialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 
 from gnc_replay.errors import SampleRejected
 from gnc_replay.nodes import conversions as conv
@@ -90,3 +90,38 @@ def test_estimate_attitude_raw_rejects_a_non_unit_quaternion_by_seq() -> None:
     msg.attitude.w = 0.5
     with pytest.raises(SampleRejected, match="seq 41"):
         conv.estimate_attitude_raw(serialize_message(msg))
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    t=st.integers(0, 2**31 * 1_000_000_000 - 1),  # builtin_interfaces/Time: int32 seconds
+    seq=st.integers(0, 2**64 - 1),
+    n=st.sampled_from([0, 6, 15]),
+    mode=st.sampled_from([0, 1]),
+    since=st.one_of(st.floats(0.0, 1e7), st.just(float("inf"))),
+    frame=st.text(alphabet="abyz_", min_size=1, max_size=9),
+    seed=st.integers(0, 2**16),
+)
+def test_estimate_cdr_is_what_rclpy_reads_back(
+    t: int, seq: int, n: int, mode: int, since: float, frame: str, seed: int
+) -> None:
+    from gnc_replay.core import mekf
+
+    rng = np.random.default_rng(seed)
+    q = rng.normal(size=4)
+    est = mekf.Estimate(
+        stamp_ns=t,
+        quaternion=q / np.linalg.norm(q),
+        rate=rng.normal(size=3),
+        bias=rng.normal(size=3),
+        scale_factor=rng.normal(size=3),
+        misalignment=rng.normal(size=6),
+        n_states=n,
+        covariance=rng.normal(size=(n, n)),
+        mode=mekf.FilterMode(mode),
+        time_since_fix=since,
+    )
+    expected = conv.estimate_to_msg(est, seq=seq, frame_id=frame)
+    data = conv.estimate_to_cdr(est, seq=seq, frame_id=frame)
+    assert len(data) == len(serialize_message(expected))
+    assert deserialize_message(data, AttitudeEstimate) == expected  # padding bytes aside

@@ -40,6 +40,7 @@ from __future__ import annotations
 import bisect
 import itertools
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass, field, replace
 from enum import IntEnum
 from typing import Any
@@ -92,6 +93,8 @@ class MekfConfig:
         fix_timeout_s: with no accepted fix for this long the mode is gyro-only.
         suspend_gap_s: a gap in valid fixes this long is treated as a suspend.
         merge_latency_s: how long IRU samples wait for fixes stamped before them.
+        batch_s: without a fix to apply, samples are propagated once this much data time
+            is pending (a suspend's hours go through in vectorized batches); 0 = at once.
         max_fix_lead_s: a fix stamped this far beyond the newest IRU sample is "future".
         max_rate: rates (or delta angle / interval) above this, rad/s, are implausible:
             the sample is dropped and bridged.
@@ -117,6 +120,7 @@ class MekfConfig:
     fix_timeout_s: float = 10.0
     suspend_gap_s: float = 300.0
     merge_latency_s: float = 2.0
+    batch_s: float = 0.0
     max_fix_lead_s: float = 2.0
     max_rate: float = 0.5
     max_gap_samples: int = 8
@@ -139,6 +143,7 @@ class MekfConfig:
             "drift_sigma",
             "calibration_process_noise",
             "merge_latency_s",
+            "batch_s",
             "max_fix_lead_s",
             "time_jump_s",
             "initial_misalignment_sigma",
@@ -692,6 +697,9 @@ class Mekf:
                 limit = max(limit, self._last_sru)
             if self._events:
                 limit = min(limit, self._events[0][0])
+            done = self._t_proc if self._t_proc is not None else limit
+            if limit - done < cfg.batch_s * NS:
+                return  # too little pending for a batch: wait for more
         self._process_until(out, limit)
 
     def _process_until(self, out: _Out, limit: int, hold: bool = False) -> None:
@@ -759,23 +767,125 @@ class Mekf:
         ends = sorted({int(i) + 1 for i in np.flatnonzero(emit)} | {n})
         starts = sorted(cuts)
         bounds = sorted(set(ends) | set(starts) | {0})
-        for a, b in itertools.pairwise(bounds):
-            if a in lost_at:
+        segments = list(itertools.pairwise(bounds))
+        phi_all = phi if extra is None else phi + extra
+        dt_all = dt_ns / NS
+        g = 0
+        while g < len(segments):
+            if segments[g][0] in lost_at:
                 self._lost = True
                 self.initialized = False
-            # without a gap the bridge terms are zeros: "+ 0.0" is the same addition
+            j = g + 1  # a group: segments up to the next cut, propagated in one pass
+            while j < len(segments) and segments[j][0] not in lost_at:
+                j += 1
+            group = segments[g:j]
+            g = j
+            if self.initialized and self.n_states == 6 and len(group) > 1:
+                done: Iterator[int] = self._propagate_segments(
+                    t, phi_all, rate, dt_all, bridge_var, group
+                )
+            else:
+                done = self._propagate_each(t, phi_all, rate, dt_all, bridge_var, group)
+            for b in done:
+                if emit[b - 1] and self.initialized:
+                    if hold and b == n and int(t[b - 1]) == limit:
+                        self._held = True
+                    else:
+                        out.estimates.append(self._estimate())
+
+    def _propagate_each(
+        self,
+        t: IntArray,
+        phi: Array,
+        rate: Array,
+        dt: Array,
+        bvar: Array | None,
+        group: list[tuple[int, int]],
+    ) -> Iterator[int]:
+        """Propagate segment by segment; yield each segment's end index."""
+        for a, b in group:
             self._propagate(
-                t[a:b],
-                phi[a:b] + (0.0 if extra is None else extra[a:b]),
-                rate[a:b],
-                dt_ns[a:b] / NS,
-                None if bridge_var is None else bridge_var[a:b],
+                t[a:b], phi[a:b], rate[a:b], dt[a:b], None if bvar is None else bvar[a:b]
             )
-            if emit[b - 1] and self.initialized:
-                if hold and b == n and int(t[b - 1]) == limit:
-                    self._held = True
-                else:
-                    out.estimates.append(self._estimate())
+            yield b
+
+    def _propagate_segments(
+        self,
+        t: IntArray,
+        phi_m: Array,
+        rate: Array,
+        dt: Array,
+        bvar: Array | None,
+        group: list[tuple[int, int]],
+    ) -> Iterator[int]:
+        """:meth:`_propagate` over consecutive segments in one vectorized pass (6 states).
+
+        The attitude chain and every per-sample term are computed once for the whole
+        group; per segment only the sums are taken (``np.add.reduceat``) and the
+        covariance stepped, so the state after each segment (yielded as its end index) is
+        what :meth:`_propagate` would leave, to rounding.
+        """
+        lo, hi = group[0][0], group[-1][1]
+        starts = np.array([a - lo for a, _ in group])
+        stops = np.array([b - lo for _, b in group])
+        t, phi_m, rate, dt = t[lo:hi], phi_m[lo:hi], rate[lo:hi], dt[lo:hi]
+        cfg = self.config
+        bias = self.bias
+        raw = phi_m - np.outer(dt, bias)
+        phi = raw @ self._cinv.T if self._cal_applied else raw
+        qs = _chain(self.q, phi)
+        rot = _to_matrix(qs)  # (K+1, 3, 3); rot[k + 1] after sample k
+        after_t = rot[1:].transpose(0, 2, 1)  # R_{k+1}^T
+        bias_sums = np.add.reduceat(after_t * dt[:, None, None], starts, axis=0)
+        totals = np.add.reduceat(dt, starts)
+        sf2, mis2 = cfg.scale_factor_sigma**2, cfg.misalignment_sigma**2
+        var_sums: Array | None = None
+        if sf2 > 0.0 or mis2 > 0.0:
+            acc = self._accum + np.cumsum(np.abs(phi), axis=0)
+            acc_prev = np.concatenate((self._accum[None, :], acc[:-1]), axis=0)
+            d = acc**2 - acc_prev**2
+            var = sf2 * d + mis2 * (d.sum(axis=1, keepdims=True) - d)
+            # Σ_k M_k diag(var_k) M_kᵀ = R_end (Σ_k R_{k+1}ᵀ diag(var_k) R_{k+1}) R_endᵀ
+            var_sums = np.add.reduceat(
+                np.einsum("kij,kj,kjl->kil", after_t, var, rot[1:]), starts, axis=0
+            )
+        d2 = cfg.drift_sigma**2
+        tk = self._since + np.cumsum(dt)
+        drift_sums = np.add.reduceat(
+            d2 * (tk**2 - np.concatenate(([self._since], tk[:-1])) ** 2), starts
+        )
+        bridge_sums = np.add.reduceat(bvar[lo:hi], starts) if bvar is not None else None
+        v2, u2 = cfg.arw**2, cfg.rrw**2
+        for j, (_, b) in enumerate(group):
+            end = int(stops[j])
+            r_end = rot[end]
+            total = float(totals[j])
+            phi_full = np.eye(6)
+            phi_full[0:3, 0:3] = r_end @ rot[int(starts[j])].T
+            phi_full[0:3, 3:6] = r_end @ bias_sums[j]
+            q_mat = np.zeros((6, 6))
+            qtt = _I3 * (v2 * total + u2 * total**3 / 3.0)
+            if u2 > 0.0:
+                q_mat[0:3, 3:6] = _I3 * (u2 * total**2 / 2.0)
+                q_mat[3:6, 0:3] = q_mat[0:3, 3:6]
+                q_mat[3:6, 3:6] = _I3 * (u2 * total)
+            if var_sums is not None:
+                qtt += r_end @ var_sums[j] @ r_end.T
+                self._accum = acc[end - 1]
+            if d2 > 0.0:
+                qtt += _I3 * float(drift_sums[j])
+                self._since = float(tk[end - 1])
+            if bridge_sums is not None:
+                qtt += _I3 * float(bridge_sums[j])
+            q_mat[0:3, 0:3] = qtt
+            p = np.dot(np.dot(phi_full, self.P), phi_full.T) + q_mat
+            self.P = 0.5 * (p + p.T)
+            self.q = qs[end]
+            self._t_proc = int(t[end - 1])
+            self._prev_rate = rate[end - 1].copy()
+            last = rate[end - 1] - bias
+            self._rate = (self._cinv @ last if self._cal_applied else last).astype(np.float64)
+            yield b
 
     def _propagate(
         self, t: IntArray, phi_m: Array, rate: Array, dt: Array, bvar: Array | None

@@ -11,6 +11,8 @@ of their node, or a new section at the end.
 
 from __future__ import annotations
 
+import math
+import struct
 from array import array
 from typing import Any
 
@@ -554,6 +556,38 @@ def estimate_to_msg(est: Any, seq: int = 0, frame_id: str = "body") -> Any:
     since = float(est.time_since_fix)
     msg.time_since_fix = since if np.isfinite(since) else -1.0
     return msg
+
+
+def estimate_to_cdr(est: Any, seq: int = 0, frame_id: str = "body") -> bytes:
+    """:class:`gnc_replay.core.mekf.Estimate` → serialized gnc_msgs/AttitudeEstimate.
+
+    What rclpy's serialization of :func:`estimate_to_msg` gives (little-endian CDR, zero
+    padding; rclpy reads it back as that message, tested), built without the message
+    object: the EKF publishes one per estimate and the object costs more than the step.
+    """
+    name = frame_id.encode() + b"\x00"
+    head = struct.pack("<4siII", b"\x00\x01\x00\x00", *_sec_nsec(int(est.stamp_ns)), len(name))
+    out = bytearray(head + name)
+    out += bytes(-(len(out) - 4) % 8)
+    since = float(est.time_since_fix)
+    n = int(est.n_states)
+    fixed = np.concatenate(
+        (est.quaternion, est.rate, est.bias, est.scale_factor, est.misalignment)
+    ).astype("<f8")
+    out += struct.pack("<Q", int(seq)) + fixed.tobytes() + struct.pack("<B", n)
+    cov = np.ascontiguousarray(est.covariance, dtype="<f8").ravel()
+    out += bytes(-(len(out) - 4) % 4) + struct.pack("<I", cov.shape[0])
+    if cov.shape[0]:
+        out += bytes(-(len(out) - 4) % 8) + cov.tobytes()
+    out += struct.pack("<B", int(est.mode))
+    out += bytes(-(len(out) - 4) % 8)
+    out += struct.pack("<d", since if math.isfinite(since) else -1.0)
+    return bytes(out)
+
+
+def _sec_nsec(t_ns: int) -> tuple[int, int]:
+    sec, nsec = divmod(t_ns, tm.NS_PER_S)
+    return sec, nsec
 
 
 def estimate_from_msg(msg: Any, topic: str = "/attitude/estimate") -> Any:

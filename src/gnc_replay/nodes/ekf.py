@@ -60,6 +60,12 @@ _PARAMETERS: tuple[tuple[str, str, float | None, float | None], ...] = (
     ("suspend_gap_s", "gap in valid fixes treated as a suspend, s", 1.0, 1e7),
     ("fix_timeout_s", "no accepted fix for this long means gyro-only, s", 0.0, 1e7),
     ("merge_latency_s", "IRU samples wait this long for earlier fixes, s (bag time)", 0.0, 3600.0),
+    (
+        "batch_s",
+        "without a fix due, propagate once this much is pending, s (bag time)",
+        0.0,
+        3600.0,
+    ),
     ("max_fix_lead_s", "fixes further ahead of the newest IRU sample are rejected, s", 0.0, 3600.0),
     ("max_rate", "IRU rates above this are implausible and dropped, rad/s", 1e-6, 1e3),
     ("max_gap_samples", "IRU gaps longer than this many samples are reported", 1, 1000000),
@@ -118,6 +124,7 @@ class EkfNode(Node):
             fix_timeout_s=float(values["fix_timeout_s"]),
             suspend_gap_s=float(values["suspend_gap_s"]),
             merge_latency_s=float(values["merge_latency_s"]),
+            batch_s=float(values["batch_s"]),
             max_fix_lead_s=float(values["max_fix_lead_s"]),
             max_rate=float(values["max_rate"]),
             max_gap_samples=int(values["max_gap_samples"]),
@@ -318,7 +325,7 @@ class EkfNode(Node):
     def _emit(self, result: mekf.StepResult) -> None:
         for est in result.estimates:
             self._est_seq += 1
-            self.pub_estimate.publish(cv.estimate_to_msg(est, self._est_seq))
+            self.pub_estimate.publish(cv.estimate_to_cdr(est, self._est_seq))
         for r in map(self._named, result.reacquisitions):
             self._reacq_seq += 1
             self._ckpt_at = None  # the state after a reacquisition is saved at once
