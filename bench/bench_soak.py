@@ -158,6 +158,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--window-min", type=float, default=5.0, help="throughput window (5)")
     parser.add_argument("--no-plots", action="store_true", help="summaries without PNG plots")
     parser.add_argument("--bag", action="append", type=Path, help="bags instead of the suite")
+    parser.add_argument("--csv", type=Path, help="write the RSS samples (t_s, rss_mib) here")
+    parser.add_argument(
+        "--objects", action="store_true", help="after each pass: Python object types that grew"
+    )
     opts = parser.parse_args(argv)
 
     from gnc_replay import rosenv
@@ -174,6 +178,7 @@ def main(argv: list[str] | None = None) -> int:
     sampler = Sampler(opts.sample_s, t0)
     sampler.start()
     passes: list[Pass] = []
+    census: dict[str, int] = {}
     with tempfile.TemporaryDirectory(prefix="bench_soak_") as tmp:
         while time.monotonic() - t0 < opts.minutes * 60.0:
             p = one_pass(len(passes), bags, Path(tmp), env.domain_id, not opts.no_plots, t0)
@@ -185,9 +190,31 @@ def main(argv: list[str] | None = None) -> int:
                 + (f"  PROBLEMS: {p.problems}" if p.problems else ""),
                 flush=True,
             )
+            if opts.objects:
+                census = grown_objects(census)
     sampler.stop()
+    if opts.csv:
+        opts.csv.write_text(
+            "t_s,rss_mib\n" + "".join(f"{t:.1f},{r / MIB:.2f}\n" for t, r in sampler.samples)
+        )
     report(passes, sampler.samples, opts)
     return 0 if passes and not any(p.problems for p in passes) else 1
+
+
+def grown_objects(before: dict[str, int]) -> dict[str, int]:
+    """Print the object types whose live count grew since ``before``; return the census."""
+    import collections
+    import gc
+
+    gc.collect()
+    now = dict(collections.Counter(type(o).__qualname__ for o in gc.get_objects()))
+    if before:
+        grew = sorted(
+            ((n - before.get(k, 0), k) for k, n in now.items() if n > before.get(k, 0)),
+            reverse=True,
+        )[:8]
+        print("    objects grown: " + ", ".join(f"{k} +{d}" for d, k in grew), flush=True)
+    return now
 
 
 def report(passes: list[Pass], samples: list[tuple[float, int]], opts: argparse.Namespace) -> None:
