@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pytest
 from gnc_msgs.msg import AttitudeEstimate, SruFix
@@ -125,3 +127,52 @@ def test_estimate_cdr_is_what_rclpy_reads_back(
     data = conv.estimate_to_cdr(est, seq=seq, frame_id=frame)
     assert len(data) == len(serialize_message(expected))
     assert deserialize_message(data, AttitudeEstimate) == expected  # padding bytes aside
+
+
+def _outcome(fn: Any, arg: Any) -> tuple[str, str]:
+    try:
+        return "ok", repr(fn(arg))
+    except SampleRejected as exc:
+        return "rejected", str(exc)
+
+
+def _sensor_messages(seed: int) -> list[tuple[Any, Any, Any]]:
+    """Random and valid IRU, SRU and onboard messages with their two converters."""
+    from gnc_msgs.msg import IruPacket, OnboardAttitude
+
+    from gnc_replay.testing import sample_message
+
+    rng = np.random.default_rng(seed)
+    iru = sample_message(IruPacket, seed)
+    n = int(rng.integers(0, 9))
+    iru.stamp_ns = (1_500_000_000 * 10**9 + np.cumsum(rng.integers(1, 10**9, n))).tolist()
+    iru.rate = rng.normal(0, 1e-3, 3 * n + int(rng.integers(0, 2))).tolist()  # sometimes bad
+    iru.delta_angle = rng.normal(0, 1e-4, 3 * n).tolist()
+    iru.sample_interval = float(rng.choice([0.125, 0.0, 11.0]))
+    sru = sample_message(SruFix, seed)
+    sru.sid_state = int(rng.integers(0, 4))
+    q = rng.normal(size=4)
+    q /= np.linalg.norm(q) * float(rng.choice([1.0, 1.0, 0.5]))
+    sru.attitude.x, sru.attitude.y, sru.attitude.z, sru.attitude.w = q.tolist()
+    sru.sigma = rng.choice([1e-5, -1.0, 2.0], 3).tolist()
+    onboard = sample_message(OnboardAttitude, seed)
+    onboard.attitude.x, onboard.attitude.y, onboard.attitude.z, onboard.attitude.w = q.tolist()
+    onboard.mode = int(rng.integers(0, 3))
+    return [
+        (iru, conv.iru_from_msg, conv.iru_from_cdr),
+        (sru, conv.sru_from_msg, conv.sru_from_cdr),
+        (onboard, conv.onboard_from_msg, conv.onboard_from_cdr),
+    ]
+
+
+@settings(max_examples=80, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1))
+def test_sensor_cdr_readers_agree_with_the_message_path(seed: int) -> None:
+    """The raw readers the EKF and reacquisition nodes use: same result, or the same
+    rejection, as rclpy's deserialization followed by the *_from_msg converter."""
+    for msg, from_msg, from_cdr in _sensor_messages(seed):
+        data = serialize_message(msg)
+        assert _outcome(from_cdr, data) == _outcome(from_msg, msg)
+        for cut in (3, 20, len(data) // 2):  # truncated: rejected, never raised
+            with pytest.raises(SampleRejected):
+                from_cdr(data[:cut])

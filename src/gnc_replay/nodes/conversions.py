@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 import struct
 from array import array
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -82,6 +83,191 @@ def _check_interval(value: float, what: str, where: str) -> None:
         raise SampleRejected(
             f"{what} interval {value} s is not in (0, {tm.MAX_SAMPLE_INTERVAL_S:g}] s", where
         )
+
+
+# --- raw CDR (the high-rate streams, taken as bytes) ----------------------------------
+# Subscriptions with raw=True hand over the serialized message; these read the fields
+# with struct/numpy into light stand-ins that carry the message's attribute names, so the
+# *_from_msg functions below validate and convert them exactly as they do a message.
+
+
+class _Cdr:
+    """Sequential little-endian CDR reader (alignment counted after the 4-byte header)."""
+
+    def __init__(self, data: bytes, topic: str) -> None:
+        if len(data) < 4 or data[0] != 0 or data[1] != 0x01:
+            raise SampleRejected("not a little-endian CDR message", topic)
+        self.data, self.topic, self.pos = data, topic, 4
+
+    def _take(self, fmt: str, size: int) -> Any:
+        self.pos = 4 + -(-(self.pos - 4) // size) * size
+        try:
+            value = struct.unpack_from(fmt, self.data, self.pos)[0]
+        except struct.error as exc:
+            raise SampleRejected(f"truncated message (at byte {self.pos})", self.topic) from exc
+        self.pos += size
+        return value
+
+    def u32(self) -> int:
+        return int(self._take("<I", 4))
+
+    def i32(self) -> int:
+        return int(self._take("<i", 4))
+
+    def string(self) -> str:
+        n = self.u32()
+        raw = self.data[self.pos : self.pos + n]
+        if len(raw) != n:
+            raise SampleRejected(f"truncated string (at byte {self.pos})", self.topic)
+        self.pos += n
+        return raw[:-1].decode("utf-8", "replace")
+
+    def array(self, dtype: str, n: int) -> Any:
+        if n == 0:
+            return np.zeros(0, dtype=dtype)
+        self.pos = 4 + -(-(self.pos - 4) // 8) * 8
+        end = self.pos + 8 * n
+        if end > len(self.data) or n < 0:
+            raise SampleRejected(f"truncated array of {n} (at byte {self.pos})", self.topic)
+        out = np.frombuffer(self.data, dtype=dtype, count=n, offset=self.pos).copy()
+        self.pos = end
+        return out
+
+    def sequence(self, dtype: str) -> Any:
+        return self.array(dtype, self.u32())
+
+
+@dataclass(frozen=True)
+class _Stamp:
+    sec: int
+    nanosec: int
+
+
+@dataclass(frozen=True)
+class _Header:
+    stamp: _Stamp
+    frame_id: str
+
+
+@dataclass(frozen=True)
+class _Xyzw:
+    x: float
+    y: float
+    z: float
+    w: float = 0.0
+
+
+def _header(r: _Cdr) -> _Header:
+    sec, nanosec = r.i32(), r.u32()
+    return _Header(_Stamp(sec, nanosec), r.string())
+
+
+@dataclass(frozen=True)
+class _IruView:
+    header: _Header
+    seq: int
+    unit_id: int
+    sample_interval: float
+    stamp_ns: Any
+    rate: Any
+    delta_angle: Any
+
+
+@dataclass(frozen=True)
+class _SruView:
+    header: _Header
+    seq: int
+    unit_id: int
+    sid_state: int
+    valid: bool
+    attitude: _Xyzw
+    sigma: Any
+    stars_identified: int
+
+
+@dataclass(frozen=True)
+class _OnboardView:
+    header: _Header
+    seq: int
+    attitude: _Xyzw
+    rate: _Xyzw
+    mode: int
+
+
+def stamp_raw(data: bytes) -> int | None:
+    """Header stamp (UTC POSIX ns) of a serialized (CDR) message that starts with a Header.
+
+    Reads only the first 12 bytes, so a subscriber can drop a message before paying for
+    its deserialization. None for a big-endian or truncated buffer.
+    """
+    if len(data) < 12 or data[1] != 0x01:  # encapsulation: CDR little endian
+        return None
+    sec = int.from_bytes(data[4:8], "little", signed=True)
+    nanosec = int.from_bytes(data[8:12], "little")
+    return sec * tm.NS_PER_S + nanosec
+
+
+_IRU_HEAD = struct.Struct("<QB7xd")  # seq, unit_id, sample_interval
+_SRU_BODY = struct.Struct("<QBBB5x4d3dH")  # seq, unit, state, valid, q, sigma, stars
+_ONBOARD_BODY = struct.Struct("<Q4d3dB")  # seq, q, rate, mode
+
+
+def _after_header(r: _Cdr) -> _Header:
+    """Read the Header and align to 8 (every message here continues with a uint64)."""
+    header = _header(r)
+    r.pos = 4 + -(-(r.pos - 4) // 8) * 8
+    return header
+
+
+def _unpack(r: _Cdr, layout: struct.Struct) -> tuple[Any, ...]:
+    try:
+        values = layout.unpack_from(r.data, r.pos)
+    except struct.error as exc:
+        raise SampleRejected(f"truncated message (at byte {r.pos})", r.topic) from exc
+    r.pos += layout.size
+    return values
+
+
+def iru_from_cdr(data: bytes, topic: str = "/iru/rates") -> tm.IruSamples:
+    """Serialized gnc_msgs/IruPacket → :class:`IruSamples`, as :func:`iru_from_msg`.
+
+    Raises:
+        SampleRejected: on a buffer that is not little-endian CDR of the type, or what
+            :func:`iru_from_msg` rejects.
+    """
+    r = _Cdr(data, topic)
+    header = _after_header(r)
+    seq, unit, interval = _unpack(r, _IRU_HEAD)
+    stamps, rate, delta = r.sequence("<i8"), r.sequence("<f8"), r.sequence("<f8")
+    return iru_from_msg(_IruView(header, seq, unit, interval, stamps, rate, delta), topic)
+
+
+def sru_from_cdr(data: bytes, topic: str = "/sru/attitude") -> tm.SruFix:
+    """Serialized gnc_msgs/SruFix → :class:`SruFix`, as :func:`sru_from_msg`.
+
+    Raises:
+        SampleRejected: as :func:`sru_from_msg`, or on a damaged buffer.
+    """
+    r = _Cdr(data, topic)
+    header = _after_header(r)
+    seq, unit, state, valid, qx, qy, qz, qw, s1, s2, s3, stars = _unpack(r, _SRU_BODY)
+    sigma = np.array((s1, s2, s3))
+    view = _SruView(header, seq, unit, state, valid != 0, _Xyzw(qx, qy, qz, qw), sigma, stars)
+    return sru_from_msg(view, topic)
+
+
+def onboard_from_cdr(data: bytes, topic: str = "/aacs/attitude") -> tm.OnboardAttitude:
+    """Serialized gnc_msgs/OnboardAttitude → :class:`OnboardAttitude`, as
+    :func:`onboard_from_msg`.
+
+    Raises:
+        SampleRejected: as :func:`onboard_from_msg`, or on a damaged buffer.
+    """
+    r = _Cdr(data, topic)
+    header = _after_header(r)
+    seq, qx, qy, qz, qw, wx, wy, wz, mode = _unpack(r, _ONBOARD_BODY)
+    view = _OnboardView(header, seq, _Xyzw(qx, qy, qz, qw), _Xyzw(wx, wy, wz), mode)
+    return onboard_from_msg(view, topic)
 
 
 # --- sensors (IRU, SRU, onboard attitude) ------------------------------------------
@@ -767,16 +953,8 @@ def reacq_corrected_from_msgs(msgs: list[Any]) -> tuple[tm.IntArray, Array, Arra
 
 
 def dashboard_stamp_raw(data: bytes) -> int | None:
-    """Header stamp (UTC POSIX ns) of a serialized (CDR) message that starts with a Header.
-
-    Reads only the first 12 bytes, so a subscriber can drop a message before paying for
-    its deserialization. None for a big-endian or truncated buffer.
-    """
-    if len(data) < 12 or data[1] != 0x01:  # encapsulation: CDR little endian
-        return None
-    sec = int.from_bytes(data[4:8], "little", signed=True)
-    nanosec = int.from_bytes(data[8:12], "little")
-    return sec * tm.NS_PER_S + nanosec
+    """:func:`stamp_raw` (the dashboard's name for it)."""
+    return stamp_raw(data)
 
 
 def dashboard_truth_raw(data: bytes) -> tuple[int, tuple[float, float, float, float]]:

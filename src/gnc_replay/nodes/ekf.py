@@ -160,8 +160,12 @@ class EkfNode(Node):
         )
         self._ack = flow.acknowledger(self, [t for _, t, _ in topics], int(values["ack_every"]))
         for msg_type, topic, callback in topics:
-            self.create_subscription(
-                msg_type, topic, flow.acking(self._ack, topic, callback), SENSOR_QOS
+            self.create_subscription(  # the two 1 Hz streams come as bytes (conversions)
+                msg_type,
+                topic,
+                flow.acking(self._ack, topic, callback),
+                SENSOR_QOS,
+                raw=topic != "/aacs/mode",
             )
         self._diag_timer = self.create_timer(
             float(values["diagnostics_period_s"]), self.publish_diagnostics
@@ -260,21 +264,21 @@ class EkfNode(Node):
 
     # ------------------------------------------------------------------ setup helpers
     # ------------------------------------------------------------------ callbacks
-    def _on_iru(self, msg: IruPacket) -> None:
+    def _on_iru(self, data: bytes) -> None:
         try:
-            samples = cv.iru_from_msg(msg)
+            samples = cv.iru_from_cdr(data)
         except SampleRejected as exc:
-            self._bad(mekf.BadInput(cv.time_to_ns(msg.header.stamp), "iru_malformed", str(exc)))
+            self._bad(mekf.BadInput(cv.stamp_raw(data) or 0, "iru_malformed", str(exc)))
             return
         self._iru_samples += len(samples)
         self._resumed(int(samples.stamp_ns[0]) if len(samples.stamp_ns) else 0)
         self._emit(self.filter.add_iru(samples))
         self.checkpoint("/iru/rates")
 
-    def _on_sru(self, msg: SruFix) -> None:
-        stamp = cv.time_to_ns(msg.header.stamp)
+    def _on_sru(self, data: bytes) -> None:
+        stamp = cv.stamp_raw(data) or 0
         try:
-            fix = cv.sru_from_msg(msg)
+            fix = cv.sru_from_cdr(data)
         except SampleRejected as exc:
             self._bad(mekf.BadInput(stamp, "fix_rejected", str(exc)))
             return

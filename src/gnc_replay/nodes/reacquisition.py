@@ -165,6 +165,7 @@ class ReacquisitionNode(Node):
                 "/aacs/attitude",
                 flow.acking(self._ack, "/aacs/attitude", self._on_onboard),
                 SENSOR_QOS,
+                raw=True,  # decoded in conversions (onboard_from_cdr)
             )
         else:
             self.create_subscription(
@@ -175,7 +176,7 @@ class ReacquisitionNode(Node):
             (SruFix, "/sru/attitude", self._on_sru),
         ):
             self.create_subscription(
-                msg_type, topic, flow.acking(self._ack, topic, callback), SENSOR_QOS
+                msg_type, topic, flow.acking(self._ack, topic, callback), SENSOR_QOS, raw=True
             )
         self.create_subscription(
             ReacquisitionEvent, "/attitude/reacquisition", self._on_event, EVENT_QOS
@@ -283,9 +284,9 @@ class ReacquisitionNode(Node):
         self.rejected += 1
         self.get_logger().warning(f"reacquisition: {exc}", throttle_duration_sec=5.0)
 
-    def _on_onboard(self, msg: OnboardAttitude) -> None:
+    def _on_onboard(self, data: bytes) -> None:
         try:
-            att = cv.onboard_from_msg(msg)
+            att = cv.onboard_from_cdr(data)
         except SampleRejected as exc:
             self._reject(exc)
             return
@@ -302,9 +303,9 @@ class ReacquisitionNode(Node):
         gyro = int(est.mode) == AttitudeEstimate.MODE_GYRO_ONLY
         self.pipeline.add_history(est.stamp_ns, est.quaternion, gyro)
 
-    def _on_iru(self, msg: IruPacket) -> None:
+    def _on_iru(self, data: bytes) -> None:
         try:
-            samples = cv.iru_from_msg(msg)
+            samples = cv.iru_from_cdr(data)
         except SampleRejected as exc:
             self._reject(exc)
             return
@@ -314,9 +315,9 @@ class ReacquisitionNode(Node):
         self._advance()
         self.checkpoint("/iru/rates")
 
-    def _on_sru(self, msg: SruFix) -> None:
+    def _on_sru(self, data: bytes) -> None:
         try:
-            fix = cv.sru_from_msg(msg)
+            fix = cv.sru_from_cdr(data)
         except SampleRejected as exc:
             self._reject(exc)
             return
