@@ -176,3 +176,19 @@ def test_sensor_cdr_readers_agree_with_the_message_path(seed: int) -> None:
         for cut in (3, 20, len(data) // 2):  # truncated: rejected, never raised
             with pytest.raises(SampleRejected):
                 from_cdr(data[:cut])
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    life=st.integers(0, 2**31 * 1_000_000_000 - 1),
+    node=st.text(alphabet="abc_/xyz", max_size=17),
+    topic=st.text(alphabet="abc_/xyz", max_size=23),
+    count=st.integers(0, 2**64 - 1),
+)
+def test_ack_cdr_is_what_rclpy_reads_back(life: int, node: str, topic: str, count: int) -> None:
+    from gnc_msgs.msg import Ack
+
+    back = deserialize_message(conv.ack_to_cdr(life, node, topic, count), Ack)
+    assert (back.node, back.topic, back.count) == (node, topic, count)
+    assert back.header.stamp.sec * 1_000_000_000 + back.header.stamp.nanosec == life
+    assert back.header.frame_id == ""

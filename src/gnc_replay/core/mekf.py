@@ -856,30 +856,46 @@ class Mekf:
         )
         bridge_sums = np.add.reduceat(bvar[lo:hi], starts) if bvar is not None else None
         v2, u2 = cfg.arw**2, cfg.rrw**2
+        # The covariance in J2000 attitude coordinates (y = R_endᵀ δθ, bias unchanged):
+        # there Φ = [[I, G], [0, I]] with G the bias sums, so the recursion
+        # P ← Φ P Φᵀ + Q is three cumulative sums; rotated back per segment.
+        r_ends = rot[stops]
+        r_ends_t = r_ends.transpose(0, 2, 1)
+        iso = v2 * totals + u2 * totals**3 / 3.0 + (drift_sums if d2 > 0.0 else 0.0)
+        if bridge_sums is not None:
+            iso = iso + bridge_sums
+        q_yy = iso[:, None, None] * _I3
+        if var_sums is not None:
+            q_yy = q_yy + var_sums
+        q_yb = (u2 * totals**2 / 2.0)[:, None, None] * r_ends_t
+        q_bb = (u2 * totals)[:, None, None] * _I3
+        r0 = rot[0]
+        p_bb0 = self.P[3:6, 3:6]
+        c0 = r0.T @ self.P[0:3, 3:6]
+        y0 = r0.T @ self.P[0:3, 0:3] @ r0
+        p_bb = p_bb0 + np.cumsum(q_bb, axis=0)
+        bb_prev = p_bb - q_bb
+        gb = bias_sums @ bb_prev
+        dc = gb + q_yb
+        c = c0 + np.cumsum(dc, axis=0)
+        c_prev = c - dc
+        gc = bias_sums @ c_prev.transpose(0, 2, 1)
+        y = y0 + np.cumsum(
+            gc + gc.transpose(0, 2, 1) + gb @ bias_sums.transpose(0, 2, 1) + q_yy, axis=0
+        )
+        p_all = np.empty((len(group), 6, 6))
+        p_aa = r_ends @ y @ r_ends_t
+        p_all[:, 0:3, 0:3] = 0.5 * (p_aa + p_aa.transpose(0, 2, 1))
+        p_all[:, 0:3, 3:6] = r_ends @ c
+        p_all[:, 3:6, 0:3] = p_all[:, 0:3, 3:6].transpose(0, 2, 1)
+        p_all[:, 3:6, 3:6] = 0.5 * (p_bb + p_bb.transpose(0, 2, 1))
         for j, (_, b) in enumerate(group):
             end = int(stops[j])
-            r_end = rot[end]
-            total = float(totals[j])
-            phi_full = np.eye(6)
-            phi_full[0:3, 0:3] = r_end @ rot[int(starts[j])].T
-            phi_full[0:3, 3:6] = r_end @ bias_sums[j]
-            q_mat = np.zeros((6, 6))
-            qtt = _I3 * (v2 * total + u2 * total**3 / 3.0)
-            if u2 > 0.0:
-                q_mat[0:3, 3:6] = _I3 * (u2 * total**2 / 2.0)
-                q_mat[3:6, 0:3] = q_mat[0:3, 3:6]
-                q_mat[3:6, 3:6] = _I3 * (u2 * total)
             if var_sums is not None:
-                qtt += r_end @ var_sums[j] @ r_end.T
                 self._accum = acc[end - 1]
             if d2 > 0.0:
-                qtt += _I3 * float(drift_sums[j])
                 self._since = float(tk[end - 1])
-            if bridge_sums is not None:
-                qtt += _I3 * float(bridge_sums[j])
-            q_mat[0:3, 0:3] = qtt
-            p = np.dot(np.dot(phi_full, self.P), phi_full.T) + q_mat
-            self.P = 0.5 * (p + p.T)
+            self.P = p_all[j]
             self.q = qs[end]
             self._t_proc = int(t[end - 1])
             self._prev_rate = rate[end - 1].copy()

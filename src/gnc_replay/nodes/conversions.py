@@ -270,6 +270,22 @@ def onboard_from_cdr(data: bytes, topic: str = "/aacs/attitude") -> tm.OnboardAt
     return onboard_from_msg(view, topic)
 
 
+def _cdr_string(text: str, out: bytearray) -> None:
+    raw = text.encode() + b"\x00"
+    out += bytes(-(len(out) - 4) % 4) + struct.pack("<I", len(raw)) + raw
+
+
+def ack_to_cdr(life_ns: int, node: str, topic: str, count: int) -> bytes:
+    """Serialized gnc_msgs/Ack (header stamp = the acker's start, node, topic, count):
+    what rclpy reads back as that message (tested); built without a message object, as
+    every node sends one per ``ack_every`` messages of every topic it takes."""
+    out = bytearray(struct.pack("<4siII", b"\x00\x01\x00\x00", *_sec_nsec(life_ns), 1) + b"\x00")
+    _cdr_string(node, out)
+    _cdr_string(topic, out)
+    out += bytes(-(len(out) - 4) % 8) + struct.pack("<Q", count)
+    return bytes(out)
+
+
 # --- sensors (IRU, SRU, onboard attitude) ------------------------------------------
 
 

@@ -61,6 +61,7 @@ from std_srvs.srv import Trigger
 from gnc_replay.errors import BagError, ConfigError
 from gnc_replay.io.bag_reader import Bag, BagMessage, TopicInfo, is_damage, merge
 from gnc_replay.nodes.common import events_executor
+from gnc_replay.nodes.conversions import ack_to_cdr
 from gnc_replay.params import declare, node_defaults
 
 NS_PER_S = 1_000_000_000
@@ -380,12 +381,7 @@ class Acknowledger:
 
     def _send(self, topic: str, count: int) -> None:
         self._acked[topic] = count
-        msg = Ack()
-        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(self._life, NS_PER_S)
-        msg.node = self._name
-        msg.topic = topic
-        msg.count = count
-        self._pub.publish(msg)
+        self._pub.publish(ack_to_cdr(self._life, self._name, topic, count))
 
     def hello(self) -> None:
         """Announce every topic with count 0 (or the current count)."""
