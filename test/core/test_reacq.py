@@ -812,3 +812,27 @@ def test_band_on_the_one_second_grid_equals_every_sample() -> None:
     # Linear interpolation over 1 s of terms growing with the spin: < 1e-3 of the band.
     assert_allclose(c_cor.sigma, f_cor.sigma, rtol=1e-3, atol=1e-12)
     assert_allclose(c_cor.correction, f_cor.correction, rtol=0, atol=1e-10)
+
+
+@settings(max_examples=50, deadline=None)
+@given(
+    seed=st.integers(0, 2**31 - 1),
+    packet=st.integers(1, 9),
+)
+def test_iru_packets_keep_what_sample_by_sample_keeps(seed: int, packet: int) -> None:
+    """add_iru on whole packets (its vectorized in-order path) keeps and drops the same
+    samples as one call per sample: out-of-order stamps skipped, damaged rows counted."""
+    rng = np.random.default_rng(seed)
+    n = 40
+    t = 10**18 + np.cumsum(rng.integers(1, 3, n)) * 125_000_000
+    t[rng.random(n) < 0.1] -= 10**9  # some stamps run backwards
+    d = rng.normal(0, 1e-4, (n, 3))
+    d[rng.random(n) < 0.1, int(rng.integers(0, 3))] = rng.choice([np.nan, np.inf, 5.0])
+    whole, single = rq.ReacqPipeline(rq.ReacqConfig()), rq.ReacqPipeline(rq.ReacqConfig())
+    for a in range(0, n, packet):
+        whole.add_iru(t[a : a + packet], d[a : a + packet])
+    for k in range(n):
+        single.add_iru(t[k : k + 1], d[k : k + 1])
+    assert whole._iru_t == single._iru_t
+    assert_allclose(np.array(whole._iru_d), np.array(single._iru_d))
+    assert whole.dropped_iru == single.dropped_iru

@@ -1451,14 +1451,21 @@ class ReacqPipeline:
         d = np.asarray(delta_angle, dtype=np.float64).reshape(-1, 3)
         if d.shape[0] != t.shape[0]:
             raise SampleRejected(f"{t.shape[0]} IRU stamps but {d.shape[0]} delta angles")
-        for ti, di in zip(t.tolist(), d, strict=True):
-            if self._iru_t and ti <= self._iru_t[-1]:
-                continue
-            if not (np.abs(di) <= 1.0).all():  # NaN/inf/huge (> 1 rad a sample): damage
-                self.dropped_iru += 1
-                continue
-            self._iru_t.append(int(ti))
-            self._iru_d.append(di)
+        sound: NDArray[np.bool_] = np.asarray((np.abs(d) <= 1.0).all(axis=1))  # NaN/inf/huge
+        rising = t.size < 2 or bool((np.diff(t) > 0).all())
+        if rising and (not self._iru_t or t.size == 0 or int(t[0]) > self._iru_t[-1]):
+            self.dropped_iru += int(t.size - sound.sum())  # in order: only damage drops
+            self._iru_t.extend(t[sound].tolist())
+            self._iru_d.extend(d[sound])
+        else:
+            for ti, di, ok in zip(t.tolist(), d, sound, strict=True):
+                if self._iru_t and ti <= self._iru_t[-1]:
+                    continue
+                if not ok:
+                    self.dropped_iru += 1
+                    continue
+                self._iru_t.append(int(ti))
+                self._iru_d.append(di)
         if t.size:
             self.latest_ns = max(self.latest_ns, int(t[-1]))
             self._stream_ns[1] = max(self._stream_ns[1], int(t[-1]))
