@@ -145,7 +145,7 @@ def run_player(bag: Path, domain_id: int) -> Figure:
         executor.add_node(player)
         started = time.monotonic()
         while not player.done.is_set():
-            executor.spin_once(timeout_sec=0.1)
+            graph.spin_slice(executor, 0.1)  # as the graph spins
         problems = graph._accounting(player, executor)  # the tail acks, as the graph waits
         graph._spin_for(executor, 0.5)  # and its drain, so both cases pay the same
         if problems:
@@ -226,7 +226,7 @@ def run_skeleton(bag: Path, domain_id: int) -> Figure:
         executor.add_node(player)
         started = time.monotonic()
         while not player.done.is_set():
-            executor.spin_once(timeout_sec=0.1)
+            graph.spin_slice(executor, 0.1)  # as the graph spins
         problems = graph._accounting(player, executor)
         graph._spin_for(executor, 0.5)
         if problems:

@@ -126,8 +126,21 @@ def node_run(args: argparse.Namespace) -> int:
             f"gnc-replay node {args.name}: domain {env.domain_id}, discovery {env.discovery_range}",
             file=sys.stderr,
         )
+        failures: dict[str, int] = {}
         while not stop.is_set() and rclpy.utilities.ok():
-            executor.spin_once(timeout_sec=0.1)
+            try:
+                spin_slice(executor, 0.1)
+            except ExternalShutdownException:
+                raise
+            except Exception as exc:  # a callback raised: say so once per kind, go on
+                key = f"{type(exc).__name__}: {exc}"
+                failures[key] = failures.get(key, 0) + 1
+                if failures[key] == 1:
+                    print(
+                        f"gnc-replay node {args.name}: internal error in a callback ({key}); "
+                        "that message was skipped",
+                        file=sys.stderr,
+                    )
     except ExternalShutdownException:
         pass
     finally:
@@ -283,8 +296,9 @@ class _Guarded:
         self.errors: dict[str, int] = {}
 
     def spin_once(self, timeout_sec: float) -> None:
+        """Spin for up to ``timeout_sec`` (not one callback: see :func:`spin_slice`)."""
         try:
-            self.executor.spin_once(timeout_sec=timeout_sec)
+            spin_slice(self.executor, timeout_sec)
         except Exception as exc:
             self.record("a callback", exc)
 
@@ -309,6 +323,19 @@ class _Guarded:
             )
             self.unit.problems.append(line)
             print(f"gnc-replay run: {self.unit.name}: {line}", file=sys.stderr)
+
+
+def spin_slice(executor: Any, seconds: float) -> None:
+    """Let ``executor`` run callbacks for ``seconds`` of wall time in one call.
+
+    ``spin_until_future_complete`` on a future that never completes: the EventsExecutor
+    then stays in C++ between callbacks, where one ``spin_once`` per callback costs a
+    Python round trip (~8 % of a whole-graph replay, bench/bench_graph.py). A callback
+    that raises ends the slice early, with its exception.
+    """
+    from rclpy.task import Future
+
+    executor.spin_until_future_complete(Future(), timeout_sec=seconds)
 
 
 def _spin_for(executor: Any, seconds: float) -> None:
@@ -749,7 +776,7 @@ def player_process(spec_json: str) -> int:
     try:
         started = time.monotonic()
         while not player.done.is_set() and not stop.is_set():
-            executor.spin_once(timeout_sec=0.1)
+            spin_slice(executor, 0.1)
         wall = time.monotonic() - started
         if stop.is_set() and not player.done.is_set():
             problems.append("the player was stopped before the end of the bag")
