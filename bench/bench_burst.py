@@ -15,8 +15,9 @@ How it is measured (in process, one monotonic clock): before the graph is built,
 ``Publisher.publish`` is wrapped to record ``time.perf_counter()`` for every serialized
 message the player publishes, keyed by (topic, header stamp) — the stamp is read from
 the CDR bytes as the player itself peeks at it — and ``Node.create_subscription`` wraps
-every callback to look its message's (topic, header stamp) up on entry. Both wrappers
-cost a dict operation; nothing in the nodes changes. Messages without a header (truth
+every callback to look its message's (topic, header stamp) up on entry (read from the
+CDR bytes too, for the nodes that take their input raw). Both wrappers cost a dict
+operation; nothing in the nodes changes. Messages without a header (truth
 parameters) are counted but not timed.
 
 Second part (``--slow``, on by default): the player under ``--max`` into one
@@ -86,16 +87,12 @@ class Probe:
 
             def entry(msg: Any) -> Any:
                 t = time.perf_counter()
-                header = getattr(msg, "header", None)
                 key = (name, resolved)
                 probe.received[key] += 1
-                if header is not None:
-                    s = header.stamp
-                    t0 = probe.published.get((resolved, s.sec * 1_000_000_000 + s.nanosec))
-                    if t0 is not None:
-                        probe.latency[key].append(t - t0)
-                    else:
-                        probe.untimed[key] += 1
+                stamp = _message_stamp(msg)
+                t0 = None if stamp is None else probe.published.get((resolved, stamp))
+                if t0 is not None:
+                    probe.latency[key].append(t - t0)
                 else:
                     probe.untimed[key] += 1
                 return callback(msg)
@@ -110,6 +107,16 @@ class Probe:
             Node.create_subscription = create  # type: ignore[method-assign]
 
         return undo
+
+
+def _message_stamp(msg: Any) -> int | None:
+    """Header stamp (ns) of a message taken deserialized or raw (CDR bytes), or None."""
+    if isinstance(msg, bytes | bytearray | memoryview):
+        return _cdr_stamp(bytes(msg[:12]))
+    header = getattr(msg, "header", None)
+    if header is None:
+        return None
+    return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
 
 
 def _cdr_stamp(head: bytes) -> int | None:
