@@ -170,6 +170,21 @@ def test_me_maneuver_event_matches_the_core(ros: RosHarness, tmp_path: Path) -> 
     assert node.counts.get("rejected", 0) == 0
 
 
+def test_an_event_the_data_ends_inside_is_flagged_partial(ros: RosHarness) -> None:
+    """The replay stops (end of the bag, or a player that died) before the mode record
+    that ends the maneuver: flush computes what there is and flags it partial."""
+    mv = scen.build_me_maneuver()
+    last = max(k for k, m in enumerate(mv.modes) if m.event_id == "OTM-042")
+    assert last < len(mv.modes) - 1  # the full record closes the event (previous test)
+    node = make_node(ros)
+    step = 8
+    events, _, _ = replay(
+        ros, node, mv.modes[: last + 1], mv.pulses, mv.accel, attitude_msgs(mv.attitude, step), 1
+    )
+    got = cv.dv_event_from_msg(next(e for e in events if e.event_id == "OTM-042"))
+    assert got["flagged"] and "partial" in got["flag_reason"]
+
+
 def test_bad_input_flags_the_event_and_reports(ros: RosHarness) -> None:
     modes, pulses, att, _ = scen.build_rcs_maneuver()
     bad = dv.PulseTable.from_arrays(

@@ -54,6 +54,9 @@ from gnc_replay.nodes import conversions as cv
 SENSOR_QOS = common.sensor_qos(2000)
 EVENT_QOS = common.event_qos(100)
 ATTITUDE_TOPICS = ("/attitude/estimate", "/aacs/attitude", "/truth/attitude")
+#: Flag of an event whose window the end of the data closed (the bag's end, or a player
+#: that stopped): its ΔV is what was replayed of it, not necessarily the whole event.
+PARTIAL_EVENT = "partial: the data ended inside this event"
 
 # name, description, low, high
 _FLOATS = (
@@ -150,6 +153,7 @@ class DeltaVNode(Node):
         self.rejections: dict[str, int] = {}
         self.last_problem = ""
         self._event_seq = 0
+        self._cut_by_end: int | None = None
 
         self.pub_event = self.create_publisher(DeltaVEvent, "/dv/event", EVENT_QOS)
         self.pub_increment = self.create_publisher(Vector3Stamped, "/dv/increment", 1000)
@@ -364,7 +368,11 @@ class DeltaVNode(Node):
             r = res.rejections[-1]
             self.last_problem = f"{r.kind.value} {r.where}: {r.message}"
         self._reconcile(dv.per_interval(res.increments), end_ns)
-        for e in res.events:
+        events = list(res.events)
+        if end_ns == self._cut_by_end:  # the replay ended (or the player died) inside it
+            reason = PARTIAL_EVENT
+            events = [replace(e, flag_reasons=(*e.flag_reasons, reason)) for e in events]
+        for e in events:
             self._event_seq += 1
             self.pub_event.publish(cv.dv_event_to_msg(e, self._event_seq))
             self.events.append(e)
@@ -373,7 +381,7 @@ class DeltaVNode(Node):
                 f"RA {e.ra_dec_deg[0]:.3f} Dec {e.ra_dec_deg[1]:.3f} ({e.source})"
                 + (f" FLAGGED: {e.flag_reason}" if e.flagged else "")
             )
-        if res.events:
+        if events:
             self._write_products()
             self.publish_diagnostics()
 
@@ -450,6 +458,7 @@ class DeltaVNode(Node):
             end = max(ends, default=self._open_start)
             if end > self._open_start:
                 self._close(end)
+                self._cut_by_end = end  # its events are flagged: the data stopped inside
                 self._open(end, self._open_id)
         self._process(final=True)
 
