@@ -1315,7 +1315,8 @@ def propagation_bias(
     The onboard estimator propagates ``Δφ_IRU − b̂ Δt`` with its bias estimate b̂ frozen
     through the suspend; the IRU packets carry the raw Δφ_IRU. Comparing the history's
     body increments between consecutive samples with the IRU's over the same intervals
-    gives b̂ = Σ(φ_IRU − φ_hist) / ΣΔt. The quantization remainder is carried by the IRU,
+    gives b̂ = Σ(φ_IRU − φ_hist) / ΣΔt, over the intervals the IRU covers without a hole.
+    The quantization remainder is carried by the IRU,
     so over a suspend of hours b̂ is known to ~1e-11 rad/s. The first interval is left
     out: it may start at the star-aided sample anchoring the suspend. (For an EKF
     history that also removes estimated scale factors this is the mean of both.)
@@ -1344,8 +1345,16 @@ def propagation_bias(
     q_iru = _interp_quat(it, cum, t)
     phi_iru = body_increments(q_iru)
     phi_hist = body_increments(q)
-    span = float(t[-1] - t[0]) / NS_PER_S
-    out: Array = np.sum(phi_iru - phi_hist, axis=0) / span
+    # History intervals over a hole in the IRU stream (samples lost, e.g. while the node
+    # was down) compare the history's rotation with a part of it: they are left out.
+    d_it = np.diff(it)
+    good = np.ones(t.size - 1, dtype=bool)
+    for g in np.flatnonzero(d_it > 1.5 * np.median(d_it)):
+        good &= ~((t[1:] > it[g]) & (t[:-1] < it[g + 1]))
+    span = float(np.sum(np.diff(t)[good])) / NS_PER_S
+    if span <= 0.0:
+        return np.zeros(3)
+    out: Array = np.sum((phi_iru - phi_hist)[good], axis=0) / span
     return out
 
 
