@@ -159,8 +159,14 @@ def burst(bag: Path, rate: float, truth: bool, domain_id: int, out: Path) -> int
     )
     if unit.problems or unit.rejected:
         print(f"  problems: {unit.problems} {unit.rejected}")
-    player_topics = set(probe.sent)
+    from gnc_replay.io.bag_reader import Bag
+
+    # Nodes that publish CDR bytes themselves (acks, estimates) pass the same wrapper:
+    # only the bag's topics are the player's.
+    bag_topics = {t.name for t in Bag.open(bag).info.topics}
+    player_topics = set(probe.sent) & bag_topics
     rows = sorted(k for k in probe.received if k[1] in player_topics)
+    hops = sorted(k for k in probe.received if k[1] in set(probe.sent) - bag_topics)
     print(
         f"  {'node':16s} {'topic':20s} {'sent':>7s} {'got':>7s} {'dropped':>7s} "
         f"{'p50 ms':>8s} {'p99 ms':>8s} {'max ms':>8s}"
@@ -183,6 +189,15 @@ def burst(bag: Path, rate: float, truth: bool, domain_id: int, out: Path) -> int
             f"    {node:16s} {len(lat):7d} timed  p50 {percentile(lat, 50):7.2f} ms  "
             f"p99 {percentile(lat, 99):7.2f} ms"
         )
+    if hops:
+        print("  between nodes (published as CDR bytes, same clock):")
+        for node, topic in hops:
+            lat = [x * 1e3 for x in probe.latency[(node, topic)]]
+            got = probe.received[(node, topic)]
+            print(
+                f"    {node:16s} {topic:20s} {probe.sent[topic]:7d} {got:7d}  "
+                f"p50 {percentile(lat, 50):6.2f} ms  p99 {percentile(lat, 99):6.2f} ms"
+            )
     unsubscribed = sorted(player_topics - {t for _, t in rows})
     if unsubscribed:
         print(f"  published, no graph node subscribes: {', '.join(unsubscribed)}")
