@@ -407,7 +407,6 @@ def _replay_in_process(unit: ReplayResult, args: argparse.Namespace, domain_id: 
     rclpy.init(context=context, domain_id=domain_id)
     executor = _executor(args.executor, context)
     nodes: list[Any] = []
-    acks = args.rate is None
     try:
         for name in PIPELINE:
             node = node_class(name)(
@@ -429,7 +428,7 @@ def _replay_in_process(unit: ReplayResult, args: argparse.Namespace, domain_id: 
         started = time.monotonic()
         while not player.done.is_set():
             guarded.spin_once(timeout_sec=0.1)
-        unit.problems += _accounting(player, guarded) if acks else _unacknowledged(player)
+        unit.problems += _accounting(player, guarded)  # every mode: the nodes always ack
         _spin_for(guarded, 0.5)
         unit.wall_s = time.monotonic() - started
         unit.sent = int(player.messages_sent)
@@ -480,28 +479,6 @@ def _accounting(player: Any, executor: Any, timeout_s: float = 5.0) -> list[str]
         if not missing or waited > timeout_s or (settled and waited > 1.0):
             return [str(m) for m in missing]
         executor.spin_once(timeout_sec=0.05)
-
-
-def _unacknowledged(player: Any) -> list[str]:
-    """Under ``-r`` nodes do not ack: the losses that can still be told, as problems.
-
-    A subscription whose QoS cannot match the player's publisher received nothing. Other
-    losses of a best-effort topic cannot be counted without acks: a warning says so.
-    """
-    lossy = sorted(player.outputs[n].output for n in getattr(player, "lossy", ()))
-    if lossy:
-        print(
-            f"gnc-replay run: warning: {', '.join(lossy)} published best effort under -r: "
-            "losses are counted only under --max (acknowledged delivery)",
-            file=sys.stderr,
-        )
-    sent = player.delivery()
-    return [
-        f"{player.outputs[n].output}: {count} subscription(s) with an incompatible QoS "
-        f"received none of the {sent[player.outputs[n].output][0]} messages"
-        for n, count in sorted(getattr(player, "qos_incompatible", {}).items())
-        if count
-    ]
 
 
 def _damage(player: Any) -> list[str]:
@@ -608,7 +585,6 @@ def _replay_processes(unit: ReplayResult, args: argparse.Namespace, domain_id: i
         ROS_DOMAIN_ID=str(domain_id),
         ROS_AUTOMATIC_DISCOVERY_RANGE=os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"],
     )
-    acks = args.rate is None
     commands = {name: _node_command(name, unit, args) for name in PIPELINE}
     children = {name: subprocess.Popen(cmd, env=env) for name, cmd in commands.items()}
     displays = {  # not supervised: they take no part in the products
@@ -628,7 +604,7 @@ def _replay_processes(unit: ReplayResult, args: argparse.Namespace, domain_id: i
         "parameters": {p.name: p.value for p in _player_overrides(unit.bags, args, len(PIPELINE))},
         "executor": args.executor,
         "domain_id": domain_id,
-        "acks": acks,
+        "acks": True,  # the nodes ack in every mode: the player process does the accounting
         "network": bool(args.network),
         "result": str(result_path),
     }

@@ -182,7 +182,8 @@ def test_run_with_a_best_effort_override_reports_losses_and_exits_3(
 def test_run_at_a_rate_reports_subscriptions_that_cannot_receive(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    """Under -r nothing is acked; a subscription the override cut off is still a problem."""
+    """Under -r the nodes ack too (no flow control, but the accounting): a subscription the
+    override cut off shows as every message of that topic lost, with the reason."""
     overrides = tmp_path / "qos.yaml"
     overrides.write_text("/aacs/mode:\n  reliability: best_effort\n")
     out = tmp_path / "out"
@@ -192,11 +193,11 @@ def test_run_at_a_rate_reports_subscriptions_that_cannot_receive(
     assert code == 3, err
     skipped = json.loads((out / "clean" / "manifest.json").read_text())["skipped"]
     cut = [s for s in skipped if s.startswith("/aacs/mode: ")]
-    assert len(cut) == 1, skipped
-    m = re.fullmatch(
-        r"/aacs/mode: (\d+) subscription\(s\) with an incompatible QoS received none of the "
-        r"6 messages",
-        cut[0],
-    )
-    assert m and int(m.group(1)) >= 2, cut
-    assert "losses are counted only under --max" in err
+    assert len(cut) >= 2, skipped  # the EKF and the ΔV node take /aacs/mode
+    for line in cut:
+        m = re.fullmatch(
+            r"/aacs/mode: /\w+ processed 0 of 6 messages \(6 lost; (\d+) subscription\(s\) "
+            r"with an incompatible QoS, published best effort\)",
+            line,
+        )
+        assert m and int(m.group(1)) >= 2, line
