@@ -968,18 +968,13 @@ def reacq_corrected_from_msgs(msgs: list[Any]) -> tuple[tm.IntArray, Array, Arra
     return np.concatenate(t), np.concatenate(q), np.concatenate(s)
 
 
-def dashboard_stamp_raw(data: bytes) -> int | None:
-    """:func:`stamp_raw` (the dashboard's name for it)."""
-    return stamp_raw(data)
-
-
 def dashboard_truth_raw(data: bytes) -> tuple[int, tuple[float, float, float, float]]:
     """Serialized geometry_msgs/QuaternionStamped (CDR) → (stamp_ns, q (x, y, z, w)).
 
     Raises:
         SampleRejected: when the buffer is not little-endian CDR or is too short.
     """
-    stamp = dashboard_stamp_raw(data)
+    stamp = stamp_raw(data)
     if stamp is None or len(data) < 16:
         raise SampleRejected("not a little-endian CDR QuaternionStamped", "/truth/attitude")
     length = int.from_bytes(data[12:16], "little")
@@ -1010,7 +1005,7 @@ def dashboard_sru_state_raw(data: bytes) -> tuple[int, int, bool]:
     Raises:
         SampleRejected: when the buffer is not little-endian CDR or is too short.
     """
-    stamp = dashboard_stamp_raw(data)
+    stamp = stamp_raw(data)
     at = _align(_header_end(data, "/sru/attitude"), 8) + 8  # past uint64 seq
     if stamp is None or len(data) < at + 3:
         raise SampleRejected("truncated SruFix", "/sru/attitude")
@@ -1031,7 +1026,7 @@ def dashboard_estimate_mode_raw(data: bytes) -> tuple[int, int]:
 def _estimate_layout(data: bytes) -> tuple[int, int, int, int, int, int]:
     """(stamp_ns, attitude offset, n_states, covariance count, its offset, mode)."""
     topic = "/attitude/estimate"
-    stamp = dashboard_stamp_raw(data)
+    stamp = stamp_raw(data)
     q_at = _align(_header_end(data, topic), 8) + 8  # past uint64 seq
     n_at = q_at + 8 * (4 + 3 + 3 + 3 + 6)  # attitude, rate, bias, scale factor, misalignment
     len_at = _align(n_at + 1, 4)

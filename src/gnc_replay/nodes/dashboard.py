@@ -1033,7 +1033,7 @@ class DashboardNode(Node):
         add = self.model.add_truth
 
         def callback(data: bytes) -> None:
-            t = conv.dashboard_stamp_raw(data)
+            t = conv.stamp_raw(data)
             if t is not None and last and 0 <= t - last[0] < period_ns:
                 return
             try:
