@@ -102,6 +102,19 @@ def played_topics(bag: Path) -> list[tuple[str, str]]:
     return sorted((t, m) for t, m in conns if not t.startswith("/truth/"))
 
 
+def _teardown(executor: Any, context: Any, nodes: list[Any]) -> None:
+    """Remove and destroy the nodes (None: never made), then the executor and context."""
+    import rclpy
+
+    for node in nodes:
+        if node is not None:
+            executor.remove_node(node)
+            node.destroy_node()
+    executor.shutdown()
+    if context.ok():
+        rclpy.shutdown(context=context)
+
+
 def run_player(bag: Path, domain_id: int) -> Figure:
     """The player alone with the graph's settings into one acking subscriber."""
     import rclpy
@@ -158,13 +171,7 @@ def run_player(bag: Path, domain_id: int) -> Figure:
             print(f"  warning: sink got {got[0]} of {sent} messages", file=sys.stderr)
         return Figure(sent, wall_s, span_s)
     finally:
-        for node in (player, sink):
-            if node is not None:
-                executor.remove_node(node)
-                node.destroy_node()
-        executor.shutdown()
-        if context.ok():
-            rclpy.shutdown(context=context)
+        _teardown(executor, context, [player, sink])
 
 
 #: The graph's subscriptions per node (player topics acked), as the real nodes make them.
@@ -235,13 +242,7 @@ def run_skeleton(bag: Path, domain_id: int) -> Figure:
         span_s = sum(s.duration_ns for s in player.segments) / 1e9
         return Figure(int(player.messages_sent), wall_s, span_s)
     finally:
-        for node in [player, *nodes]:
-            if node is not None:
-                executor.remove_node(node)
-                node.destroy_node()
-        executor.shutdown()
-        if context.ok():
-            rclpy.shutdown(context=context)
+        _teardown(executor, context, [player, *nodes])
 
 
 def main(argv: list[str] | None = None) -> int:
