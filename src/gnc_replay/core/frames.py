@@ -20,6 +20,8 @@ All functions are vectorized over leading axes: quaternions are ``(..., 4)``, ve
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -52,6 +54,14 @@ def normalize(q: ArrayLike) -> Array:
         NumericError: (a ValueError) when a quaternion has zero or non-finite norm.
     """
     arr = as_quat(q)
+    if arr.shape == (4,):  # one quaternion: scalar maths, the same rounding as below
+        x, y, z, w = arr.tolist()
+        norm = math.sqrt(x * x + y * y + z * z + w * w)
+        if not math.isfinite(norm) or norm == 0.0:
+            raise NumericError("quaternion of zero or non-finite norm cannot be normalized")
+        if w / norm < 0.0:
+            norm = -norm
+        return np.array((x / norm, y / norm, z / norm, w / norm))
     n = np.linalg.norm(arr, axis=-1, keepdims=True)
     if not np.all(np.isfinite(n)) or np.any(n == 0.0):
         raise NumericError("quaternion of zero or non-finite norm cannot be normalized")

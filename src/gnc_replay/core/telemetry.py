@@ -7,6 +7,7 @@ are body frame unless the name says J2000/ICRF. Quaternions follow
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from enum import IntEnum
 
@@ -84,9 +85,12 @@ def check_unit_quaternion(q: Array, where: str = "") -> Array:
             :data:`UNIT_NORM_TOLERANCE`.
     """
     q = np.asarray(q, dtype=np.float64)
-    if q.shape != (4,) or not np.all(np.isfinite(q)):
+    if q.shape != (4,):
         raise SampleRejected(f"quaternion {q.tolist()} is not 4 finite numbers", where)
-    norm = float(np.linalg.norm(q))
+    x, y, z, w = q.tolist()  # scalar maths: this runs once per star fix and attitude sample
+    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z) and math.isfinite(w)):
+        raise SampleRejected(f"quaternion {q.tolist()} is not 4 finite numbers", where)
+    norm = math.sqrt(x * x + y * y + z * z + w * w)
     if abs(norm - 1.0) > UNIT_NORM_TOLERANCE:
         raise SampleRejected(f"quaternion norm {norm:.9g} is not 1", where)
     return q / norm

@@ -14,7 +14,6 @@ from __future__ import annotations
 import math
 import struct
 from array import array
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -91,107 +90,52 @@ def _check_interval(value: float, what: str, where: str) -> None:
 # *_from_msg functions below validate and convert them exactly as they do a message.
 
 
-class _Cdr:
-    """Sequential little-endian CDR reader (alignment counted after the 4-byte header)."""
-
-    def __init__(self, data: bytes, topic: str) -> None:
-        if len(data) < 4 or data[0] != 0 or data[1] != 0x01:
-            raise SampleRejected("not a little-endian CDR message", topic)
-        self.data, self.topic, self.pos = data, topic, 4
-
-    def _take(self, fmt: str, size: int) -> Any:
-        self.pos = 4 + -(-(self.pos - 4) // size) * size
-        try:
-            value = struct.unpack_from(fmt, self.data, self.pos)[0]
-        except struct.error as exc:
-            raise SampleRejected(f"truncated message (at byte {self.pos})", self.topic) from exc
-        self.pos += size
-        return value
-
-    def u32(self) -> int:
-        return int(self._take("<I", 4))
-
-    def i32(self) -> int:
-        return int(self._take("<i", 4))
-
-    def string(self) -> str:
-        n = self.u32()
-        raw = self.data[self.pos : self.pos + n]
-        if len(raw) != n:
-            raise SampleRejected(f"truncated string (at byte {self.pos})", self.topic)
-        self.pos += n
-        return raw[:-1].decode("utf-8", "replace")
-
-    def array(self, dtype: str, n: int) -> Any:
-        if n == 0:
-            return np.zeros(0, dtype=dtype)
-        self.pos = 4 + -(-(self.pos - 4) // 8) * 8
-        end = self.pos + 8 * n
-        if end > len(self.data) or n < 0:
-            raise SampleRejected(f"truncated array of {n} (at byte {self.pos})", self.topic)
-        out = np.frombuffer(self.data, dtype=dtype, count=n, offset=self.pos).copy()
-        self.pos = end
-        return out
-
-    def sequence(self, dtype: str) -> Any:
-        return self.array(dtype, self.u32())
+_HEADER = struct.Struct("<iII")  # stamp sec, nanosec, frame_id length (with its NUL)
+_U32 = struct.Struct("<I")
 
 
-@dataclass(frozen=True)
-class _Stamp:
-    sec: int
-    nanosec: int
+def _check_cdr(data: bytes, topic: str) -> None:
+    if len(data) < 4 or data[0] != 0 or data[1] != 0x01:
+        raise SampleRejected("not a little-endian CDR message", topic)
 
 
-@dataclass(frozen=True)
-class _Header:
-    stamp: _Stamp
-    frame_id: str
+def _body(data: bytes, topic: str) -> tuple[int, int]:
+    """(header stamp in UTC POSIX ns, offset of the first field after the Header).
+
+    Every sensor message here continues its Header with a uint64, so the offset is
+    aligned to 8 (CDR alignment counts from the end of the 4-byte encapsulation).
+    """
+    _check_cdr(data, topic)
+    if len(data) < 16:
+        raise SampleRejected(f"truncated header ({len(data)} bytes)", topic)
+    sec, nanosec, length = _HEADER.unpack_from(data, 4)
+    pos = 16 + length
+    if pos > len(data):
+        raise SampleRejected(f"truncated frame_id (at byte 16, {length} bytes)", topic)
+    return sec * tm.NS_PER_S + nanosec, pos + (-(pos - 4) % 8)
 
 
-@dataclass(frozen=True)
-class _Xyzw:
-    x: float
-    y: float
-    z: float
-    w: float = 0.0
+def _fields(data: bytes, pos: int, layout: struct.Struct, topic: str) -> tuple[Any, ...]:
+    if pos + layout.size > len(data):
+        raise SampleRejected(f"truncated message (at byte {pos})", topic)
+    return layout.unpack_from(data, pos)
 
 
-def _header(r: _Cdr) -> _Header:
-    sec, nanosec = r.i32(), r.u32()
-    return _Header(_Stamp(sec, nanosec), r.string())
-
-
-@dataclass(frozen=True)
-class _IruView:
-    header: _Header
-    seq: int
-    unit_id: int
-    sample_interval: float
-    stamp_ns: Any
-    rate: Any
-    delta_angle: Any
-
-
-@dataclass(frozen=True)
-class _SruView:
-    header: _Header
-    seq: int
-    unit_id: int
-    sid_state: int
-    valid: bool
-    attitude: _Xyzw
-    sigma: Any
-    stars_identified: int
-
-
-@dataclass(frozen=True)
-class _OnboardView:
-    header: _Header
-    seq: int
-    attitude: _Xyzw
-    rate: _Xyzw
-    mode: int
+def _sequence(data: bytes, pos: int, dtype: str, topic: str) -> tuple[Any, int]:
+    """An 8-byte-element sequence at ``pos``: (array, offset past it). The array is a
+    read-only view of ``data`` (bytes are immutable)."""
+    pos += -(pos - 4) % 4
+    if pos + 4 > len(data):
+        raise SampleRejected(f"truncated sequence length (at byte {pos})", topic)
+    (n,) = _U32.unpack_from(data, pos)
+    pos += 4
+    if n == 0:
+        return np.zeros(0, dtype=dtype), pos
+    pos += -(pos - 4) % 8
+    end = pos + 8 * n
+    if end > len(data):
+        raise SampleRejected(f"truncated array of {n} (at byte {pos})", topic)
+    return np.frombuffer(data, dtype=dtype, count=n, offset=pos), end
 
 
 def stamp_raw(data: bytes) -> int | None:
@@ -212,34 +156,21 @@ _SRU_BODY = struct.Struct("<QBBB5x4d3dH")  # seq, unit, state, valid, q, sigma, 
 _ONBOARD_BODY = struct.Struct("<Q4d3dB")  # seq, q, rate, mode
 
 
-def _after_header(r: _Cdr) -> _Header:
-    """Read the Header and align to 8 (every message here continues with a uint64)."""
-    header = _header(r)
-    r.pos = 4 + -(-(r.pos - 4) // 8) * 8
-    return header
-
-
-def _unpack(r: _Cdr, layout: struct.Struct) -> tuple[Any, ...]:
-    try:
-        values = layout.unpack_from(r.data, r.pos)
-    except struct.error as exc:
-        raise SampleRejected(f"truncated message (at byte {r.pos})", r.topic) from exc
-    r.pos += layout.size
-    return values
-
-
 def iru_from_cdr(data: bytes, topic: str = "/iru/rates") -> tm.IruSamples:
     """Serialized gnc_msgs/IruPacket → :class:`IruSamples`, as :func:`iru_from_msg`.
+
+    The arrays are read-only views of ``data``.
 
     Raises:
         SampleRejected: on a buffer that is not little-endian CDR of the type, or what
             :func:`iru_from_msg` rejects.
     """
-    r = _Cdr(data, topic)
-    header = _after_header(r)
-    seq, unit, interval = _unpack(r, _IRU_HEAD)
-    stamps, rate, delta = r.sequence("<i8"), r.sequence("<f8"), r.sequence("<f8")
-    return iru_from_msg(_IruView(header, seq, unit, interval, stamps, rate, delta), topic)
+    _, pos = _body(data, topic)
+    seq, unit, interval = _fields(data, pos, _IRU_HEAD, topic)
+    stamps, pos = _sequence(data, pos + _IRU_HEAD.size, "<i8", topic)
+    rate, pos = _sequence(data, pos, "<f8", topic)
+    delta, _ = _sequence(data, pos, "<f8", topic)
+    return _iru_samples(stamps, rate, delta, interval, unit, seq, topic)
 
 
 def sru_from_cdr(data: bytes, topic: str = "/sru/attitude") -> tm.SruFix:
@@ -248,12 +179,9 @@ def sru_from_cdr(data: bytes, topic: str = "/sru/attitude") -> tm.SruFix:
     Raises:
         SampleRejected: as :func:`sru_from_msg`, or on a damaged buffer.
     """
-    r = _Cdr(data, topic)
-    header = _after_header(r)
-    seq, unit, state, valid, qx, qy, qz, qw, s1, s2, s3, stars = _unpack(r, _SRU_BODY)
-    sigma = np.array((s1, s2, s3))
-    view = _SruView(header, seq, unit, state, valid != 0, _Xyzw(qx, qy, qz, qw), sigma, stars)
-    return sru_from_msg(view, topic)
+    stamp, pos = _body(data, topic)
+    seq, unit, state, valid, *q, s1, s2, s3, stars = _fields(data, pos, _SRU_BODY, topic)
+    return _sru_fix(stamp, seq, unit, state, valid != 0, q, (s1, s2, s3), stars, topic)
 
 
 def onboard_from_cdr(data: bytes, topic: str = "/aacs/attitude") -> tm.OnboardAttitude:
@@ -263,11 +191,9 @@ def onboard_from_cdr(data: bytes, topic: str = "/aacs/attitude") -> tm.OnboardAt
     Raises:
         SampleRejected: as :func:`onboard_from_msg`, or on a damaged buffer.
     """
-    r = _Cdr(data, topic)
-    header = _after_header(r)
-    seq, qx, qy, qz, qw, wx, wy, wz, mode = _unpack(r, _ONBOARD_BODY)
-    view = _OnboardView(header, seq, _Xyzw(qx, qy, qz, qw), _Xyzw(wx, wy, wz), mode)
-    return onboard_from_msg(view, topic)
+    stamp, pos = _body(data, topic)
+    seq, qx, qy, qz, qw, wx, wy, wz, mode = _fields(data, pos, _ONBOARD_BODY, topic)
+    return _onboard(stamp, seq, (qx, qy, qz, qw), (wx, wy, wz), mode, topic)
 
 
 def _cdr_string(text: str, out: bytearray) -> None:
@@ -295,11 +221,29 @@ def iru_from_msg(msg: IruPacket, topic: str = "/iru/rates") -> tm.IruSamples:
     Raises:
         SampleRejected: when the arrays' lengths do not agree (N stamps, 3N values).
     """
-    stamps = _int_array(msg.stamp_ns)
-    rate = _float_array(msg.rate)
-    delta = _float_array(msg.delta_angle)
+    return _iru_samples(
+        _int_array(msg.stamp_ns),
+        _float_array(msg.rate),
+        _float_array(msg.delta_angle),
+        msg.sample_interval,
+        msg.unit_id,
+        msg.seq,
+        topic,
+    )
+
+
+def _iru_samples(
+    stamps: tm.IntArray,
+    rate: Array,
+    delta: Array,
+    interval: float,
+    unit: int,
+    seq: int,
+    topic: str,
+) -> tm.IruSamples:
+    """The checks and the conversion of an IRU packet, from its fields (either path)."""
     n = stamps.shape[0]
-    where = _where(topic, msg.seq)
+    where = _where(topic, seq)
     if rate.shape[0] != 3 * n or delta.shape[0] != 3 * n:
         raise SampleRejected(
             f"packet has {n} stamps but {rate.shape[0]} rate and {delta.shape[0]} "
@@ -310,9 +254,9 @@ def iru_from_msg(msg: IruPacket, topic: str = "/iru/rates") -> tm.IruSamples:
         stamp_ns=stamps,
         rate=rate.reshape(n, 3),
         delta_angle=delta.reshape(n, 3),
-        sample_interval=float(msg.sample_interval),
-        unit_id=int(msg.unit_id),
-        seq=int(msg.seq),
+        sample_interval=float(interval),
+        unit_id=int(unit),
+        seq=int(seq),
     )
     samples.validate(where)
     return samples
@@ -344,26 +288,54 @@ def sru_from_msg(msg: SruFix, topic: str = "/sru/attitude") -> tm.SruFix:
     Raises:
         SampleRejected: on an unknown star-ID state or a damaged valid fix.
     """
-    where = _where(topic, msg.seq)
-    try:
-        state = tm.SidState(msg.sid_state)
-    except ValueError as exc:
-        raise SampleRejected(f"unknown star-ID state {msg.sid_state}", where) from exc
-    q = quaternion_to_array(msg.attitude)
-    sigma = np.asarray(msg.sigma, dtype=np.float64)
-    if msg.valid:
-        q = tm.check_unit_quaternion(q, where)
-        if not (sigma.shape == (3,) and np.all(sigma > 0.0) and np.all(sigma <= 1.0)):
-            raise SampleRejected(f"fix sigma {sigma.tolist()} rad is not in (0, 1] rad", where)
+    a = msg.attitude
+    return _sru_fix(
+        time_to_ns(msg.header.stamp),
+        msg.seq,
+        msg.unit_id,
+        msg.sid_state,
+        bool(msg.valid),
+        (a.x, a.y, a.z, a.w),
+        tuple(np.asarray(msg.sigma, dtype=np.float64).tolist()),
+        msg.stars_identified,
+        topic,
+    )
+
+
+_SID_STATES = {int(s): s for s in tm.SidState}
+
+
+def _sru_fix(
+    stamp: int,
+    seq: int,
+    unit: int,
+    state: int,
+    valid: bool,
+    q: Any,
+    sigma: tuple[float, ...],
+    stars: int,
+    topic: str,
+) -> tm.SruFix:
+    """The checks and the conversion of an SRU output, from its fields (either path)."""
+    sid = _SID_STATES.get(state)
+    if sid is None:
+        raise SampleRejected(f"unknown star-ID state {state}", _where(topic, seq))
+    quaternion = np.array(q, dtype=np.float64)
+    if valid:
+        quaternion = tm.check_unit_quaternion(quaternion, _where(topic, seq))
+        if not (len(sigma) == 3 and all(0.0 < s <= 1.0 for s in sigma)):
+            raise SampleRejected(
+                f"fix sigma {list(sigma)} rad is not in (0, 1] rad", _where(topic, seq)
+            )
     return tm.SruFix(
-        stamp_ns=time_to_ns(msg.header.stamp),
-        state=state,
-        valid=bool(msg.valid),
-        quaternion=q,
-        sigma=sigma,
-        stars=int(msg.stars_identified),
-        unit_id=int(msg.unit_id),
-        seq=int(msg.seq),
+        stamp_ns=stamp,
+        state=sid,
+        valid=valid,
+        quaternion=quaternion,
+        sigma=np.array(sigma, dtype=np.float64),
+        stars=int(stars),
+        unit_id=int(unit),
+        seq=int(seq),
     )
 
 
@@ -388,17 +360,37 @@ def onboard_from_msg(msg: OnboardAttitude, topic: str = "/aacs/attitude") -> tm.
     Raises:
         SampleRejected: on a non-unit quaternion, non-finite rate or unknown mode.
     """
-    where = _where(topic, msg.seq)
-    q = tm.check_unit_quaternion(quaternion_to_array(msg.attitude), where)
-    rate = vector3_to_array(msg.rate)
-    if not np.all(np.isfinite(rate)):
-        raise SampleRejected(f"rate {rate.tolist()} rad/s is not finite", where)
-    try:
-        mode = tm.OnboardMode(msg.mode)
-    except ValueError as exc:
-        raise SampleRejected(f"unknown onboard mode {msg.mode}", where) from exc
+    a, w = msg.attitude, msg.rate
+    return _onboard(
+        time_to_ns(msg.header.stamp),
+        msg.seq,
+        (a.x, a.y, a.z, a.w),
+        (w.x, w.y, w.z),
+        msg.mode,
+        topic,
+    )
+
+
+_ONBOARD_MODES = {int(m): m for m in tm.OnboardMode}
+
+
+def _onboard(
+    stamp: int,
+    seq: int,
+    q: tuple[float, float, float, float],
+    rate: tuple[float, float, float],
+    mode: int,
+    topic: str,
+) -> tm.OnboardAttitude:
+    """The checks and the conversion of an onboard attitude, from its fields (either path)."""
+    quaternion = tm.check_unit_quaternion(np.array(q), _where(topic, seq))
+    if not all(map(math.isfinite, rate)):
+        raise SampleRejected(f"rate {list(rate)} rad/s is not finite", _where(topic, seq))
+    onboard_mode = _ONBOARD_MODES.get(mode)
+    if onboard_mode is None:
+        raise SampleRejected(f"unknown onboard mode {mode}", _where(topic, seq))
     return tm.OnboardAttitude(
-        stamp_ns=time_to_ns(msg.header.stamp), quaternion=q, rate=rate, mode=mode, seq=msg.seq
+        stamp_ns=stamp, quaternion=quaternion, rate=np.array(rate), mode=onboard_mode, seq=seq
     )
 
 
