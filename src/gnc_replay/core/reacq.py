@@ -58,6 +58,7 @@ passes of numpy.
 from __future__ import annotations
 
 import bisect
+import operator
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from enum import IntEnum
@@ -1381,6 +1382,10 @@ def gyro_rotation(
     return frames.multiply(q_to, frames.conjugate(np.broadcast_to(q_from, q_to.shape)))
 
 
+#: Data time between two prunes of the held data, ns (a prune is a walk of the front).
+_PRUNE_EVERY_NS = 10 * NS_PER_S
+
+
 @dataclass(frozen=True)
 class SuspendProduct:
     """What the pipeline hands out for one suspend: fit, corrected history and report."""
@@ -1432,6 +1437,7 @@ class ReacqPipeline:
         self._unended_count = 0
         self.finished: list[SuspendProduct] = []
         self.latest_ns = -(2**62)
+        self._pruned_ns = -(2**62)  # latest_ns at the last prune
         #: newest stamp seen per input stream: history, IRU, SRU
         self._stream_ns = [-(2**62)] * 3
         #: IRU samples left out as damaged (NaN, inf, more than 1 rad in one sample).
@@ -1460,9 +1466,19 @@ class ReacqPipeline:
         d = np.asarray(delta_angle, dtype=np.float64).reshape(-1, 3)
         if d.shape[0] != t.shape[0]:
             raise SampleRejected(f"{t.shape[0]} IRU stamps but {d.shape[0]} delta angles")
+        stamps = t.tolist()
+        if not stamps:
+            return
+        after = not self._iru_t or stamps[0] > self._iru_t[-1]
+        if after and bool(np.abs(d).max() <= 1.0) and all(map(operator.lt, stamps, stamps[1:])):
+            self._iru_t.extend(stamps)  # the usual packet: in order and sound
+            self._iru_d.extend(d)
+            self.latest_ns = max(self.latest_ns, stamps[-1])
+            self._stream_ns[1] = max(self._stream_ns[1], stamps[-1])
+            return
         sound: NDArray[np.bool_] = np.asarray((np.abs(d) <= 1.0).all(axis=1))  # NaN/inf/huge
         rising = t.size < 2 or bool((np.diff(t) > 0).all())
-        if rising and (not self._iru_t or t.size == 0 or int(t[0]) > self._iru_t[-1]):
+        if rising and after:
             self.dropped_iru += int(t.size - sound.sum())  # in order: only damage drops
             self._iru_t.extend(t[sound].tolist())
             self._iru_d.extend(d[sound])
@@ -1508,12 +1524,16 @@ class ReacqPipeline:
             now_ns: data time; by default the time every input stream (history, IRU, SRU)
                 has reached, so the result never depends on which stream arrived first.
         """
+        if not self._pending and self.latest_ns - self._pruned_ns < _PRUNE_EVERY_NS:
+            return []  # nothing to finish, and the data held grew by less than a prune step
         now = min(self._stream_ns) if now_ns is None else int(now_ns)
         window = int(self.config.reacq_window * NS_PER_S)
         done = [p for p in self._pending if now >= p.end_ns + window]
         out = [self._finish(p) for p in sorted(done, key=lambda p: p.end_ns)]
         self._pending = [p for p in self._pending if p not in done]
-        self._prune()
+        if done or self.latest_ns - self._pruned_ns >= _PRUNE_EVERY_NS:
+            self._prune()
+            self._pruned_ns = self.latest_ns
         return [o for o in out if o is not None]
 
     def flush(self) -> list[SuspendProduct]:
