@@ -60,6 +60,8 @@ class Pass:
     dv_events: int
     problems: list[str] = field(default_factory=list)
     rss_end: int = 0
+    heap_end: int | None = None
+    parts_end: dict[str, int] = field(default_factory=dict)
 
     @property
     def rate(self) -> float:
@@ -102,7 +104,7 @@ def one_pass(
     index: int, bags: list[Path], out: Path, domain_id: int, plots: bool, t0: float
 ) -> Pass:
     """Replay every bag through the graph and summarize it, as ``gnc-replay run`` does."""
-    from gnc_replay import graph, report
+    from gnc_replay import graph, heap, report
     from gnc_replay.errors import GncReplayError
 
     parser = argparse.ArgumentParser()
@@ -123,7 +125,35 @@ def one_pass(
         events += len(summary.dv_events)
         problems += [f"{bag.name}: {p}" for p in unit.problems + summary.problems]
         problems += [f"{bag.name}: {k}: {v}" for k, v in sorted(unit.rejected.items())]
-    return Pass(index, start, time.monotonic() - t0, sent, suspends, events, problems, rss_bytes())
+        heap.release()  # as gnc-replay run does after each bag
+    end = time.monotonic() - t0
+    return Pass(
+        index,
+        start,
+        end,
+        sent,
+        suspends,
+        events,
+        problems,
+        rss_bytes(),
+        heap.in_use_bytes(),
+        rss_parts(),
+    )
+
+
+def rss_parts() -> dict[str, int]:
+    """The resident set split as the kernel counts it: anonymous, file-backed, shared
+    memory (``RssAnon``, ``RssFile``, ``RssShmem`` of /proc/self/status), bytes."""
+    parts: dict[str, int] = {}
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                key, _, value = line.partition(":")
+                if key in ("RssAnon", "RssFile", "RssShmem"):
+                    parts[key[3:].lower()] = int(value.split()[0]) * 1024
+    except OSError:
+        pass
+    return parts
 
 
 def windows(passes: list[Pass], width_s: float) -> list[tuple[float, float, float]]:
@@ -186,7 +216,10 @@ def main(argv: list[str] | None = None) -> int:
             print(
                 f"  pass {p.index:3d}: t={p.end_s / 60:5.1f} min  {p.sent} messages in "
                 f"{p.end_s - p.start_s:5.1f} s = {p.rate:6.0f} msg/s  RSS "
-                f"{p.rss_end / MIB:7.1f} MiB  suspends {p.suspends} dV events {p.dv_events}"
+                f"{p.rss_end / MIB:7.1f} MiB  heap in use "
+                + (f"{p.heap_end / MIB:6.1f} MiB" if p.heap_end is not None else "n/a")
+                + "".join(f" {k} {v / MIB:.1f}" for k, v in p.parts_end.items())
+                + f"  suspends {p.suspends} dV events {p.dv_events}"
                 + (f"  PROBLEMS: {p.problems}" if p.problems else ""),
                 flush=True,
             )
@@ -237,6 +270,20 @@ def report(passes: list[Pass], samples: list[tuple[float, int]], opts: argparse.
     if len(ends) >= 3:
         slope = least_squares_slope([p.end_s for p in ends], [p.rss_end / MIB for p in ends]) * 3600
         print(f"RSS at the end of each pass after the warm-up: slope {slope:+.2f} MiB/h")
+        heaps = [(p.end_s, p.heap_end / MIB) for p in ends if p.heap_end is not None]
+        if len(heaps) >= 3:
+            slope = least_squares_slope([t for t, _ in heaps], [h for _, h in heaps]) * 3600
+            print(
+                f"C heap in use at the end of each pass (mallinfo2): {heaps[0][1]:.1f} -> "
+                f"{heaps[-1][1]:.1f} MiB, slope {slope:+.2f} MiB/h"
+            )
+        for key in ends[0].parts_end:
+            ys = [p.parts_end.get(key, 0) / MIB for p in ends]
+            slope = least_squares_slope([p.end_s for p in ends], ys) * 3600
+            print(
+                f"  RSS {key} at pass ends: {ys[0]:.1f} -> {ys[-1]:.1f} MiB, "
+                f"slope {slope:+.2f} MiB/h"
+            )
     print(
         f"peak RSS (ru_maxrss): {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.1f} MiB"
     )

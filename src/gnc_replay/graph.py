@@ -780,7 +780,7 @@ def player_process(spec_json: str) -> int:
 
 def run(args: argparse.Namespace) -> int:
     """``gnc-replay run``: replay each bag through the graph, write products and summary."""
-    from gnc_replay import report, rosenv
+    from gnc_replay import heap, report, rosenv
     from gnc_replay.io import products
 
     env = rosenv.configure(network=args.network or None)
@@ -863,6 +863,7 @@ def run(args: argparse.Namespace) -> int:
             {"summary": summary.as_dict(), "manifest": str(unit.out / "manifest.json")},
         )
         summaries.append(summary)
+        heap.release()  # this bag's DDS threads and arrays are gone: give their pages back
         speed = unit.bag_span_s / unit.wall_s if unit.wall_s > 0 else float("nan")
         print(
             f"   {unit.sent} messages in {unit.wall_s:.1f} s ({speed:.0f}x real time)",
