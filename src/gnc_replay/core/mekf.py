@@ -40,6 +40,7 @@ from __future__ import annotations
 import bisect
 import itertools
 import math
+import operator
 from collections.abc import Iterator
 from dataclasses import dataclass, field, replace
 from enum import IntEnum
@@ -397,6 +398,7 @@ class Mekf:
         self._pend_t: IntArray = np.zeros(0, dtype=np.int64)
         self._pend_phi: Array = np.zeros((0, 3))
         self._pend_rate: Array = np.zeros((0, 3))
+        self._chunks: list[tuple[IntArray, Array, Array]] = []  # not yet in _pend_*
         self._events: list[tuple[int, int, int, Any]] = []
         self._ev_order = 0
         self._in_suspend = False
@@ -458,7 +460,18 @@ class Mekf:
     @property
     def pending(self) -> int:
         """IRU samples and fix/mode events waiting in the merge buffer."""
+        self._gather()
         return int(self._pend_t.shape[0]) + len(self._events)
+
+    def _gather(self) -> None:
+        """Append the packets buffered since the last call to the merge buffer arrays."""
+        if not self._chunks:
+            return
+        ts, phis, rates = zip(*self._chunks, strict=True)
+        self._chunks = []
+        self._pend_t = np.concatenate((self._pend_t, *ts))
+        self._pend_phi = np.concatenate((self._pend_phi, *phis))
+        self._pend_rate = np.concatenate((self._pend_rate, *rates))
 
     def _count(self, out: _Out, kind: str, stamp: int, detail: str, n: int = 1) -> None:
         self.counters[kind] = self.counters.get(kind, 0) + n
@@ -508,18 +521,17 @@ class Mekf:
                 f"IRU time jumped backwards by {(self._last_iru - int(t[0])) / NS:.3f} s",
             )
         limit = self.config.max_rate
-        with np.errstate(over="ignore", invalid="ignore"):
-            clean = bool(np.abs(rate).max() <= limit) and bool(
-                np.abs(phi).max() <= limit * 2.0 * self._interval
-            )  # False for NaN too
+        # abs, max and a comparison raise no floating-point warning on NaN or inf
+        clean = bool(np.abs(rate).max() <= limit) and bool(
+            np.abs(phi).max() <= limit * 2.0 * self._interval
+        )  # False for NaN too
         floor = self._last_iru if self._last_iru is not None else np.iinfo(np.int64).min
-        if clean and int(t[0]) > floor and (len(t) == 1 or bool((t[1:] > t[:-1]).all())):
+        stamps = t.tolist()
+        if clean and stamps[0] > floor and all(map(operator.lt, stamps, stamps[1:])):
             # the usual packet: plausible, finite and after the previous one (the masks
             # below would keep every sample)
-            self._last_iru = int(t[-1])
-            self._pend_t = np.concatenate((self._pend_t, t))
-            self._pend_phi = np.concatenate((self._pend_phi, phi))
-            self._pend_rate = np.concatenate((self._pend_rate, rate))
+            self._last_iru = stamps[-1]
+            self._chunks.append((t, phi, rate))
             return
         good = (
             np.ones(len(t), dtype=bool)
@@ -570,9 +582,7 @@ class Mekf:
         if not len(t):
             return
         self._last_iru = int(t[-1])
-        self._pend_t = np.concatenate((self._pend_t, t))
-        self._pend_phi = np.concatenate((self._pend_phi, phi))
-        self._pend_rate = np.concatenate((self._pend_rate, rate))
+        self._chunks.append((t, phi, rate))
 
     def add_fix(self, fix: tm.SruFix) -> StepResult:
         """Buffer one SRU output (fix or suspend status) and process what is ready."""
@@ -708,6 +718,7 @@ class Mekf:
         With ``hold``, an estimate due at a sample stamped exactly ``limit`` is held back
         (``self._held``) for the caller to emit after the event at that stamp.
         """
+        self._gather()
         n = int(np.searchsorted(self._pend_t, limit, side="right"))
         if n == 0:
             return
@@ -981,6 +992,7 @@ class Mekf:
     # ------------------------------------------------------------------ fixes
     def _predict_at(self, stamp: int) -> Array:
         """Attitude at a fix time between the last processed sample and the next."""
+        self._gather()
         if self._t_proc is None or stamp <= self._t_proc or not len(self._pend_t):
             return self.q
         t_next = int(self._pend_t[0])
@@ -1075,6 +1087,7 @@ class Mekf:
                 new[9:, 9:] = np.eye(6) * cfg.initial_misalignment_sigma**2
         self.P = new
         self.q = np.asarray(fix.quaternion, dtype=np.float64).copy()
+        self._gather()
         if self._t_proc is not None and fix.stamp_ns > self._t_proc and len(self._pend_t):
             # the fix lies inside the next sample: move it back to the processed time
             t_next = int(self._pend_t[0])
@@ -1188,6 +1201,7 @@ class Mekf:
             JSON-able scalars (stamps UTC POSIX ns, None where unset, counters) and numeric
             arrays (attitude, bias rad/s, covariance, merge buffer, queued fixes/modes).
         """
+        self._gather()
         meta: dict[str, Any] = {k: _plain(getattr(self, k)) for k in self._STATE_SCALARS}
         meta["counters"] = dict(self.counters)
         arrays: dict[str, NDArray[Any]] = {
@@ -1223,6 +1237,7 @@ class Mekf:
                 if k != "P" and ref.ndim != value.ndim:
                     raise ConfigError(f"filter state {k}: shape {value.shape}")
                 setattr(self, k, value)
+            self._chunks = []
             if self.P.shape != (self.n_states, self.n_states):
                 raise ConfigError(f"filter state P: shape {self.P.shape}, {self.n_states} states")
             events: list[tuple[int, int, int, Any]] = []
