@@ -62,6 +62,7 @@ class Pass:
     rss_end: int = 0
     heap_end: int | None = None
     parts_end: dict[str, int] = field(default_factory=dict)
+    blocks_end: int = 0
 
     @property
     def rate(self) -> float:
@@ -138,6 +139,7 @@ def one_pass(
         rss_bytes(),
         heap.in_use_bytes(),
         rss_parts(),
+        sys.getallocatedblocks(),
     )
 
 
@@ -277,6 +279,12 @@ def report(passes: list[Pass], samples: list[tuple[float, int]], opts: argparse.
                 f"C heap in use at the end of each pass (mallinfo2): {heaps[0][1]:.1f} -> "
                 f"{heaps[-1][1]:.1f} MiB, slope {slope:+.2f} MiB/h"
             )
+        blocks = [float(p.blocks_end) for p in ends]
+        slope = least_squares_slope([p.end_s for p in ends], blocks) * 3600
+        print(
+            f"live Python allocator blocks at pass ends (sys.getallocatedblocks): "
+            f"{blocks[0]:.0f} -> {blocks[-1]:.0f}, slope {slope:+.0f} blocks/h"
+        )
         for key in ends[0].parts_end:
             ys = [p.parts_end.get(key, 0) / MIB for p in ends]
             slope = least_squares_slope([p.end_s for p in ends], ys) * 3600
