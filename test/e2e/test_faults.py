@@ -228,9 +228,9 @@ def test_checkpoint_store_atomic_versioned_incremental(tmp_path: Path) -> None:
     back = ckpt.CheckpointStore(tmp_path / "n", "node").load()
     assert back.stamp_ns == 14 and back.meta == {"a": 5} and back.pid == os.getpid()
     assert back.arrays["t"].tolist() == [0, 1, 2, 3, 4, 5, 6]
-    assert len(list((tmp_path / "n").glob("seg-*.npz"))) == 5
+    assert len(list((tmp_path / "n").glob("seg-*.bin"))) == 5
     store.save(20, {"a": 9}, {"t": np.arange(2)})  # full: the chain is replaced
-    assert sorted(p.name for p in (tmp_path / "n").iterdir()) == ["seg-000006.npz", "state.json"]
+    assert sorted(p.name for p in (tmp_path / "n").iterdir()) == ["seg-000006.bin", "state.json"]
     with pytest.raises(CheckpointError, match="checkpoint of node 'node'"):
         ckpt.CheckpointStore(tmp_path / "n", "other").load()
     record = json.loads((tmp_path / "n" / "state.json").read_text())
@@ -240,6 +240,44 @@ def test_checkpoint_store_atomic_versioned_incremental(tmp_path: Path) -> None:
         store.load()
     with pytest.raises(CheckpointError, match="not numeric"):
         store.save(1, {}, {"o": np.array([object()])})
+
+
+def test_checkpoint_segments_round_trip_and_reject_damage(tmp_path: Path) -> None:
+    arrays = {
+        "f": np.arange(12.0).reshape(3, 4) * 1e-9,
+        "i": np.array([2**62, -1, 0], dtype=np.int64),
+        "b": np.array([True, False, True]),
+        "u": np.zeros((0, 3), dtype=np.uint8),
+        "s": np.float64(7.5),
+    }
+    data = ckpt.encode_segment(arrays)
+    back = ckpt.decode_segment(data)
+    assert list(back) == list(arrays)
+    for k, v in arrays.items():
+        assert back[k].dtype == np.asarray(v).dtype and back[k].shape == np.shape(v)
+        np.testing.assert_array_equal(back[k], v)
+    back["f"][0, 0] = 1.0  # writable copies, not views of the file's bytes
+    for damaged in (
+        data[:-3],
+        data[:20],
+        b"GNCSEG1\n" + data[8:],
+        data.replace(b"[3,4]", b"[4,4]"),
+    ):
+        with pytest.raises(ValueError):
+            ckpt.decode_segment(damaged)
+
+
+def test_checkpoint_store_removes_segments_no_commit_names(tmp_path: Path) -> None:
+    store = ckpt.CheckpointStore(tmp_path / "n", "node")
+    store.save(1, {}, {"t": np.arange(2)})
+    (tmp_path / "n" / "seg-000007.bin").write_bytes(b"half a segment of a killed writer")
+    again = ckpt.CheckpointStore(tmp_path / "n", "node")
+    assert again.load().arrays["t"].tolist() == [0, 1]
+    again.save(2, {}, {"t": np.arange(3)})
+    assert sorted(p.name for p in (tmp_path / "n").iterdir()) == ["seg-000008.bin", "state.json"]
+    (tmp_path / "n" / "seg-000008.bin").write_bytes(b"damaged")
+    with pytest.raises(CheckpointError, match="damaged segment"):
+        ckpt.CheckpointStore(tmp_path / "n", "node").load()
 
 
 def _synthetic(n_s: int) -> tuple[tm.IruSamples, list[tm.SruFix]]:

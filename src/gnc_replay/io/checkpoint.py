@@ -6,26 +6,32 @@ A checkpoint lives in a directory of its own (one per node, e.g.
 * ``state.json`` — the commit record: format name and version, node, the bag time the
   state is at (``stamp_ns``, UTC POSIX ns), the writer's pid, the node's JSON-able
   scalars (``meta``) and the segment files holding its arrays, in order;
-* ``seg-NNNNNN.npz`` — numeric arrays only (``numpy.load(allow_pickle=False)``: nothing
-  but numbers is ever unpickled). A segment is written once under a new name and never
+* ``seg-NNNNNN.bin`` — numeric arrays only, raw: the magic ``GNCSEG2\n``, a uint64
+  (little-endian) header length, a JSON header listing each array's name, dtype, shape,
+  offset and size, then the arrays' bytes (read back with ``numpy.frombuffer``: nothing
+  but numbers is ever decoded). A segment is written once under a new name and never
   rewritten. Arrays of the same name in successive segments are concatenated on load,
   so an append-only history is checkpointed incrementally: each save writes only what
   is new, and a *full* save (every ``compact_every`` saves) replaces the chain by one;
 * ``resumes.json`` — every resume from this checkpoint: the checkpoint's bag time, the
   first bag time processed after the restart, and the writer's pid.
 
-Every file is written to a temporary name and moved into place with :func:`os.replace`,
-so a reader — or a node killed mid-write — sees the old commit or the new one, never a
-mix. Files are not fsync'ed: a checkpoint survives the death of its process (the
-purpose), not a power cut.
+``state.json`` and ``resumes.json`` are written to a temporary name and moved into place
+with :func:`os.replace`; a segment goes straight to its new name, as nothing refers to it
+before the ``state.json`` naming it is in place. A reader — or a node killed mid-write —
+sees the old commit or the new one, never a mix. Files are not fsync'ed: a checkpoint
+survives the death of its process (the purpose), not a power cut. A node checkpoints
+every 20 s of bag time, hundreds of times per second of wall time under ``--max``, so a
+save is one small write per file (no zip container, no directory listing).
 """
 
 from __future__ import annotations
 
-import io
 import json
+import math
 import os
 import re
+import struct
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -37,10 +43,12 @@ from numpy.typing import NDArray
 from gnc_replay.errors import CheckpointError
 
 FORMAT = "gnc_replay.checkpoint"
-VERSION = 1
+VERSION = 2
 STATE = "state.json"
 RESUMES = "resumes.json"
-_SEGMENT = re.compile(r"^seg-(\d{6})\.npz$")
+_SEGMENT = re.compile(r"^seg-(\d{6})\.bin$")
+_MAGIC = b"GNCSEG2\n"
+_LENGTH = struct.Struct("<Q")
 
 
 @dataclass(frozen=True)
@@ -97,6 +105,61 @@ def _json_bytes(obj: Any) -> bytes:
     return (json.dumps(obj, indent=1, sort_keys=True, allow_nan=False) + "\n").encode()
 
 
+def encode_segment(arrays: Mapping[str, NDArray[Any]]) -> bytes:
+    """Numeric arrays → the bytes of one segment file (see the module docstring).
+
+    Raises:
+        CheckpointError: when an array is not numeric (bool, int, uint or float).
+    """
+    entries: list[list[Any]] = []
+    blobs: list[bytes] = []
+    offset = 0
+    for name, value in arrays.items():
+        a = np.asarray(value)  # tobytes() is C order whatever the strides
+        if a.dtype.kind not in "biuf":
+            raise CheckpointError(f"checkpoint array {name!r} is not numeric")
+        blob = a.tobytes()
+        entries.append([str(name), a.dtype.str, list(a.shape), offset, len(blob)])
+        blobs.append(blob + bytes(-len(blob) % 8))
+        offset += len(blobs[-1])
+    header = json.dumps({"arrays": entries}, separators=(",", ":")).encode()
+    header += b" " * (-(len(_MAGIC) + _LENGTH.size + len(header)) % 8)
+    return b"".join((_MAGIC, _LENGTH.pack(len(header)), header, *blobs))
+
+
+def decode_segment(data: bytes) -> dict[str, NDArray[Any]]:
+    """The bytes of one segment file → its arrays (writable copies).
+
+    Raises:
+        ValueError: when the bytes are not a whole segment of numeric arrays.
+    """
+    start = len(_MAGIC) + _LENGTH.size
+    if len(data) < start or not data.startswith(_MAGIC):
+        raise ValueError("not a gnc_replay checkpoint segment")
+    (length,) = _LENGTH.unpack_from(data, len(_MAGIC))
+    if start + length > len(data):
+        raise ValueError(f"truncated header ({len(data)} bytes)")
+    try:
+        entries = json.loads(data[start : start + length])["arrays"]
+    except (ValueError, KeyError, TypeError) as exc:
+        raise ValueError(f"damaged header: {exc}") from exc
+    base = start + length
+    out: dict[str, NDArray[Any]] = {}
+    try:
+        for name, dtype_str, shape, offset, size in entries:
+            dtype = np.dtype(dtype_str)
+            count = math.prod(int(n) for n in shape)
+            if dtype.kind not in "biuf" or count * dtype.itemsize != size:
+                raise ValueError(f"array {name!r}: {dtype_str} {shape} does not fit {size} bytes")
+            if offset < 0 or base + offset + size > len(data):
+                raise ValueError(f"array {name!r} runs past the end of the segment")
+            flat = np.frombuffer(data, dtype=dtype, count=count, offset=base + offset)
+            out[str(name)] = flat.reshape([int(n) for n in shape]).copy()
+    except TypeError as exc:
+        raise ValueError(f"damaged header: {exc}") from exc
+    return out
+
+
 class CheckpointStore:
     """Writes and reads one node's checkpoint directory.
 
@@ -112,6 +175,8 @@ class CheckpointStore:
         self.compact_every = max(1, int(compact_every))
         self._segments: list[str] = []
         self._next = 1
+        self._made = False  # the directory exists
+        self._stale: list[str] = []  # segment files no commit refers to
         self.saves = 0
 
     @property
@@ -144,19 +209,20 @@ class CheckpointStore:
         Raises:
             CheckpointError: when it cannot be written (the previous commit stays valid).
         """
-        for name, value in arrays.items():
-            if np.asarray(value).dtype.kind not in "biuf":
-                raise CheckpointError(f"checkpoint array {name!r} is not numeric")
+        segment = encode_segment(arrays)
         try:
-            self.directory.mkdir(parents=True, exist_ok=True)
+            if not self._made:
+                self.directory.mkdir(parents=True, exist_ok=True)
+                self._made = True
             if self._next == 1:
-                self._next = 1 + max((_seg_number(n) for n in self._on_disk()), default=0)
-            name = f"seg-{self._next:06d}.npz"
-            buf = io.BytesIO()
-            savez: Any = np.savez  # (its stubs take no **arrays)
-            savez(buf, **{k: np.ascontiguousarray(v) for k, v in arrays.items()})
-            atomic_write(self.directory / name, buf.getvalue())
+                on_disk = self._on_disk()
+                self._stale += [n for n in on_disk if n not in self._segments]
+                self._next = 1 + max((_seg_number(n) for n in on_disk), default=0)
+            name = f"seg-{self._next:06d}.bin"
             self._next += 1
+            self._stale.append(name)  # until the commit below names it
+            with open(self.directory / name, "wb") as fh:  # a new name: nothing refers to it
+                fh.write(segment)
             chain = [name] if full else [*self._segments, name]
             record = {
                 "format": FORMAT,
@@ -170,11 +236,12 @@ class CheckpointStore:
             atomic_write(self.directory / STATE, _json_bytes(record))
         except (OSError, ValueError, TypeError) as exc:
             raise CheckpointError(f"cannot write checkpoint in {self.directory}: {exc}") from exc
+        dropped = [old for old in [*self._segments, *self._stale] if old not in chain]
         self._segments = chain
+        self._stale = []
         self.saves += 1
-        for old in self._on_disk():
-            if old not in chain:
-                (self.directory / old).unlink(missing_ok=True)
+        for old in dropped:  # replaced, or written by a writer that died before its commit
+            (self.directory / old).unlink(missing_ok=True)
 
     def load(self) -> Checkpoint:
         """Read the committed checkpoint and continue its chain on the next save.
@@ -202,14 +269,15 @@ class CheckpointStore:
             if not _SEGMENT.match(seg):
                 raise CheckpointError(f"{path}: bad segment name {seg!r}")
             try:
-                with np.load(self.directory / seg, allow_pickle=False) as npz:
-                    for key in npz.files:
-                        parts.setdefault(key, []).append(npz[key])
-            except (OSError, ValueError, EOFError) as exc:
+                for key, value in decode_segment((self.directory / seg).read_bytes()).items():
+                    parts.setdefault(key, []).append(value)
+            except (OSError, ValueError) as exc:
                 raise CheckpointError(f"{self.directory / seg}: damaged segment: {exc}") from exc
         arrays = {k: (v[0] if len(v) == 1 else np.concatenate(v, axis=0)) for k, v in parts.items()}
         self._segments = chain
-        self._next = 1 + max((_seg_number(n) for n in [*chain, *self._on_disk()]), default=0)
+        on_disk = self._on_disk()
+        self._stale = [n for n in on_disk if n not in chain]
+        self._next = 1 + max((_seg_number(n) for n in [*chain, *on_disk]), default=0)
         meta = record.get("meta", {})
         return Checkpoint(
             node=self.node,
@@ -227,6 +295,7 @@ class CheckpointStore:
             if f.is_file():
                 f.unlink()
         self._segments = []
+        self._stale = []
         self._next = 1
 
     def add_resume(self, resume: Resume) -> None:
