@@ -577,8 +577,11 @@ def _replay_processes(unit: ReplayResult, args: argparse.Namespace, domain_id: i
     from rclpy.context import Context
     from rclpy.node import Node
 
+    from gnc_replay.io import checkpoint
     from gnc_replay.nodes.player import STATE_QOS
 
+    for name in CHECKPOINTED:  # a replay starts from nothing: an older run's state must go
+        checkpoint.CheckpointStore(unit.out / "checkpoints" / name, name).clear()
     env = dict(
         os.environ,
         GNC_REPLAY_DOMAIN_ID=str(domain_id),

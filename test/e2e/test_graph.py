@@ -108,9 +108,10 @@ def test_dv_events_against_truth(default_run: tuple[int, Path], bag: str) -> Non
 def test_multi_process_gives_the_same_bytes(default_run: tuple[int, Path], tmp_path: Path) -> None:
     _, out = default_run
     bag = REPO / "bags" / "rev283_group_d"
-    code = cli.main(["run", str(bag), "-o", str(tmp_path), "--processes", "--no-plots"])
-    assert code == 0
-    for name in ("rev283.csv", "rev283.json"):
-        ours = (tmp_path / bag.name / "attitude" / name).read_bytes()
-        theirs = (out / bag.name / "attitude" / name).read_bytes()
-        assert ours == theirs, name
+    for _ in range(2):  # again into the same OUTDIR: the first run's checkpoints are not resumed
+        code = cli.main(["run", str(bag), "-o", str(tmp_path), "--processes", "--no-plots"])
+        assert code == 0
+        for name in ("rev283.csv", "rev283.json"):
+            ours = (tmp_path / bag.name / "attitude" / name).read_bytes()
+            theirs = (out / bag.name / "attitude" / name).read_bytes()
+            assert ours == theirs, name
