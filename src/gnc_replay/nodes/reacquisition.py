@@ -35,6 +35,7 @@ from gnc_msgs.msg import (
 from rclpy.node import Node
 
 from gnc_replay import params
+from gnc_replay.core import mekf  # imported at start-up: it takes ~0.7 s (filterpy)
 from gnc_replay.core import reacq as rq
 from gnc_replay.core import telemetry as tm
 from gnc_replay.errors import CheckpointError, ConfigError, GncReplayError, SampleRejected
@@ -326,7 +327,7 @@ class ReacquisitionNode(Node):
 
     def _on_event(self, msg: ReacquisitionEvent) -> None:
         try:
-            r = cv.reacquisition_from_msg(msg)
+            r: mekf.Reacquisition = cv.reacquisition_from_msg(msg)
         except SampleRejected as exc:
             self._reject(exc)
             return
