@@ -8,9 +8,13 @@ in the same run, interleaved, medians of ``--repeats`` rounds:
   subscriber that takes every played topic and acks every ``graph.ACK_EVERY`` messages;
 * ``in-process``: ``gnc-replay run`` 's composed graph, all nodes on one executor;
 * ``processes``: ``gnc-replay run --processes``, one process per node (fewer repeats:
-  process start-up makes it the slowest case; its figure excludes the start-up).
+  process start-up makes it the slowest case).
 
-Each case is a fresh private ROS world on loopback. Prints × real time (bag span / wall)
+Each case is a fresh private ROS world on loopback. Every wall time runs from the first
+message played until every acker has acknowledged the last one (``ReplayResult.wall_s``):
+neither the wait for the ackers before it (DDS discovery and, with ``--processes``, the
+node processes starting: printed as ``wait s``) nor the fixed drain after it is in it.
+Prints × real time (bag span / wall)
 and messages/s (played messages / wall) per bag and case, then the ratios against the
 goals: the whole graph keeps ≥ 30 % of the player-alone rate, and a 5-hour suspend
 (rev273_group_b) replays in under 30 s (≥ 600 × real time). Products go to a temporary
@@ -51,8 +55,8 @@ GOAL_SPEED = 600.0
 class Figure:
     """One replay: messages played, wall time, bag span."""
 
-    def __init__(self, sent: int, wall_s: float, span_s: float) -> None:
-        self.sent, self.wall_s, self.span_s = sent, wall_s, span_s
+    def __init__(self, sent: int, wall_s: float, span_s: float, wait_s: float = 0.0) -> None:
+        self.sent, self.wall_s, self.span_s, self.wait_s = sent, wall_s, span_s, wait_s
 
     @property
     def speed(self) -> float:
@@ -90,7 +94,7 @@ def run_graph(bag: Path, processes: bool, domain_id: int, out: Path) -> Figure:
     (graph._replay_processes if processes else graph._replay_in_process)(unit, args, domain_id)
     if unit.problems or unit.rejected:
         print(f"  warning: {bag.name}: {unit.problems} {unit.rejected}", file=sys.stderr)
-    return Figure(unit.sent, unit.wall_s, unit.bag_span_s)
+    return Figure(unit.sent, unit.wall_s, unit.bag_span_s, unit.wait_s)
 
 
 def played_topics(bag: Path) -> list[tuple[str, str]]:
@@ -160,16 +164,16 @@ def run_player(bag: Path, domain_id: int) -> Figure:
         while not player.done.is_set():
             graph.spin_slice(executor, 0.1)  # as the graph spins
         problems = graph._accounting(player, executor)  # the tail acks, as the graph waits
-        graph._spin_for(executor, 0.5)  # and its drain, so both cases pay the same
+        wall_s = time.monotonic() - (player.play_started or started)  # as ReplayResult.wall_s
+        graph._spin_for(executor, 0.5)  # and its drain
         if problems:
             print(f"  warning: {problems}", file=sys.stderr)
-        wall_s = time.monotonic() - started
         sent = int(player.messages_sent)
         span_s = sum(s.duration_ns for s in player.segments) / 1e9
         # /clock and other player-made topics are not acked; every bag message must arrive.
         if got[0] < sent - 0:
             print(f"  warning: sink got {got[0]} of {sent} messages", file=sys.stderr)
-        return Figure(sent, wall_s, span_s)
+        return Figure(sent, wall_s, span_s, (player.play_started or started) - started)
     finally:
         _teardown(executor, context, [player, sink])
 
@@ -235,12 +239,13 @@ def run_skeleton(bag: Path, domain_id: int) -> Figure:
         while not player.done.is_set():
             graph.spin_slice(executor, 0.1)  # as the graph spins
         problems = graph._accounting(player, executor)
+        wall_s = time.monotonic() - (player.play_started or started)  # as ReplayResult.wall_s
         graph._spin_for(executor, 0.5)
         if problems:
             print(f"  warning: {problems}", file=sys.stderr)
-        wall_s = time.monotonic() - started
         span_s = sum(s.duration_ns for s in player.segments) / 1e9
-        return Figure(int(player.messages_sent), wall_s, span_s)
+        wait_s = (player.play_started or started) - started
+        return Figure(int(player.messages_sent), wall_s, span_s, wait_s)
     finally:
         _teardown(executor, context, [player, *nodes])
 
@@ -317,15 +322,21 @@ def bench_bag(
 def median_figure(figs: list[Figure]) -> Figure:
     """The figure of median wall time (messages and span are the same every round)."""
     wall = statistics.median(f.wall_s for f in figs)
-    return Figure(figs[0].sent, wall, figs[0].span_s)
+    wait = statistics.median(f.wait_s for f in figs)
+    return Figure(figs[0].sent, wall, figs[0].span_s, wait)
 
 
 def show(name: str, figs: dict[str, Figure]) -> None:
     span = next(iter(figs.values())).span_s
     print(f"\n{name}: {span / 3600:.2f} h of data")
-    print(f"  {'case':12s} {'messages':>9s} {'wall s':>8s} {'x real':>8s} {'msg/s':>8s}")
+    print(
+        f"  {'case':12s} {'messages':>9s} {'wall s':>8s} {'x real':>8s} {'msg/s':>8s} "
+        f"{'wait s':>7s}"
+    )
     for case, f in figs.items():
-        print(f"  {case:12s} {f.sent:9d} {f.wall_s:8.1f} {f.speed:8.0f} {f.rate:8.0f}")
+        print(
+            f"  {case:12s} {f.sent:9d} {f.wall_s:8.1f} {f.speed:8.0f} {f.rate:8.0f} {f.wait_s:7.1f}"
+        )
 
 
 def summary(results: dict[str, dict[str, Figure]]) -> None:

@@ -264,7 +264,10 @@ class ReplayResult:
     problems: list[str] = field(default_factory=list)
     rejected: dict[str, int] = field(default_factory=dict)
     details: list[str] = field(default_factory=list)
+    #: from the first message played until every node has acknowledged the last, s
     wall_s: float = 0.0
+    #: before the first message: the player waiting for its ackers (discovery, start-up), s
+    wait_s: float = 0.0
     bag_span_s: float = 0.0
     #: processes that died, restarts and what each restarted node lost (manifest)
     interruptions: list[dict[str, Any]] = field(default_factory=list)
@@ -429,8 +432,11 @@ def _replay_in_process(unit: ReplayResult, args: argparse.Namespace, domain_id: 
         while not player.done.is_set():
             guarded.spin_once(timeout_sec=0.1)
         unit.problems += _accounting(player, guarded)  # every mode: the nodes always ack
+        ended = time.monotonic()  # every node has processed every message
         _spin_for(guarded, 0.5)
-        unit.wall_s = time.monotonic() - started
+        first = player.play_started if player.play_started is not None else ended
+        unit.wait_s = max(0.0, first - started)
+        unit.wall_s = ended - min(first, ended)
         unit.sent = int(player.messages_sent)
         unit.damaged = bool(player.damaged)
         unit.problems += _damage(player)
@@ -685,6 +691,7 @@ def _replay_processes(unit: ReplayResult, args: argparse.Namespace, domain_id: i
             unit.problems += [str(x) for x in result["problems"]]
             unit.bag_span_s = float(result["bag_span_s"])
             unit.wall_s = float(result["wall_s"])
+            unit.wait_s = float(result.get("wait_s", 0.0))
             for r in result.get("rejoins", []):
                 unit.interruptions.append({"node": r["node"].lstrip("/"), "rejoin": r})
     finally:
@@ -756,18 +763,20 @@ def player_process(spec_json: str) -> int:
         started = time.monotonic()
         while not player.done.is_set() and not stop.is_set():
             spin_slice(executor, 0.1)
-        wall = time.monotonic() - started
         if stop.is_set() and not player.done.is_set():
             problems.append("the player was stopped before the end of the bag")
         if spec["acks"]:
             problems += _accounting(player, executor)
+        ended = time.monotonic()  # every node has processed every message
+        first = player.play_started if player.play_started is not None else ended
         _spin_for(executor, 0.5)
         result = {
             "sent": int(player.messages_sent),
             "damaged": bool(player.damaged),
             "problems": problems + _damage(player),
             "bag_span_s": sum(s.duration_ns for s in player.segments) / 1e9,
-            "wall_s": wall,
+            "wall_s": ended - min(first, ended),
+            "wait_s": max(0.0, first - started),
             "rejoins": list(getattr(player, "rejoins", [])),
         }
         path = Path(spec["result"])
@@ -850,6 +859,7 @@ def run(args: argparse.Namespace) -> int:
             interruptions=unit.interruptions,
             timings={
                 "replay_wall": unit.wall_s,
+                "ackers_wait": unit.wait_s,
                 "bag_span": unit.bag_span_s,
                 "summary": time.monotonic() - t0,
             },
@@ -869,7 +879,8 @@ def run(args: argparse.Namespace) -> int:
         heap.release()  # this bag's DDS threads and arrays are gone: give their pages back
         speed = unit.bag_span_s / unit.wall_s if unit.wall_s > 0 else float("nan")
         print(
-            f"   {unit.sent} messages in {unit.wall_s:.1f} s ({speed:.0f}x real time)",
+            f"   {unit.sent} messages in {unit.wall_s:.1f} s ({speed:.0f}x real time)"
+            + (f" after {unit.wait_s:.1f} s waiting for the nodes" if unit.wait_s >= 0.05 else ""),
             file=sys.stderr,
         )
         if not unit.sent and not summary.suspends and not summary.dv_events:

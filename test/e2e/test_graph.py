@@ -46,6 +46,9 @@ def test_default_run_covers_every_shipped_bag(default_run: tuple[int, Path]) -> 
             assert Path(product).is_file(), product
         manifest = json.loads((out / bag.name / "manifest.json").read_text())
         assert str(bag) in manifest["inputs"]
+        t = manifest["timings_s"]  # the replay proper, apart from the wait for the ackers
+        assert t["replay_wall"] > 0.0 and t["ackers_wait"] >= 0.0
+        assert t["bag_span"] / t["replay_wall"] > 1.0
 
 
 @pytest.mark.parametrize(

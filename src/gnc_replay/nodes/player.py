@@ -583,6 +583,9 @@ class PlayerNode(Node):
         self.messages_sent = 0
         self.position_ns = self.segments[0].start_ns if self.segments else 0
         self.done = threading.Event()
+        #: time.monotonic() when the first message went out (after the waits for
+        #: subscribers and ackers: DDS discovery, other processes starting), None before
+        self.play_started: float | None = None
         self._closing = threading.Event()
         self.read_ahead_stats = ReadAheadStats()
         self._last_stamp: dict[str, int] = {}
@@ -1100,6 +1103,7 @@ class PlayerNode(Node):
         if not self.segments:
             self.state = PlayState.FINISHED
             return
+        self.play_started = time.monotonic()
         self._loop()
         # Let reliable delivery finish before anyone tears the process down.
         deadline = time.monotonic() + opts.drain_timeout
