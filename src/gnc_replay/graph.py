@@ -129,7 +129,7 @@ def node_run(args: argparse.Namespace) -> int:
         failures: dict[str, int] = {}
         while not stop.is_set() and rclpy.utilities.ok():
             try:
-                spin_slice(executor, 0.1)
+                spin_slice(executor, 0.5)  # SIGINT/SIGTERM is seen between slices
             except ExternalShutdownException:
                 raise
             except Exception as exc:  # a callback raised: say so once per kind, go on
@@ -298,10 +298,10 @@ class _Guarded:
         self.unit = unit
         self.errors: dict[str, int] = {}
 
-    def spin_once(self, timeout_sec: float) -> None:
+    def spin_once(self, timeout_sec: float, until: Any = None) -> None:
         """Spin for up to ``timeout_sec`` (not one callback: see :func:`spin_slice`)."""
         try:
-            spin_slice(self.executor, timeout_sec)
+            spin_slice(self.executor, timeout_sec, until)
         except Exception as exc:
             self.record("a callback", exc)
 
@@ -328,17 +328,22 @@ class _Guarded:
             print(f"gnc-replay run: {self.unit.name}: {line}", file=sys.stderr)
 
 
-def spin_slice(executor: Any, seconds: float) -> None:
-    """Let ``executor`` run callbacks for ``seconds`` of wall time in one call.
+def spin_slice(executor: Any, seconds: float, until: Any = None) -> None:
+    """Let ``executor`` run callbacks for ``seconds`` of wall time in one call, or until
+    the future ``until`` completes.
 
-    ``spin_until_future_complete`` on a future that never completes: the EventsExecutor
-    then stays in C++ between callbacks, where one ``spin_once`` per callback costs a
-    Python round trip (~8 % of a whole-graph replay, bench/bench_graph.py). A callback
-    that raises ends the slice early, with its exception.
+    ``spin_until_future_complete``: the EventsExecutor then stays in C++ between
+    callbacks, where one ``spin_once`` per callback costs a Python round trip (~8 % of a
+    whole-graph replay, bench/bench_graph.py). A callback that raises ends the slice
+    early, with its exception. Each call of the EventsExecutor's
+    ``spin_until_future_complete`` leaves one small Python object behind (measured:
+    1.0 block per call, whatever the future), which in a long-lived process pins
+    allocator arenas: callers wait on a future that ends their wait (the player's
+    ``finished``) with long slices, rather than poll in short ones.
     """
     from rclpy.task import Future
 
-    executor.spin_until_future_complete(Future(), timeout_sec=seconds)
+    executor.spin_until_future_complete(Future() if until is None else until, timeout_sec=seconds)
 
 
 def _spin_for(executor: Any, seconds: float) -> None:
@@ -348,8 +353,8 @@ def _spin_for(executor: Any, seconds: float) -> None:
     nodes (estimates, reacquisition events), which take milliseconds.
     """
     deadline = time.monotonic() + seconds
-    while time.monotonic() < deadline:
-        executor.spin_once(timeout_sec=0.02)
+    while (left := deadline - time.monotonic()) > 0:
+        executor.spin_once(timeout_sec=left)  # guarded: one slice (unless a callback raises)
 
 
 def _downstream_overrides(name: str, out: Path) -> list[Any]:
@@ -430,7 +435,7 @@ def _replay_in_process(unit: ReplayResult, args: argparse.Namespace, domain_id: 
         guarded = _Guarded(executor, unit)
         started = time.monotonic()
         while not player.done.is_set():
-            guarded.spin_once(timeout_sec=0.1)
+            guarded.spin_once(timeout_sec=5.0, until=player.finished)
         unit.problems += _accounting(player, guarded)  # every mode: the nodes always ack
         ended = time.monotonic()  # every node has processed every message
         _spin_for(guarded, 0.5)
@@ -762,7 +767,7 @@ def player_process(spec_json: str) -> int:
     try:
         started = time.monotonic()
         while not player.done.is_set() and not stop.is_set():
-            spin_slice(executor, 0.1)
+            spin_slice(executor, 0.5, until=player.finished)  # SIGINT is seen between slices
         if stop.is_set() and not player.done.is_set():
             problems.append("the player was stopped before the end of the bag")
         if spec["acks"]:

@@ -55,6 +55,7 @@ from rclpy.qos import (
     QoSProfile,
     ReliabilityPolicy,
 )
+from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
@@ -583,6 +584,9 @@ class PlayerNode(Node):
         self.messages_sent = 0
         self.position_ns = self.segments[0].start_ns if self.segments else 0
         self.done = threading.Event()
+        #: completed with ``done``: an executor can spin until the end of the replay
+        #: (``spin_until_future_complete``) instead of polling ``done``
+        self.finished = Future()
         #: time.monotonic() when the first message went out (after the waits for
         #: subscribers and ackers: DDS discovery, other processes starting), None before
         self.play_started: float | None = None
@@ -1055,6 +1059,8 @@ class PlayerNode(Node):
             with self._lock:
                 self._controls.done_event.set()
             self.done.set()
+            with contextlib.suppress(Exception):  # ends a spin waiting for it (any thread)
+                self.finished.set_result(True)
 
     def _wait(self, timeout: float) -> None:
         """Sleep until an ack, a control or ``timeout`` (s); never a busy loop."""
