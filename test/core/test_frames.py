@@ -110,6 +110,23 @@ def test_ra_dec_wraps_and_inverts() -> None:
 def test_normalize_rejects_zero() -> None:
     with pytest.raises(ValueError, match="zero"):
         frames.normalize([0, 0, 0, 0])
+    with pytest.raises(ValueError, match="non-finite"):
+        frames.normalize([np.nan, 0, 0, 1])
+    with pytest.raises(ValueError, match="non-finite"):
+        frames.normalize([1e200, 0, 0, 1])  # its squared norm overflows, as in the stack path
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    q=st.tuples(*[st.floats(-1e6, 1e6, allow_nan=False)] * 4).filter(
+        lambda v: any(abs(x) > 1e-150 for x in v)
+    )
+)
+def test_normalize_one_quaternion_is_the_stack_path(q: tuple[float, ...]) -> None:
+    one = frames.normalize(np.array(q))  # the scalar path
+    stack = frames.normalize(np.array([q, q]))[0]  # numpy's (its sum order may vary by CPU)
+    np.testing.assert_array_max_ulp(one, stack, maxulp=2)
+    assert one[3] >= 0.0 and np.signbit(one[3]) == np.signbit(stack[3])
 
 
 def test_slerp_halfway() -> None:

@@ -54,7 +54,7 @@ def normalize(q: ArrayLike) -> Array:
         NumericError: (a ValueError) when a quaternion has zero or non-finite norm.
     """
     arr = as_quat(q)
-    if arr.shape == (4,):  # one quaternion: scalar maths, the same rounding as below
+    if arr.shape == (4,):  # one quaternion: scalar maths, as below to rounding
         x, y, z, w = arr.tolist()
         norm = math.sqrt(x * x + y * y + z * z + w * w)
         if not math.isfinite(norm) or norm == 0.0:

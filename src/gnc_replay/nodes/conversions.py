@@ -86,8 +86,8 @@ def _check_interval(value: float, what: str, where: str) -> None:
 
 # --- raw CDR (the high-rate streams, taken as bytes) ----------------------------------
 # Subscriptions with raw=True hand over the serialized message; these read the fields
-# with struct/numpy into light stand-ins that carry the message's attribute names, so the
-# *_from_msg functions below validate and convert them exactly as they do a message.
+# with struct/numpy and pass them to the same checks and conversion the *_from_msg
+# functions below use (_iru_samples, _sru_fix, _onboard): one result or one rejection.
 
 
 _HEADER = struct.Struct("<iII")  # stamp sec, nanosec, frame_id length (with its NUL)
