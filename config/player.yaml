@@ -25,6 +25,11 @@ player:
     wait_for_ackers: false      # wait for them at a rate too (run --processes -r: no node misses the start)
     ack_topic: "~/ack"          # gnc_msgs/Ack flow-control acks (/player/ack)
     ack_wait_timeout: 10.0      # s to wait for the ackers, then play anyway (warning)
+    # --max: an acker holding a window closed this long (s of wall time, no progress) is alive
+    # but stuck (a dead node process is restarted instead): it is left out of flow control
+    # and what it misses is reported (exit 3); 0 = wait for it forever. ASSUMPTION: 30 s,
+    # >10x the longest callback measured (the reacquisition fit and its products, ~2 s).
+    ack_stall_timeout: 30.0
     wait_for_subscribers: 0     # wait until every topic has this many subscribers
     subscriber_wait_timeout: 10.0
     read_ahead_batches: 64      # read-ahead queue, batches

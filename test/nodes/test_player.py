@@ -262,6 +262,28 @@ def test_max_is_lossless_into_a_shallow_queue(ros: RosHarness, tmp_path: Path) -
     assert node.ackers_known() == {"/probe"}
 
 
+def test_a_stuck_acker_is_left_out_and_its_loss_reported(ros: RosHarness, tmp_path: Path) -> None:
+    """An acker alive but stuck (it said hello, then acknowledges nothing) would hold --max
+    forever: after ack_stall_timeout the player goes on without it, and says so."""
+    from rclpy.node import Node
+
+    make_bag(tmp_path / "bag", n=200, topics=("/a",), tie_every=10**9)
+    got, _acker = acking_listener(ros, "/a", depth=50, every=2)
+    stuck = ros.add(Node("stuck", context=ros.context))
+    Acknowledger(stuck, ["/a"], every=2)  # its hello only: processed() is never called
+    stuck.create_subscription(String, "/a", lambda _m: None, qos(50))
+    node = player(
+        ros, [tmp_path / "bag"], max=True, max_in_flight=4, ackers=2, ack_stall_timeout=0.5
+    )
+    ros.spin_until(lambda: len(got) >= 200 and finished(node), timeout=60, what="the bag")
+    assert node.ackers_known() == {"/probe", "/stuck"}
+    assert node.stalled == {("/a", "/stuck"): 0}
+    assert any("/stuck acknowledged nothing of /a" in str(p) for p in node.problems)
+    sent, acked = node.delivery()["/a"]
+    assert sent == 200 and acked["/stuck"] == 0
+    assert exit_code(node) == 3
+
+
 def test_topic_selection_and_remap(ros: RosHarness, tmp_path: Path) -> None:
     make_bag(tmp_path / "bag", n=12, topics=("/a", "/b", "/c"))
     got = listen(ros, ("/a", "/renamed", "/c"))

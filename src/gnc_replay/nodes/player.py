@@ -122,6 +122,7 @@ class PlayerOptions:
     wait_for_ackers: bool = False
     ack_topic: str = "~/ack"
     ack_wait_timeout: float = 10.0
+    ack_stall_timeout: float = 30.0
     wait_for_subscribers: int = 0
     subscriber_wait_timeout: float = 10.0
     read_ahead_batches: int = 64
@@ -579,6 +580,11 @@ class PlayerNode(Node):
         self._woken = False
         self._dirty = True  # controls changed since the playback thread last read them
         self._floor: dict[str, int] = {}  # per topic: the slowest acker's count
+        self._floor_lock = threading.Lock()  # _floor is set by the ack and playback threads
+        #: ackers left out of flow control after holding a window closed for
+        #: ``ack_stall_timeout`` s: (topic, node) -> the count they were stuck at
+        self.stalled: dict[tuple[str, str], int] = {}
+        self._stall_watch: dict[str, tuple[int | None, float]] = {}  # topic: floor, since
         self._controls = _Controls(paused=opts.start_paused, rate=opts.rate)
         self.state = PlayState.PAUSED if opts.start_paused else PlayState.PLAYING
         self.messages_sent = 0
@@ -661,6 +667,12 @@ class PlayerNode(Node):
             ),
             ack_topic=num("ack_topic", "topic of gnc_msgs/Ack flow-control acks"),
             ack_wait_timeout=num("ack_wait_timeout", "--max: how long to wait for ackers, s", 0.0),
+            ack_stall_timeout=num(
+                "ack_stall_timeout",
+                "--max: an acker that holds the window closed this long (s of wall time) is "
+                "left out of flow control and its losses reported; 0: wait for it forever",
+                0.0,
+            ),
             wait_for_subscribers=num(
                 "wait_for_subscribers", "wait until each topic has this many subscribers", 0, 1000
             ),
@@ -849,8 +861,49 @@ class PlayerNode(Node):
             )
         self._life[key] = life
         per[node] = int(msg.count) + self._ack_base.get(key, 0)
-        self._floor[topic] = min(v + self._skip.get((topic, n), 0) for n, v in per.items())
+        self._set_floor(topic)
         self._wake()
+
+    def _set_floor(self, topic: str) -> None:
+        """The topic's flow-control floor: the slowest acker's count, stalled ones apart."""
+        with self._floor_lock:
+            per = self._acked.get(topic, {})
+            counts = [  # list(): one atomic copy, the ack thread may be adding a node
+                v + self._skip.get((topic, n), 0)
+                for n, v in list(per.items())
+                if (topic, n) not in self.stalled
+            ]
+            if counts:
+                self._floor[topic] = min(counts)
+            else:
+                self._floor.pop(topic, None)  # every acker stalled: no flow control left
+
+    def _check_stall(self, topic: str, now: float) -> None:
+        """Called while ``topic``'s window is closed: leave out the ackers holding it
+        after ``ack_stall_timeout`` s without progress (alive but stuck: no restart comes)."""
+        timeout = self.options.ack_stall_timeout
+        if timeout <= 0:
+            return
+        floor = self._floor.get(topic)
+        seen, since = self._stall_watch.get(topic, (None, now))
+        if seen != floor or topic not in self._stall_watch:
+            self._stall_watch[topic] = (floor, now)
+            return
+        if now - since < timeout:
+            return
+        per = self._acked.get(topic, {})
+        for node, count in list(per.items()):
+            key = (topic, node)
+            if key not in self.stalled and count + self._skip.get(key, 0) == floor:
+                self.stalled[key] = count
+                self._problem(
+                    f"{node} acknowledged nothing of {self.outputs[topic].output} for "
+                    f"{now - since:.0f} s (at {count} of {self._sent[topic]}): left out of flow "
+                    "control; what it misses is reported",
+                    "flow control",
+                )
+        self._stall_watch.pop(topic, None)
+        self._set_floor(topic)
 
     def _incompatible_handler(self, name: str) -> Callable[[Any], None]:
         def on_event(event: Any) -> None:
@@ -1265,7 +1318,11 @@ class PlayerNode(Node):
                         self._wait(min(due, next_clock, next_state, progress.next_at) - now)
                         continue
                 if window and not self._window_open(topic):
-                    self._wait(min(next_clock, next_state, progress.next_at) - now)
+                    self._check_stall(topic, now)
+                    wake = min(next_clock, next_state, progress.next_at)
+                    if self.options.ack_stall_timeout > 0:
+                        wake = min(wake, now + self.options.ack_stall_timeout)
+                    self._wait(wake - now)
                     continue
                 # --- publish ---
                 data = nxt.data
@@ -1423,6 +1480,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     a("--max-in-flight", type=int, help="--max: unacknowledged messages per topic (64)")
     a("--ackers", type=int, help="--max: ackers to wait for (1)")
     a(
+        "--ack-stall-timeout",
+        type=float,
+        help="--max: leave out an acker stuck this many s (30; 0: wait forever)",
+    )
+    a(
         "--wait-for-ackers",
         action="store_true",
         default=None,
@@ -1457,6 +1519,7 @@ def _overrides(args: argparse.Namespace) -> list[Parameter]:
         "max_in_flight": "max_in_flight",
         "ackers": "ackers",
         "wait_for_ackers": "wait_for_ackers",
+        "ack_stall_timeout": "ack_stall_timeout",
         "wait_for_subscribers": "wait_for_subscribers",
         "read_ahead_queue_size": "read_ahead_batches",
     }
