@@ -38,3 +38,27 @@ def test_bad_domain_id(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("ROS_DOMAIN_ID", "x")
     with pytest.raises(rosenv.ConfigError):
         rosenv.configure(network=True)
+
+
+def test_fastdds_profiles_are_the_projects_unless_the_user_has_some(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    import os
+    import xml.etree.ElementTree as ET
+
+    monkeypatch.delenv("FASTRTPS_DEFAULT_PROFILES_FILE", raising=False)
+    rosenv.configure()
+    path = os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"]
+    assert path.endswith("config/fastdds_profiles.xml")
+    ns = {"f": "http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"}
+    writer = ET.parse(path).getroot().find("f:profiles/f:data_writer", ns)
+    assert writer is not None and writer.get("is_default_profile") == "true"
+    period = writer.find("f:times/f:heartbeatPeriod", ns)
+    assert period is not None
+    seconds = int(period.findtext("f:sec", namespaces=ns) or 0) + 1e-9 * int(
+        period.findtext("f:nanosec", namespaces=ns) or 0
+    )
+    assert 0 < seconds < 3.0, "below Fast DDS's default of 3 s"
+    monkeypatch.setenv("FASTRTPS_DEFAULT_PROFILES_FILE", "/theirs.xml")
+    rosenv.configure()
+    assert os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"] == "/theirs.xml"

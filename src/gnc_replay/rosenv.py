@@ -5,6 +5,8 @@ point that starts rclpy calls :func:`configure` first; it sets
 ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and reserves a free ``ROS_DOMAIN_ID`` unless the
 user has asked for a real network (``GNC_REPLAY_NETWORK=1``, or ``--network`` on the CLI),
 in which case the user's own ``ROS_AUTOMATIC_DISCOVERY_RANGE`` / ``ROS_DOMAIN_ID`` apply.
+It also points Fast DDS at the project's default profiles (``config/fastdds_profiles.xml``:
+reliable writers' heartbeat period) unless ``FASTRTPS_DEFAULT_PROFILES_FILE`` is set.
 """
 
 from __future__ import annotations
@@ -19,6 +21,9 @@ from gnc_replay.errors import ConfigError
 #: range, no clash with DDS ports). A held socket on PORT_BASE + id marks the id as taken.
 PORT_BASE = 32768
 DOMAIN_RANGE = range(1, 101)
+
+#: Fast DDS default profiles (config/): DDS timing that ROS QoS does not cover.
+FASTDDS_PROFILES = "fastdds_profiles.xml"
 
 _held: list[socket.socket] = []
 
@@ -90,6 +95,11 @@ def configure(network: bool | None = None, domain_id: int | None = None) -> RosE
     if not 0 <= domain_id <= 232:
         raise ConfigError(f"ROS domain id {domain_id} out of range 0..232")
     os.environ["ROS_DOMAIN_ID"] = str(domain_id)
+    from gnc_replay.params import config_directory
+
+    profiles = config_directory() / FASTDDS_PROFILES
+    if profiles.is_file():  # the user's own file wins
+        os.environ.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", str(profiles))
     # Not exported as GNC_REPLAY_DOMAIN_ID: only the node processes of one multi-process
     # run share a domain (graph.py passes it to them); every other run reserves its own.
     return RosEnvironment(domain_id=domain_id, discovery_range=rng, network=network)
