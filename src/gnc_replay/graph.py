@@ -346,6 +346,17 @@ def spin_slice(executor: Any, seconds: float, until: Any = None) -> None:
     executor.spin_until_future_complete(Future() if until is None else until, timeout_sec=seconds)
 
 
+def _replay_times(player: Any, started: float) -> tuple[float, float]:
+    """(wall, wait) of a replay that has just ended (its last ack is in), s.
+
+    ``wall`` runs from the player's first message to now; ``wait`` from ``started`` (the
+    player created) to that first message: its wait for the ackers.
+    """
+    ended = time.monotonic()
+    first = player.play_started if player.play_started is not None else ended
+    return ended - min(first, ended), max(0.0, first - started)
+
+
 def _spin_for(executor: Any, seconds: float) -> None:
     """Spin for ``seconds`` of wall time: lets messages already sent be taken.
 
@@ -437,11 +448,8 @@ def _replay_in_process(unit: ReplayResult, args: argparse.Namespace, domain_id: 
         while not player.done.is_set():
             guarded.spin_once(timeout_sec=5.0, until=player.finished)
         unit.problems += _accounting(player, guarded)  # every mode: the nodes always ack
-        ended = time.monotonic()  # every node has processed every message
+        unit.wall_s, unit.wait_s = _replay_times(player, started)
         _spin_for(guarded, 0.5)
-        first = player.play_started if player.play_started is not None else ended
-        unit.wait_s = max(0.0, first - started)
-        unit.wall_s = ended - min(first, ended)
         unit.sent = int(player.messages_sent)
         unit.damaged = bool(player.damaged)
         unit.problems += _damage(player)
@@ -772,16 +780,15 @@ def player_process(spec_json: str) -> int:
             problems.append("the player was stopped before the end of the bag")
         if spec["acks"]:
             problems += _accounting(player, executor)
-        ended = time.monotonic()  # every node has processed every message
-        first = player.play_started if player.play_started is not None else ended
+        wall, wait = _replay_times(player, started)
         _spin_for(executor, 0.5)
         result = {
             "sent": int(player.messages_sent),
             "damaged": bool(player.damaged),
             "problems": problems + _damage(player),
             "bag_span_s": sum(s.duration_ns for s in player.segments) / 1e9,
-            "wall_s": ended - min(first, ended),
-            "wait_s": max(0.0, first - started),
+            "wall_s": wall,
+            "wait_s": wait,
             "rejoins": list(getattr(player, "rejoins", [])),
         }
         path = Path(spec["result"])
