@@ -164,7 +164,7 @@ def run_player(bag: Path, domain_id: int) -> Figure:
         while not player.done.is_set():
             graph.spin_slice(executor, 0.1)  # as the graph spins
         problems = graph._accounting(player, executor)  # the tail acks, as the graph waits
-        wall_s = time.monotonic() - (player.play_started or started)  # as ReplayResult.wall_s
+        wall_s, wait_s = graph._replay_times(player, started)  # as ReplayResult's
         graph._spin_for(executor, 0.5)  # and its drain
         if problems:
             print(f"  warning: {problems}", file=sys.stderr)
@@ -173,7 +173,7 @@ def run_player(bag: Path, domain_id: int) -> Figure:
         # /clock and other player-made topics are not acked; every bag message must arrive.
         if got[0] < sent - 0:
             print(f"  warning: sink got {got[0]} of {sent} messages", file=sys.stderr)
-        return Figure(sent, wall_s, span_s, (player.play_started or started) - started)
+        return Figure(sent, wall_s, span_s, wait_s)
     finally:
         _teardown(executor, context, [player, sink])
 
@@ -239,12 +239,11 @@ def run_skeleton(bag: Path, domain_id: int) -> Figure:
         while not player.done.is_set():
             graph.spin_slice(executor, 0.1)  # as the graph spins
         problems = graph._accounting(player, executor)
-        wall_s = time.monotonic() - (player.play_started or started)  # as ReplayResult.wall_s
+        wall_s, wait_s = graph._replay_times(player, started)  # as ReplayResult's
         graph._spin_for(executor, 0.5)
         if problems:
             print(f"  warning: {problems}", file=sys.stderr)
         span_s = sum(s.duration_ns for s in player.segments) / 1e9
-        wait_s = (player.play_started or started) - started
         return Figure(int(player.messages_sent), wall_s, span_s, wait_s)
     finally:
         _teardown(executor, context, [player, *nodes])
