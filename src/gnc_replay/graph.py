@@ -398,6 +398,20 @@ def _extras(args: argparse.Namespace) -> dict[str, list[Any]]:
     }
 
 
+def graph_node(name: str, context: Any, overrides: list[Any]) -> Any:
+    """Node ``name`` of the in-process graph on ``context``, with ``overrides``.
+
+    The graph makes its nodes anew for every bag in one process, so they go without the
+    ``~/get_type_description`` service, whose state rclpy never frees
+    (:func:`~gnc_replay.nodes.common.without_type_description`).
+    """
+    from gnc_replay.nodes.common import without_type_description
+
+    return node_class(name)(
+        context=context, parameter_overrides=without_type_description(overrides)
+    )
+
+
 def _player_overrides(bags: list[Path], args: argparse.Namespace, ackers: int) -> list[Any]:
     from rclpy.parameter import Parameter
 
@@ -428,20 +442,15 @@ def _replay_in_process(unit: ReplayResult, args: argparse.Namespace, domain_id: 
     nodes: list[Any] = []
     try:
         for name in PIPELINE:
-            node = node_class(name)(
-                context=context,
-                parameter_overrides=_downstream_overrides(name, unit.out),
-            )
+            node = graph_node(name, context, _downstream_overrides(name, unit.out))
             nodes.append(node)
             executor.add_node(node)
         for name, overrides in _extras(args).items():
-            node = node_class(name)(context=context, parameter_overrides=overrides)
+            node = graph_node(name, context, overrides)
             nodes.append(node)
             executor.add_node(node)
         ackers = sum(1 for n in nodes if getattr(n, "_ack", None) is not None)
-        player = node_class("player")(
-            context=context, parameter_overrides=_player_overrides(unit.bags, args, ackers)
-        )
+        player = graph_node("player", context, _player_overrides(unit.bags, args, ackers))
         executor.add_node(player)
         guarded = _Guarded(executor, unit)
         started = time.monotonic()
@@ -597,6 +606,7 @@ def _replay_processes(unit: ReplayResult, args: argparse.Namespace, domain_id: i
     from rclpy.node import Node
 
     from gnc_replay.io import checkpoint
+    from gnc_replay.nodes.common import without_type_description
     from gnc_replay.nodes.player import STATE_QOS
 
     for name in CHECKPOINTED:  # a replay starts from nothing: an older run's state must go
@@ -636,7 +646,7 @@ def _replay_processes(unit: ReplayResult, args: argparse.Namespace, domain_id: i
     context = Context()
     rclpy.init(context=context, domain_id=domain_id)
     executor = _executor(args.executor, context)
-    monitor = Node("_run_monitor", context=context)
+    monitor = Node("_run_monitor", context=context, parameter_overrides=without_type_description())
     position = {"ns": 0}
 
     def on_state(msg: Any) -> None:

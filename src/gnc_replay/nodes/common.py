@@ -32,6 +32,25 @@ def event_qos(depth: int) -> QoSProfile:
     )
 
 
+TYPE_DESCRIPTION_SERVICE = "start_type_description_service"
+
+
+def without_type_description(overrides: Sequence[Parameter] | None = None) -> list[Parameter]:
+    """``overrides`` plus ``start_type_description_service: false``, unless they set it.
+
+    For nodes a long-lived process creates again and again (the in-process graph makes its
+    nodes anew for every bag; the player's hidden flow node; the run monitor). The rclpy of
+    the Jazzy wheels never finalizes a node's ``~/get_type_description`` service (REP 2011):
+    its rcl and rmw state, ~0.9 KiB per node, stays allocated after ``destroy_node``
+    (measured with ``bench/bench_leaks.py``). A node started once (``gnc-replay node``)
+    keeps the service. Read-only in rclpy: it must be given when the node is created.
+    """
+    given = list(overrides or [])
+    if any(p.name == TYPE_DESCRIPTION_SERVICE for p in given):
+        return given
+    return [*given, Parameter(TYPE_DESCRIPTION_SERVICE, value=False)]
+
+
 def use_sim_time_from_config(node: Node, defaults: dict[str, Any], kwargs: dict[str, Any]) -> None:
     """Take ``use_sim_time`` from the node's config unless the caller or the CLI set it."""
     if "use_sim_time" not in defaults:

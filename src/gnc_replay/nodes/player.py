@@ -61,7 +61,7 @@ from std_srvs.srv import Trigger
 
 from gnc_replay.errors import BagError, ConfigError
 from gnc_replay.io.bag_reader import Bag, BagMessage, TopicInfo, is_damage, merge
-from gnc_replay.nodes.common import events_executor
+from gnc_replay.nodes.common import events_executor, without_type_description
 from gnc_replay.nodes.conversions import ack_to_cdr
 from gnc_replay.params import declare, node_defaults
 
@@ -559,7 +559,12 @@ class PlayerNode(Node):
 
         # Flow control and waking: a hidden node spun by the playback thread only.
         flow_name = f"_{self.get_name()}_flow"
-        self._flow = Node(flow_name, namespace=self.get_namespace(), context=self.context)
+        self._flow = Node(
+            flow_name,
+            namespace=self.get_namespace(),
+            context=self.context,
+            parameter_overrides=without_type_description(),
+        )
         # rclpy's EventsExecutor: ~10 % of a whole-graph replay is this thread's
         # spinning, and the SingleThreadedExecutor rebuilds its wait set in Python each time.
         self._flow_exec = events_executor(self.context)
