@@ -34,6 +34,7 @@ import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
@@ -194,6 +195,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--objects", action="store_true", help="after each pass: Python object types that grew"
     )
+    parser.add_argument(
+        "--tracemalloc",
+        type=int,
+        default=0,
+        metavar="FRAMES",
+        help="trace Python-domain allocations (objects, buffers, numpy data) with FRAMES "
+        "frames; after each pass print the tracebacks whose memory grew most since the "
+        "end of the warm-up (slow: for locating growth, not for the figures)",
+    )
     opts = parser.parse_args(argv)
 
     from gnc_replay import rosenv
@@ -206,6 +216,7 @@ def main(argv: list[str] | None = None) -> int:
         f"{'off' if opts.no_plots else 'on'}; RSS every {opts.sample_s:g} s",
         flush=True,
     )
+    tracer = Tracer(opts.tracemalloc, opts.warmup_min * 60.0) if opts.tracemalloc else None
     t0 = time.monotonic()
     sampler = Sampler(opts.sample_s, t0)
     sampler.start()
@@ -227,6 +238,8 @@ def main(argv: list[str] | None = None) -> int:
             )
             if opts.objects:
                 census = grown_objects(census)
+            if tracer is not None:
+                tracer.after_pass(p.end_s)
     sampler.stop()
     if opts.csv:
         opts.csv.write_text(
@@ -250,6 +263,43 @@ def grown_objects(before: dict[str, int]) -> dict[str, int]:
         )[:8]
         print("    objects grown: " + ", ".join(f"{k} +{d}" for d, k in grew), flush=True)
     return now
+
+
+class Tracer:
+    """tracemalloc over the soak: a baseline snapshot at the end of the warm-up, then,
+    after each pass, the traced total and the tracebacks that grew most since."""
+
+    def __init__(self, frames: int, warm_s: float, top: int = 6) -> None:
+        import tracemalloc
+
+        self.tm, self.warm_s, self.top = tracemalloc, warm_s, top
+        self.base: Any = None
+        tracemalloc.start(frames)
+
+    def after_pass(self, t_s: float) -> None:
+        import gc
+
+        gc.collect()
+        traced, _ = self.tm.get_traced_memory()
+        if t_s < self.warm_s:
+            print(f"    traced {traced / MIB:.2f} MiB (warm-up)", flush=True)
+            return
+        snap = self.tm.take_snapshot().filter_traces(
+            [self.tm.Filter(False, self.tm.__file__), self.tm.Filter(False, __file__)]
+        )
+        if self.base is None:
+            self.base = snap
+            print(f"    traced {traced / MIB:.2f} MiB: baseline", flush=True)
+            return
+        diffs = [d for d in snap.compare_to(self.base, "traceback") if d.size_diff > 0]
+        diffs.sort(key=lambda d: d.size_diff, reverse=True)
+        print(f"    traced {traced / MIB:.2f} MiB; grown since the baseline:", flush=True)
+        for d in diffs[: self.top]:
+            where = " <- ".join(
+                f"{Path(f.filename).name}:{f.lineno}" for f in reversed(d.traceback)
+            )
+            print(f"      +{d.size_diff / 1024:8.1f} KiB +{d.count_diff:5d} blocks  {where}")
+        sys.stdout.flush()
 
 
 def report(passes: list[Pass], samples: list[tuple[float, int]], opts: argparse.Namespace) -> None:
