@@ -322,6 +322,22 @@ def report(passes: list[Pass], samples: list[tuple[float, int]], opts: argparse.
     if len(ends) >= 3:
         slope = least_squares_slope([p.end_s for p in ends], [p.rss_end / MIB for p in ends]) * 3600
         print(f"RSS at the end of each pass after the warm-up: slope {slope:+.2f} MiB/h")
+        half = [p for p in ends if p.end_s >= (ends[0].end_s + ends[-1].end_s) / 2]
+        if len(half) >= 3:
+            rss = [p.rss_end / MIB for p in half]
+            slope = least_squares_slope([p.end_s for p in half], rss) * 3600
+            heaps_h = [p.heap_end / MIB for p in half if p.heap_end is not None]
+            print(
+                f"  last half ({len(half)} passes from {half[0].end_s / 60:.1f} min; a leak shows "
+                f"in every window, a warm-up or a one-time step does not): RSS "
+                f"{min(rss):.1f}-{max(rss):.1f} MiB, slope {slope:+.2f} MiB/h"
+                + (
+                    f"; C heap {min(heaps_h):.2f}-{max(heaps_h):.2f} MiB, slope "
+                    f"{least_squares_slope([p.end_s for p in half], heaps_h) * 3600:+.2f} MiB/h"
+                    if len(heaps_h) == len(half)
+                    else ""
+                )
+            )
         heaps = [(p.end_s, p.heap_end / MIB) for p in ends if p.heap_end is not None]
         if len(heaps) >= 3:
             slope = least_squares_slope([t for t, _ in heaps], [h for _, h in heaps]) * 3600
