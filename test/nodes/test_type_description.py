@@ -1,7 +1,7 @@
 """Nodes a long-lived process makes again and again go without ``~/get_type_description``.
 
 rclpy (Jazzy wheels) never finalizes that service's rcl/rmw state when a node is destroyed
-(~0.9 KiB per node: ``bench/bench_leaks.py``), so the in-process graph, which makes its
+(~1.1 KiB per node: ``bench/bench_leaks.py``), so the in-process graph, which makes its
 nodes anew for every bag, and the player's hidden flow node turn it off. A node made the
 plain way keeps it, and a caller who sets the parameter decides.
 """

@@ -41,7 +41,7 @@ def without_type_description(overrides: Sequence[Parameter] | None = None) -> li
     For nodes a long-lived process creates again and again (the in-process graph makes its
     nodes anew for every bag; the player's hidden flow node; the run monitor). The rclpy of
     the Jazzy wheels never finalizes a node's ``~/get_type_description`` service (REP 2011):
-    its rcl and rmw state, ~0.9 KiB per node, stays allocated after ``destroy_node``
+    its rcl and rmw state, ~1.1 KiB per node, stays allocated after ``destroy_node``
     (measured with ``bench/bench_leaks.py``). A node started once (``gnc-replay node``)
     keeps the service. Read-only in rclpy: it must be given when the node is created.
     """
