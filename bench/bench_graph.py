@@ -162,7 +162,7 @@ def run_player(bag: Path, domain_id: int) -> Figure:
         executor.add_node(player)
         started = time.monotonic()
         while not player.done.is_set():
-            graph.spin_slice(executor, 0.1)  # as the graph spins
+            graph.spin_until(executor, player, player.finished)  # as the graph spins
         problems = graph._accounting(player, executor)  # the tail acks, as the graph waits
         wall_s, wait_s = graph._replay_times(player, started)  # as ReplayResult's
         graph._spin_for(executor, 0.5)  # and its drain
@@ -237,7 +237,7 @@ def run_skeleton(bag: Path, domain_id: int) -> Figure:
         executor.add_node(player)
         started = time.monotonic()
         while not player.done.is_set():
-            graph.spin_slice(executor, 0.1)  # as the graph spins
+            graph.spin_until(executor, player, player.finished)  # as the graph spins
         problems = graph._accounting(player, executor)
         wall_s, wait_s = graph._replay_times(player, started)  # as ReplayResult's
         graph._spin_for(executor, 0.5)

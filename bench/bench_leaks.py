@@ -9,8 +9,9 @@ handed back (``heap.release``) before every reading:
   (``start_type_description_service: false``, what the graph does, see
   ``gnc_replay.nodes.common.without_type_description``). rclpy's Jazzy wheels never
   finalize that service, so "on" leaks its rcl/rmw state every cycle;
-* one EventsExecutor, spun with ``spin_until_future_complete`` (on a future already done)
-  and with ``spin_once``: live Python allocator blocks (``sys.getallocatedblocks``) per call;
+* one EventsExecutor, spun with ``spin_until_future_complete`` (on a future already done),
+  with ``spin_once`` and with the graph's ``spin_until`` (one ``spin_until_future_complete``
+  per wait): live Python allocator blocks (``sys.getallocatedblocks``) per call;
 * ``--bag B`` (default ``bags/rev272_group_a``; ``--replays 0`` to skip): the in-process
   graph replaying it again and again, as ``gnc-replay run`` does: C heap and Python blocks
   per replay.
@@ -41,7 +42,13 @@ KIB = 1024.0
 
 
 def per_cycle(cycle: Callable[[], None], n: int, warmup: int) -> tuple[float, float]:
-    """(C heap bytes, Python blocks) per call of ``cycle``: slopes over ``n`` calls."""
+    """(C heap bytes, Python blocks) per call of ``cycle``: slopes over ``n`` calls.
+
+    Before each reading the interpreter's method cache is cleared: it holds one attribute
+    name string per (type, name) slot, up to 4096, and every ``PyObject_GetAttrString``
+    (rosidl's message conversions, pybind11) makes a new one, so its content churns and
+    would blur the block count by tens per cycle while bounded.
+    """
     from gnc_replay import heap
 
     for _ in range(warmup):
@@ -50,6 +57,7 @@ def per_cycle(cycle: Callable[[], None], n: int, warmup: int) -> tuple[float, fl
     blocks: list[float] = []
     for _ in range(n):
         cycle()
+        sys._clear_type_cache()
         heap.release()
         heaps.append(float(heap.in_use_bytes() or 0))
         blocks.append(float(sys.getallocatedblocks()))
@@ -92,6 +100,7 @@ def spin_cycles(domain_id: int, n: int) -> dict[str, float]:
     from rclpy.node import Node
     from rclpy.task import Future
 
+    from gnc_replay import graph
     from gnc_replay.nodes.common import events_executor
 
     context = rclpy.Context()
@@ -108,6 +117,9 @@ def spin_cycles(domain_id: int, n: int) -> dict[str, float]:
                 done, timeout_sec=0.0
             ),
             "spin_once": lambda: executor.spin_once(timeout_sec=0.0),
+            "graph.spin_until (a watch timer made and destroyed)": lambda: graph.spin_until(
+                executor, node, done
+            ),
         }.items():
 
             def hundred(call: Callable[[], None] = call) -> None:

@@ -129,7 +129,7 @@ def node_run(args: argparse.Namespace) -> int:
         failures: dict[str, int] = {}
         while not stop.is_set() and rclpy.utilities.ok():
             try:
-                spin_slice(executor, 0.5)  # SIGINT/SIGTERM is seen between slices
+                spin_until(executor, node, stop=stop)  # returns on SIGINT/SIGTERM
             except ExternalShutdownException:
                 raise
             except Exception as exc:  # a callback raised: say so once per kind, go on
@@ -298,10 +298,17 @@ class _Guarded:
         self.unit = unit
         self.errors: dict[str, int] = {}
 
-    def spin_once(self, timeout_sec: float, until: Any = None) -> None:
-        """Spin for up to ``timeout_sec`` (not one callback: see :func:`spin_slice`)."""
+    def spin_once(self, timeout_sec: float) -> None:
+        """Run one callback, waiting up to ``timeout_sec`` for it."""
         try:
-            spin_slice(self.executor, timeout_sec, until)
+            self.executor.spin_once(timeout_sec=timeout_sec)
+        except Exception as exc:
+            self.record("a callback", exc)
+
+    def spin_until(self, node: Any, until: Any) -> None:
+        """Spin until the future ``until`` completes (see :func:`spin_until`)."""
+        try:
+            spin_until(self.executor, node, until)
         except Exception as exc:
             self.record("a callback", exc)
 
@@ -328,22 +335,62 @@ class _Guarded:
             print(f"gnc-replay run: {self.unit.name}: {line}", file=sys.stderr)
 
 
-def spin_slice(executor: Any, seconds: float, until: Any = None) -> None:
-    """Let ``executor`` run callbacks for ``seconds`` of wall time in one call, or until
-    the future ``until`` completes.
+def spin_until(
+    executor: Any,
+    node: Any,
+    until: Any = None,
+    stop: threading.Event | None = None,
+    *,
+    watch_s: float = 0.5,
+    longest_s: float = 60.0,
+) -> None:
+    """Let ``executor`` run callbacks until the future ``until`` completes or ``stop`` is set.
 
-    ``spin_until_future_complete``: the EventsExecutor then stays in C++ between
-    callbacks, where one ``spin_once`` per callback costs a Python round trip (~8 % of a
-    whole-graph replay, bench/bench_graph.py). A callback that raises ends the slice
-    early, with its exception. Each call of the EventsExecutor's
-    ``spin_until_future_complete`` leaves one small Python object behind (measured:
-    1.0 block per call, whatever the future), which in a long-lived process pins
-    allocator arenas: callers wait on a future that ends their wait (the player's
-    ``finished``) with long slices, rather than poll in short ones.
+    The wait is one ``spin_until_future_complete`` call (of at most ``longest_s``, then
+    another): the EventsExecutor stays in C++ between callbacks, where one ``spin_once`` per
+    callback costs a Python round trip (~8 % of a whole-graph replay, bench/bench_graph.py).
+    Each such call leaves one Python object behind (pybind11 makes a new done-callback
+    object per call; 1.0 block per call in bench/bench_leaks.py), so a long wait must not
+    be cut into short slices. A steady-clock timer on ``node`` runs every ``watch_s`` (s):
+    its Python callback on the spinning thread is where the interpreter runs a pending
+    signal handler (it never does while the executor waits in C++), so a Ctrl-C or a
+    SIGTERM that sets ``stop`` ends the wait within ``watch_s``. A callback that raises
+    ends the wait early, with its exception.
+
+    Args:
+        executor: an rclpy executor (events or single-threaded).
+        node: a node of ``executor``'s context to hold the watch timer.
+        until: an ``rclpy.task.Future``; None waits for ``stop`` (or the context's end).
+        stop: set (by a signal handler, another thread) to end the wait.
+        watch_s: period of the watch timer, s.
+        longest_s: the longest single executor call, s.
     """
+    from rclpy.clock import Clock
+    from rclpy.clock_type import ClockType
     from rclpy.task import Future
 
-    executor.spin_until_future_complete(Future() if until is None else until, timeout_sec=seconds)
+    ended = Future()
+
+    def end(_future: Any = None) -> None:
+        if not ended.done():
+            ended.set_result(None)
+
+    def watch() -> None:
+        if stop is not None and stop.is_set():
+            end()
+
+    if until is not None:
+        until.add_done_callback(end)
+    timer = node.create_timer(watch_s, watch, clock=Clock(clock_type=ClockType.STEADY_TIME))
+    try:
+        while not ended.done() and not (stop is not None and stop.is_set()):
+            if not executor.context.ok():
+                return
+            executor.spin_until_future_complete(ended, timeout_sec=longest_s)
+    finally:
+        node.destroy_timer(timer)
+        if until is not None:
+            until.remove_done_callback(end)
 
 
 def _replay_times(player: Any, started: float) -> tuple[float, float]:
@@ -365,7 +412,7 @@ def _spin_for(executor: Any, seconds: float) -> None:
     """
     deadline = time.monotonic() + seconds
     while (left := deadline - time.monotonic()) > 0:
-        executor.spin_once(timeout_sec=left)  # guarded: one slice (unless a callback raises)
+        executor.spin_once(timeout_sec=left)
 
 
 def _downstream_overrides(name: str, out: Path) -> list[Any]:
@@ -455,7 +502,7 @@ def _replay_in_process(unit: ReplayResult, args: argparse.Namespace, domain_id: 
         guarded = _Guarded(executor, unit)
         started = time.monotonic()
         while not player.done.is_set():
-            guarded.spin_once(timeout_sec=5.0, until=player.finished)
+            guarded.spin_until(player, player.finished)
         unit.problems += _accounting(player, guarded)  # every mode: the nodes always ack
         unit.wall_s, unit.wait_s = _replay_times(player, started)
         _spin_for(guarded, 0.5)
@@ -785,7 +832,7 @@ def player_process(spec_json: str) -> int:
     try:
         started = time.monotonic()
         while not player.done.is_set() and not stop.is_set():
-            spin_slice(executor, 0.5, until=player.finished)  # SIGINT is seen between slices
+            spin_until(executor, player, player.finished, stop)  # returns on SIGINT/SIGTERM
         if stop.is_set() and not player.done.is_set():
             problems.append("the player was stopped before the end of the bag")
         if spec["acks"]:
