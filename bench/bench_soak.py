@@ -64,6 +64,7 @@ class Pass:
     heap_end: int | None = None
     parts_end: dict[str, int] = field(default_factory=dict)
     blocks_end: int = 0
+    arenas_end: int | None = None
 
     @property
     def rate(self) -> float:
@@ -141,7 +142,29 @@ def one_pass(
         heap.in_use_bytes(),
         rss_parts(),
         sys.getallocatedblocks(),
+        pymalloc_arenas(),
     )
+
+
+def pymalloc_arenas() -> int | None:
+    """Arenas Python's small-object allocator holds now (1 MiB each in CPython 3.10+), from
+    ``sys._debugmallocstats`` (which writes to file descriptor 2: caught in a temporary file
+    for the moment it takes); None when the interpreter does not say."""
+    with tempfile.TemporaryFile() as f:
+        sys.stderr.flush()
+        saved = os.dup(2)
+        try:
+            os.dup2(f.fileno(), 2)
+            sys._debugmallocstats()
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+        f.seek(0)
+        text = f.read().decode(errors="replace")
+    for line in text.splitlines():
+        if "arenas allocated current" in line:
+            return int(line.split("=")[-1].strip().replace(",", ""))
+    return None
 
 
 def rss_parts() -> dict[str, int]:
@@ -232,6 +255,7 @@ def main(argv: list[str] | None = None) -> int:
                 f"{p.rss_end / MIB:7.1f} MiB  heap in use "
                 + (f"{p.heap_end / MIB:6.1f} MiB" if p.heap_end is not None else "n/a")
                 + "".join(f" {k} {v / MIB:.1f}" for k, v in p.parts_end.items())
+                + (f" arenas {p.arenas_end}" if p.arenas_end is not None else "")
                 + f"  suspends {p.suspends} dV events {p.dv_events}"
                 + (f"  PROBLEMS: {p.problems}" if p.problems else ""),
                 flush=True,
@@ -351,6 +375,14 @@ def report(passes: list[Pass], samples: list[tuple[float, int]], opts: argparse.
             f"live Python allocator blocks at pass ends (sys.getallocatedblocks): "
             f"{blocks[0]:.0f} -> {blocks[-1]:.0f}, slope {slope:+.0f} blocks/h"
         )
+        arenas = [(p.end_s, float(p.arenas_end)) for p in ends if p.arenas_end is not None]
+        if len(arenas) >= 3:
+            slope = least_squares_slope([t for t, _ in arenas], [a for _, a in arenas]) * 3600
+            print(
+                f"Python allocator arenas at pass ends (1 MiB each): {arenas[0][1]:.0f} -> "
+                f"{arenas[-1][1]:.0f} (min {min(a for _, a in arenas):.0f}, max "
+                f"{max(a for _, a in arenas):.0f}), slope {slope:+.1f} arenas/h"
+            )
         for key in ends[0].parts_end:
             ys = [p.parts_end.get(key, 0) / MIB for p in ends]
             slope = least_squares_slope([p.end_s for p in ends], ys) * 3600
