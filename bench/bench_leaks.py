@@ -26,6 +26,7 @@ import argparse
 import os
 import sys
 import tempfile
+from array import array
 from collections.abc import Callable
 from pathlib import Path
 
@@ -53,16 +54,17 @@ def per_cycle(cycle: Callable[[], None], n: int, warmup: int) -> tuple[float, fl
 
     for _ in range(warmup):
         cycle()
-    heaps: list[float] = []
-    blocks: list[float] = []
-    for _ in range(n):
+    # preallocated C doubles: a list would keep a new float per reading, two blocks a cycle
+    heaps = array("d", bytes(8 * n))
+    blocks = array("d", bytes(8 * n))
+    for i in range(n):
         cycle()
         sys._clear_type_cache()
         heap.release()
-        heaps.append(float(heap.in_use_bytes() or 0))
-        blocks.append(float(sys.getallocatedblocks()))
+        heaps[i] = heap.in_use_bytes() or 0
+        blocks[i] = sys.getallocatedblocks()
     xs = [float(i) for i in range(n)]
-    return least_squares_slope(xs, heaps), least_squares_slope(xs, blocks)
+    return least_squares_slope(xs, list(heaps)), least_squares_slope(xs, list(blocks))
 
 
 def node_cycle(domain_id: int, type_description: bool) -> Callable[[], None]:
