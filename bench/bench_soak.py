@@ -64,7 +64,8 @@ class Pass:
     heap_end: int | None = None
     parts_end: dict[str, int] = field(default_factory=dict)
     blocks_end: int = 0
-    arenas_end: int | None = None
+    #: Python allocator arenas at the end, and their high-water mark so far
+    arenas_end: tuple[int, int] | None = None
 
     @property
     def rate(self) -> float:
@@ -146,10 +147,11 @@ def one_pass(
     )
 
 
-def pymalloc_arenas() -> int | None:
-    """Arenas Python's small-object allocator holds now (1 MiB each in CPython 3.10+), from
-    ``sys._debugmallocstats`` (which writes to file descriptor 2: caught in a temporary file
-    for the moment it takes); None when the interpreter does not say."""
+def pymalloc_arenas() -> tuple[int, int] | None:
+    """(arenas held now, high-water mark) of Python's small-object allocator (1 MiB each
+    in CPython 3.10+), from ``sys._debugmallocstats`` (which writes to file descriptor 2:
+    caught in a temporary file for the moment it takes); None when the interpreter does
+    not say."""
     with tempfile.TemporaryFile() as f:
         sys.stderr.flush()
         saved = os.dup(2)
@@ -161,10 +163,14 @@ def pymalloc_arenas() -> int | None:
             os.close(saved)
         f.seek(0)
         text = f.read().decode(errors="replace")
+    found: dict[str, int] = {}
     for line in text.splitlines():
-        if "arenas allocated current" in line:
-            return int(line.split("=")[-1].strip().replace(",", ""))
-    return None
+        for key in ("arenas allocated current", "arenas highwater mark"):
+            if key in line:
+                found[key] = int(line.split("=")[-1].strip().replace(",", ""))
+    if len(found) < 2:
+        return None
+    return found["arenas allocated current"], found["arenas highwater mark"]
 
 
 def rss_parts() -> dict[str, int]:
@@ -255,7 +261,12 @@ def main(argv: list[str] | None = None) -> int:
                 f"{p.rss_end / MIB:7.1f} MiB  heap in use "
                 + (f"{p.heap_end / MIB:6.1f} MiB" if p.heap_end is not None else "n/a")
                 + "".join(f" {k} {v / MIB:.1f}" for k, v in p.parts_end.items())
-                + (f" arenas {p.arenas_end}" if p.arenas_end is not None else "")
+                + f" blocks {p.blocks_end}"
+                + (
+                    f" arenas {p.arenas_end[0]} (peak {p.arenas_end[1]})"
+                    if p.arenas_end is not None
+                    else ""
+                )
                 + f"  suspends {p.suspends} dV events {p.dv_events}"
                 + (f"  PROBLEMS: {p.problems}" if p.problems else ""),
                 flush=True,
@@ -362,6 +373,19 @@ def report(passes: list[Pass], samples: list[tuple[float, int]], opts: argparse.
                     else ""
                 )
             )
+            ts = [p.end_s for p in half]
+            blocks_h = [float(p.blocks_end) for p in half]
+            held_h = [float(p.arenas_end[0]) for p in half if p.arenas_end is not None]
+            print(
+                f"  last half: Python blocks {blocks_h[0]:.0f} -> {blocks_h[-1]:.0f}, slope "
+                f"{least_squares_slope(ts, blocks_h) * 3600:+.0f} blocks/h"
+                + (
+                    f"; arenas {min(held_h):.0f}-{max(held_h):.0f}, slope "
+                    f"{least_squares_slope(ts, held_h) * 3600:+.1f} arenas/h"
+                    if len(held_h) == len(half)
+                    else ""
+                )
+            )
         heaps = [(p.end_s, p.heap_end / MIB) for p in ends if p.heap_end is not None]
         if len(heaps) >= 3:
             slope = least_squares_slope([t for t, _ in heaps], [h for _, h in heaps]) * 3600
@@ -375,13 +399,14 @@ def report(passes: list[Pass], samples: list[tuple[float, int]], opts: argparse.
             f"live Python allocator blocks at pass ends (sys.getallocatedblocks): "
             f"{blocks[0]:.0f} -> {blocks[-1]:.0f}, slope {slope:+.0f} blocks/h"
         )
-        arenas = [(p.end_s, float(p.arenas_end)) for p in ends if p.arenas_end is not None]
+        arenas = [(p.end_s, p.arenas_end) for p in ends if p.arenas_end is not None]
         if len(arenas) >= 3:
-            slope = least_squares_slope([t for t, _ in arenas], [a for _, a in arenas]) * 3600
+            held = [float(a[0]) for _, a in arenas]
+            slope = least_squares_slope([t for t, _ in arenas], held) * 3600
             print(
-                f"Python allocator arenas at pass ends (1 MiB each): {arenas[0][1]:.0f} -> "
-                f"{arenas[-1][1]:.0f} (min {min(a for _, a in arenas):.0f}, max "
-                f"{max(a for _, a in arenas):.0f}), slope {slope:+.1f} arenas/h"
+                f"Python allocator arenas at pass ends (1 MiB each): {held[0]:.0f} -> "
+                f"{held[-1]:.0f} (min {min(held):.0f}, max {max(held):.0f}), slope "
+                f"{slope:+.1f} arenas/h; high-water mark {arenas[0][1][1]} -> {arenas[-1][1][1]}"
             )
         for key in ends[0].parts_end:
             ys = [p.parts_end.get(key, 0) / MIB for p in ends]
