@@ -373,6 +373,13 @@ def report(passes: list[Pass], samples: list[tuple[float, int]], opts: argparse.
                     else ""
                 )
             )
+            late = [(t, r / MIB) for t, r in samples if t >= half[0].start_s]
+            if len(late) >= 3:
+                print(
+                    f"  last half: RSS samples (within passes too): slope "
+                    f"{least_squares_slope([t for t, _ in late], [r for _, r in late]) * 3600:+.2f}"
+                    f" MiB/h over {len(late)} samples"
+                )
             ts = [p.end_s for p in half]
             blocks_h = [float(p.blocks_end) for p in half]
             held_h = [float(p.arenas_end[0]) for p in half if p.arenas_end is not None]
@@ -426,7 +433,15 @@ def report(passes: list[Pass], samples: list[tuple[float, int]], opts: argparse.
         )
     wins = windows(passes, opts.window_min * 60.0)
     for lo, hi, rate in wins:
-        print(f"  window {lo / 60:5.1f}-{hi / 60:5.1f} min: {rate:6.0f} msg/s")
+        inside = sorted(r / MIB for t, r in samples if lo <= t < hi)
+        print(
+            f"  window {lo / 60:5.1f}-{hi / 60:5.1f} min: {rate:6.0f} msg/s"
+            + (
+                f"  RSS samples median {inside[len(inside) // 2]:6.1f} max {inside[-1]:6.1f} MiB"
+                if inside
+                else ""
+            )
+        )
     if len(wins) >= 2:
         print(f"throughput last/first window: {wins[-1][2] / wins[0][2]:.2f}")
     counts = {(p.sent, p.suspends, p.dv_events) for p in passes}
