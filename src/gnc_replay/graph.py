@@ -351,11 +351,12 @@ def spin_until(
     callback costs a Python round trip (~8 % of a whole-graph replay, bench/bench_graph.py).
     Each such call leaves one Python object behind (1.0 block per call in
     bench/bench_leaks.py: the done callback it makes is a pybind11 function, whose record
-    object pybind11 3 never frees), so a long wait must not be cut into short slices. A steady-clock timer on ``node`` runs every ``watch_s`` (s):
-    its Python callback on the spinning thread is where the interpreter runs a pending
-    signal handler (it never does while the executor waits in C++), so a Ctrl-C or a
-    SIGTERM that sets ``stop`` ends the wait within ``watch_s``. A callback that raises
-    ends the wait early, with its exception.
+    object pybind11 3 never frees), so a long wait must not be cut into short slices. A
+    steady-clock timer on ``node`` runs every ``watch_s`` (s): its Python callback on the
+    spinning thread is where the interpreter runs a pending signal handler (it never does
+    while the executor waits in C++), so a Ctrl-C or a SIGTERM that sets ``stop`` ends the
+    wait within ``watch_s``. A callback that raises ends the wait early, with its
+    exception.
 
     Args:
         executor: an rclpy executor (events or single-threaded).
