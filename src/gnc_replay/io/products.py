@@ -247,6 +247,12 @@ def plot_dv_events(path: Path, events: list[dict[str, Any]]) -> Path:
     ax.set_xticks(x, names, rotation=20)
     ax.set_ylabel("|ΔV| (mm/s)")
     ax.set_yscale("log")
+    # plain-text tick labels: the default ones are mathtext, whose parser cache keeps the
+    # parser of every renderer it saw (up to 50), a long-lived process's slow warm-up
+    from matplotlib.ticker import LogFormatter
+
+    ax.yaxis.set_major_formatter(LogFormatter())
+    ax.yaxis.set_minor_formatter(LogFormatter(labelOnlyBase=False))
     ax.legend()
     ax.grid(alpha=0.3, which="both")
     fig.tight_layout()
