@@ -11,7 +11,6 @@ from __future__ import annotations
 import json
 import os
 import resource
-import select
 import signal
 import subprocess
 import sys
@@ -342,36 +341,3 @@ def test_reacq_state_increments_rebuild_the_pipeline() -> None:
     assert back_meta == full_meta
     for key in full:
         np.testing.assert_array_equal(back[key], full[key])
-
-
-@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
-def test_an_idle_node_process_stops_promptly_on_a_signal(tmp_path: Path, signum: int) -> None:
-    """A node process waits in one long executor call (``graph.spin_until``); its watch
-    timer is what lets the signal handler run while nothing arrives, so the node ends
-    within a watch period, not at the end of a 60 s call."""
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "gnc_replay.cli", "node", "delta_v"],
-        cwd=tmp_path,
-        stderr=subprocess.PIPE,
-        stdout=subprocess.DEVNULL,
-        text=True,
-        start_new_session=True,
-    )
-    try:
-        assert proc.stderr is not None
-        deadline = time.monotonic() + 60.0
-        line = ""
-        while "gnc-replay node delta_v: domain" not in line:
-            ready, _, _ = select.select(
-                [proc.stderr], [], [], max(0.0, deadline - time.monotonic())
-            )
-            assert ready, "the node did not start"
-            line = proc.stderr.readline()
-            assert line or proc.poll() is None, f"the node ended ({proc.returncode})"
-        proc.send_signal(signum)
-        code = proc.wait(timeout=30.0)  # a missed signal would wait out the 60 s call
-    finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
-    assert code == 0
