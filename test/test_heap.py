@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import platform
+import sys
 
 import pytest
 
@@ -31,3 +32,18 @@ def test_release_trims_and_keeps_live_data() -> None:
     del churn
     assert heap.release() is True
     assert all(b == bytes([k % 251]) * 200 for k, b in enumerate(keep))
+
+
+def test_release_lets_go_of_names_the_method_cache_holds() -> None:
+    class Probe:
+        pass
+
+    name = "".join(("gnc_replay_probe_", str(id(Probe))))  # a fresh, non-interned string
+    before = sys.getrefcount(name)
+    assert getattr(Probe(), name, None) is None  # the type lookup caches the name
+    held = sys.getrefcount(name)
+    if held == before:
+        pytest.skip("this interpreter's method cache does not keep the names it looks up")
+    heap.release()
+    assert held == before + 1
+    assert sys.getrefcount(name) == before

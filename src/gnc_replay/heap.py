@@ -7,6 +7,12 @@ wanders upwards with fragmentation even when nothing leaks. :func:`release` retu
 free pages (``malloc_trim``) once a replay has ended; :func:`in_use_bytes` reads what the
 allocator actually holds for live objects (``mallinfo2``), the figure a leak would raise.
 
+Python's own small-object allocator frees a 1 MiB arena only when the last object in it
+dies. The interpreter's method cache (4096 slots) keeps the name string of each slot's
+last lookup alive, and rosidl's message conversions make a new string per field lookup,
+so after a replay thousands of such strings sit scattered through arenas the replay
+otherwise emptied, holding them. :func:`release` empties that cache first.
+
 Off glibc both are harmless no-ops (``release`` returns False, ``in_use_bytes`` None).
 """
 
@@ -15,6 +21,7 @@ from __future__ import annotations
 import ctypes
 import ctypes.util
 import gc
+import sys
 from functools import cache
 from typing import Any
 
@@ -49,12 +56,16 @@ def _libc() -> Any:
 
 
 def release() -> bool:
-    """Collect Python garbage, then return the C heap's free pages to the system.
+    """Empty the method cache, collect Python garbage, then return the C heap's free
+    pages to the system.
 
     Returns:
         True when glibc's ``malloc_trim`` ran (it reports whether pages were released,
         which this ignores: nothing to release is fine).
     """
+    clear_type_cache = getattr(sys, "_clear_type_cache", None)  # CPython
+    if clear_type_cache is not None:
+        clear_type_cache()
     gc.collect()
     libc = _libc()
     trim = getattr(libc, "malloc_trim", None)

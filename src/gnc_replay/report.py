@@ -13,14 +13,16 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from rosbags.highlevel import AnyReader
 
 from gnc_replay.core import evaluation, frames
 from gnc_replay.io import ck, products
+from gnc_replay.io.bag_reader import Bag
 from gnc_replay.io.bags import typestore
 from gnc_replay.io.truth import Truth, read_truth
 
 NS = 1_000_000_000
+ONBOARD_ATTITUDE = "/aacs/attitude"
+_ONBOARD_TYPE = "gnc_msgs/msg/OnboardAttitude"
 
 
 @dataclass
@@ -47,25 +49,33 @@ class BagSummary:
 
 
 def read_onboard(bag: Path) -> tuple[np.ndarray, np.ndarray]:
-    """``/aacs/attitude`` of a bag: (N,) stamps ns and (N, 4) attitudes, J2000 → body."""
-    stamps: list[int] = []
-    quats: list[tuple[float, float, float, float]] = []
-    reader = AnyReader([Path(bag)], default_typestore=typestore())
-    reader.open()
-    try:
-        conns = [c for c in reader.connections if c.topic == "/aacs/attitude"]
-        for conn, _, raw in reader.messages(connections=conns) if conns else ():
-            msg: Any = reader.deserialize(raw, conn.msgtype)
-            stamps.append(msg.header.stamp.sec * NS + msg.header.stamp.nanosec)
-            q = msg.attitude
-            quats.append((q.x, q.y, q.z, q.w))
-    finally:
-        reader.close()
-    order = np.argsort(np.asarray(stamps, dtype=np.int64), kind="stable")
-    return (
-        np.asarray(stamps, dtype=np.int64)[order],
-        np.asarray(quats, dtype=np.float64).reshape(-1, 4)[order],
-    )
+    """``/aacs/attitude`` of a bag: (N,) stamps ns and (N, 4) attitudes, J2000 → body.
+
+    Read with the project's reader and its one cached type store (damaged storage is
+    salvaged as far as the reader can; a record that does not deserialize is left out).
+    rosbags' ``AnyReader`` would build and register a new type store module on every
+    open, a few hundred objects that outlive each summary.
+
+    Raises:
+        BagError: when the bag cannot be opened.
+    """
+    datas = [m.data for m in Bag.open(Path(bag)).messages(topics=(ONBOARD_ATTITUDE,))]
+    store = typestore()
+    stamps = np.zeros(len(datas), dtype=np.int64)
+    quats = np.zeros((len(datas), 4))
+    keep = np.ones(len(datas), dtype=bool)
+    for i, data in enumerate(datas):
+        try:
+            msg: Any = store.deserialize_cdr(data, _ONBOARD_TYPE)
+        except Exception:  # a damaged record: that sample is not graded
+            keep[i] = False
+            continue
+        stamps[i] = msg.header.stamp.sec * NS + msg.header.stamp.nanosec
+        q = msg.attitude
+        quats[i] = (q.x, q.y, q.z, q.w)
+    stamps, quats = stamps[keep], quats[keep]
+    order = np.argsort(stamps, kind="stable")
+    return stamps[order], quats[order]
 
 
 def _suspend_entry(
