@@ -66,6 +66,8 @@ class Pass:
     blocks_end: int = 0
     #: Python allocator arenas at the end, and their high-water mark so far
     arenas_end: tuple[int, int] | None = None
+    #: anonymous private mappings at the end: start address -> (size, kind, RSS), bytes
+    maps_end: dict[int, tuple[int, str, int]] = field(default_factory=dict)
 
     @property
     def rate(self) -> float:
@@ -144,7 +146,76 @@ def one_pass(
         rss_parts(),
         sys.getallocatedblocks(),
         pymalloc_arenas(),
+        anon_mappings(),
     )
+
+
+GLIBC_HEAP_ALIGN = 64 * 1024 * 1024  # HEAP_MAX_SIZE of a 64-bit glibc: thread arenas' heaps
+
+
+def anon_mappings() -> dict[int, tuple[int, str, int]]:
+    """Anonymous memory (smaps ``Anonymous:``) per mapping of /proc/self/smaps, by start.
+
+    Kinds: ``brk`` (glibc's main arena, ``[heap]``), ``thread-heap`` (a glibc thread
+    arena's heap: writable, without a file, on a 64 MiB boundary), ``stack`` (``[stack]``
+    or a writable mapping right above a 4 KiB guard page: a thread stack), ``file``
+    (copied-on-write pages of files: libraries' data), ``other`` (everything else:
+    Python's 1 MiB allocator arenas, large malloc blocks, numpy data; the kernel merges
+    adjacent ones into one mapping). Mappings without anonymous pages are left out.
+    """
+    found: dict[int, tuple[int, str, int]] = {}
+    prev_guard_end = -1
+    start = size = 0
+    kind = ""
+    try:
+        with open("/proc/self/smaps") as f:
+            for line in f:
+                head = line.split()
+                if "-" in head[0] and len(head) >= 5 and ":" in head[3]:
+                    lo, hi = (int(x, 16) for x in head[0].split("-"))
+                    perms, name = head[1], head[5] if len(head) > 5 else ""
+                    start, size = lo, hi - lo
+                    if name == "[heap]":
+                        kind = "brk"
+                    elif name == "[stack]" or (not name and prev_guard_end == lo):
+                        kind = "stack"
+                    elif name:
+                        kind = "file"
+                    elif lo % GLIBC_HEAP_ALIGN == 0 and perms.startswith("rw"):
+                        kind = "thread-heap"
+                    else:
+                        kind = "other"
+                    prev_guard_end = hi if perms == "---p" and hi - lo == 4096 else -1
+                elif head[0] == "Anonymous:" and int(head[1]) > 0:
+                    found[start] = (size, kind, int(head[1]) * 1024)
+    except OSError:
+        pass
+    return found
+
+
+def maps_by_kind(maps: dict[int, tuple[int, str, int]]) -> dict[str, int]:
+    """RSS bytes per kind of :func:`anon_mappings`."""
+    out: dict[str, int] = {}
+    for _, kind, rss in maps.values():
+        out[kind] = out.get(kind, 0) + rss
+    return out
+
+
+def maps_moved(
+    before: dict[int, tuple[int, str, int]], after: dict[int, tuple[int, str, int]], at_least: int
+) -> list[str]:
+    """The mappings whose RSS changed by ``at_least`` bytes or more (new, gone, grown)."""
+    lines = []
+    for start in sorted(set(before) | set(after)):
+        b = before.get(start, (0, "", 0))
+        a = after.get(start, (0, "", 0))
+        if abs(a[2] - b[2]) >= at_least:
+            size, kind = (a[0], a[1]) if a[1] else (b[0], b[1])
+            lines.append(
+                f"{start:#x} {kind} size {size / MIB:.1f} MiB: RSS {b[2] / MIB:.1f} -> "
+                f"{a[2] / MIB:.1f} MiB"
+            )
+    return lines
 
 
 def pymalloc_arenas() -> tuple[int, int] | None:
@@ -267,10 +338,17 @@ def main(argv: list[str] | None = None) -> int:
                     if p.arenas_end is not None
                     else ""
                 )
+                + "  anon "
+                + " ".join(
+                    f"{k} {v / MIB:.1f}" for k, v in sorted(maps_by_kind(p.maps_end).items())
+                )
                 + f"  suspends {p.suspends} dV events {p.dv_events}"
                 + (f"  PROBLEMS: {p.problems}" if p.problems else ""),
                 flush=True,
             )
+            if len(passes) >= 2:
+                for line in maps_moved(passes[-2].maps_end, p.maps_end, 2 * 1024 * 1024):
+                    print(f"    mapping {line}", flush=True)
             if opts.objects:
                 census = grown_objects(census)
             if tracer is not None:
@@ -421,6 +499,14 @@ def report(passes: list[Pass], samples: list[tuple[float, int]], opts: argparse.
             print(
                 f"  RSS {key} at pass ends: {ys[0]:.1f} -> {ys[-1]:.1f} MiB, "
                 f"slope {slope:+.2f} MiB/h"
+            )
+        kinds = sorted({k for p in ends for k in maps_by_kind(p.maps_end)})
+        for kind in kinds:
+            ys = [maps_by_kind(p.maps_end).get(kind, 0) / MIB for p in ends]
+            slope = least_squares_slope([p.end_s for p in ends], ys) * 3600
+            print(
+                f"  anonymous {kind} mappings at pass ends: {ys[0]:.1f} -> {ys[-1]:.1f} MiB "
+                f"(max {max(ys):.1f}), slope {slope:+.2f} MiB/h"
             )
     print(
         f"peak RSS (ru_maxrss): {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.1f} MiB"
