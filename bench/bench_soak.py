@@ -66,8 +66,8 @@ class Pass:
     blocks_end: int = 0
     #: Python allocator arenas at the end, and their high-water mark so far
     arenas_end: tuple[int, int] | None = None
-    #: anonymous private mappings at the end: start address -> (size, kind, RSS), bytes
-    maps_end: dict[int, tuple[int, str, int]] = field(default_factory=dict)
+    #: anonymous memory at the end per kind of mapping (:func:`anon_mappings`), bytes
+    anon_end: dict[str, int] = field(default_factory=dict)
 
     @property
     def rate(self) -> float:
@@ -125,6 +125,7 @@ def one_pass(
             graph._replay_in_process(unit, args, domain_id)
         except GncReplayError as exc:
             unit.problems.append(str(exc))
+        heap.release()  # as gnc-replay run does: the replay's garbage before the summary
         summary = report.summarize(unit.name, bag, unit.out, plots=plots)
         sent += unit.sent
         suspends += len(summary.suspends)
@@ -146,7 +147,6 @@ def one_pass(
         rss_parts(),
         sys.getallocatedblocks(),
         pymalloc_arenas(),
-        anon_mappings(),
     )
 
 
@@ -322,10 +322,14 @@ def main(argv: list[str] | None = None) -> int:
     sampler.start()
     passes: list[Pass] = []
     census: dict[str, int] = {}
+    #: the mappings at the end of the last pass only (a copy per pass would itself grow)
+    maps: dict[int, tuple[int, str, int]] = {}
     with tempfile.TemporaryDirectory(prefix="bench_soak_") as tmp:
         while time.monotonic() - t0 < opts.minutes * 60.0:
             p = one_pass(len(passes), bags, Path(tmp), env.domain_id, not opts.no_plots, t0)
             passes.append(p)
+            now = anon_mappings()
+            p.anon_end = maps_by_kind(now)
             print(
                 f"  pass {p.index:3d}: t={p.end_s / 60:5.1f} min  {p.sent} messages in "
                 f"{p.end_s - p.start_s:5.1f} s = {p.rate:6.0f} msg/s  RSS "
@@ -339,16 +343,14 @@ def main(argv: list[str] | None = None) -> int:
                     else ""
                 )
                 + "  anon "
-                + " ".join(
-                    f"{k} {v / MIB:.1f}" for k, v in sorted(maps_by_kind(p.maps_end).items())
-                )
+                + " ".join(f"{k} {v / MIB:.1f}" for k, v in sorted(p.anon_end.items()))
                 + f"  suspends {p.suspends} dV events {p.dv_events}"
                 + (f"  PROBLEMS: {p.problems}" if p.problems else ""),
                 flush=True,
             )
-            if len(passes) >= 2:
-                for line in maps_moved(passes[-2].maps_end, p.maps_end, 2 * 1024 * 1024):
-                    print(f"    mapping {line}", flush=True)
+            for line in maps_moved(maps, now, 2 * 1024 * 1024) if maps else ():
+                print(f"    mapping {line}", flush=True)
+            maps = now
             if opts.objects:
                 census = grown_objects(census)
             if tracer is not None:
@@ -500,9 +502,9 @@ def report(passes: list[Pass], samples: list[tuple[float, int]], opts: argparse.
                 f"  RSS {key} at pass ends: {ys[0]:.1f} -> {ys[-1]:.1f} MiB, "
                 f"slope {slope:+.2f} MiB/h"
             )
-        kinds = sorted({k for p in ends for k in maps_by_kind(p.maps_end)})
+        kinds = sorted({k for p in ends for k in p.anon_end})
         for kind in kinds:
-            ys = [maps_by_kind(p.maps_end).get(kind, 0) / MIB for p in ends]
+            ys = [p.anon_end.get(kind, 0) / MIB for p in ends]
             slope = least_squares_slope([p.end_s for p in ends], ys) * 3600
             print(
                 f"  anonymous {kind} mappings at pass ends: {ys[0]:.1f} -> {ys[-1]:.1f} MiB "

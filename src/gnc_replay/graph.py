@@ -902,6 +902,10 @@ def run(args: argparse.Namespace) -> int:
             (_replay_processes if args.processes else _replay_in_process)(unit, args, env.domain_id)
         except GncReplayError as exc:
             unit.problems.append(str(exc))
+        # The replay's nodes are cyclic garbage now (callbacks hold their node), with all
+        # they held: collected here, the summary reuses their memory instead of adding its
+        # own on top (one pass's peak, and the allocator arenas it leaves, stay lower).
+        heap.release()
         t0 = time.monotonic()
         try:
             summary = report.summarize(unit.name, unit.bags[0], unit.out, plots=not args.no_plots)

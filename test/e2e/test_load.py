@@ -16,6 +16,7 @@ takes 2 ms, then acks through the ``--max`` protocol.
 
 from __future__ import annotations
 
+import gc
 import json
 import re
 from pathlib import Path
@@ -201,3 +202,24 @@ def test_run_at_a_rate_reports_subscriptions_that_cannot_receive(
             line,
         )
         assert m and int(m.group(1)) >= 2, line
+
+
+def test_the_replay_is_collected_before_the_summary(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A replay's nodes are cyclic garbage when it ends (their callbacks hold them), with
+    everything they held; the summary must not stack its memory on top of theirs."""
+    from rclpy.node import Node
+
+    from gnc_replay import report
+
+    alive: list[int] = []
+    summarize = report.summarize
+
+    def spy(*args: object, **kwargs: object) -> report.BagSummary:
+        alive.append(sum(isinstance(o, Node) for o in gc.get_objects()))
+        return summarize(*args, **kwargs)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(report, "summarize", spy)
+    assert cli.main(["run", str(BAG), "-o", str(tmp_path), "--no-plots"]) == 0
+    assert alive == [0]
