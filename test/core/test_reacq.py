@@ -833,8 +833,8 @@ def test_iru_packets_keep_what_sample_by_sample_keeps(seed: int, packet: int) ->
         whole.add_iru(t[a : a + packet], d[a : a + packet])
     for k in range(n):
         single.add_iru(t[k : k + 1], d[k : k + 1])
-    assert whole._iru_t == single._iru_t
-    assert_allclose(np.array(whole._iru_d), np.array(single._iru_d))
+    assert whole._deltas.t.tolist() == single._deltas.t.tolist()
+    assert_allclose(whole._deltas.col(0), single._deltas.col(0))
     assert whole.dropped_iru == single.dropped_iru
 
 

@@ -57,8 +57,6 @@ passes of numpy.
 
 from __future__ import annotations
 
-import bisect
-import operator
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from enum import IntEnum
@@ -1404,6 +1402,96 @@ class _Pending:
     fix_attitude: Array
 
 
+class _Series:
+    """Samples in stamp order, held in growable numpy buffers (no object per sample).
+
+    Stamps are int64 (UTC POSIX ns, strictly rising); each column has a fixed width (0: a
+    scalar per sample) and dtype. Rows are only ever appended after the last one or dropped
+    from the front, and a full buffer is replaced by a new one, so the arrays :attr:`t` and
+    :meth:`col` return never change under their holder.
+    """
+
+    def __init__(self, *columns: tuple[int, type]) -> None:
+        self._widths = tuple(w for w, _ in columns)
+        self._t: IntArray = np.empty(0, dtype=np.int64)
+        self._cols: list[NDArray[Any]] = [np.empty((0, w) if w else 0, dtype=d) for w, d in columns]
+        self._lo = self._n = 0
+
+    def __len__(self) -> int:
+        return self._n - self._lo
+
+    @property
+    def t(self) -> IntArray:
+        """Stamps held, ns."""
+        return self._t[self._lo : self._n]
+
+    def col(self, k: int) -> NDArray[Any]:
+        """Column ``k`` of the samples held."""
+        return self._cols[k][self._lo : self._n]
+
+    @property
+    def first_ns(self) -> int | None:
+        return int(self._t[self._lo]) if self._n > self._lo else None
+
+    @property
+    def last_ns(self) -> int | None:
+        return int(self._t[self._n - 1]) if self._n > self._lo else None
+
+    def search(self, stamp_ns: int, side: str = "left") -> int:
+        """Index among the samples held where ``stamp_ns`` would go (as :mod:`bisect`)."""
+        return int(np.searchsorted(self.t, stamp_ns, side=side))  # type: ignore[call-overload]
+
+    def extend(self, t: IntArray, *values: ArrayLike) -> None:
+        """Append rows (stamps after :attr:`last_ns`, in rising order)."""
+        rows = int(t.shape[0])
+        if self._n + rows > self._t.shape[0]:
+            self._grow(rows)
+        end = self._n + rows
+        self._t[self._n : end] = t
+        for buf, v in zip(self._cols, values, strict=True):
+            buf[self._n : end] = v
+        self._n = end
+
+    def append(self, stamp_ns: int, *values: ArrayLike) -> None:
+        """Append one row."""
+        if self._n == self._t.shape[0]:
+            self._grow(1)
+        self._t[self._n] = stamp_ns
+        for buf, v in zip(self._cols, values, strict=True):
+            buf[self._n] = v
+        self._n += 1
+
+    def drop_before(self, stamp_ns: int) -> None:
+        """Forget the samples stamped before ``stamp_ns``."""
+        self._lo += self.search(stamp_ns)
+
+    def replace(self, t: IntArray, *values: NDArray[Any]) -> None:
+        """Hold exactly these samples (a restored checkpoint).
+
+        Raises:
+            ValueError: when a column does not fit the stamps.
+        """
+        n = int(t.shape[0])
+        self._t = np.array(t, dtype=np.int64).reshape(n)
+        self._cols = [
+            np.array(v, dtype=buf.dtype).reshape((n, w) if w else n)
+            for buf, v, w in zip(self._cols, values, self._widths, strict=True)
+        ]
+        self._lo, self._n = 0, n
+
+    def _grow(self, rows: int) -> None:
+        held = self._n - self._lo
+        cap = max(64, 2 * (held + rows))
+        t = np.empty(cap, dtype=np.int64)
+        t[:held] = self.t
+        cols = []
+        for buf, w in zip(self._cols, self._widths, strict=True):
+            new = np.empty((cap, w) if w else cap, dtype=buf.dtype)
+            new[:held] = buf[self._lo : self._n]
+            cols.append(new)
+        self._t, self._cols, self._lo, self._n = t, cols, 0, held
+
+
 class ReacqPipeline:
     """Streaming back-correction of every suspend: the reacquisition node's whole logic.
 
@@ -1420,18 +1508,16 @@ class ReacqPipeline:
 
     def __init__(self, config: ReacqConfig) -> None:
         self.config = config
-        self._hist_t: list[int] = []
-        self._hist_q: list[Array] = []
-        self._hist_gyro: list[bool] = []
+        #: the history being corrected: q J2000 → body, gyro-only flag
+        self._hist = _Series((4, np.float64), (0, np.bool_))
         # The last gyro-only run of the history, kept as it grows so that _prune needs no
         # walk over it: stamps of its first and last samples (None: no gyro-only sample yet).
         self._run_first_ns: int | None = None
         self._run_last_ns: int | None = None
-        self._iru_t: list[int] = []
-        self._iru_d: list[Array] = []
-        self._fix_t: list[int] = []
-        self._fix_q: list[Array] = []
-        self._fix_s: list[Array] = []
+        #: IRU delta angles, rad body
+        self._deltas = _Series((3, np.float64))
+        #: valid SRU fixes: q J2000 → body, 1σ rad body
+        self._fixes = _Series((4, np.float64), (3, np.float64))
         self._pending: list[_Pending] = []
         self._last_end_ns = -(2**62)
         self._unended_count = 0
@@ -1447,16 +1533,15 @@ class ReacqPipeline:
     def add_history(self, stamp_ns: int, attitude: ArrayLike, gyro_only: bool) -> None:
         """One sample of the history being corrected (onboard or EKF), in stamp order."""
         stamp_ns = int(stamp_ns)
-        if self._hist_t and stamp_ns <= self._hist_t[-1]:
+        last = self._hist.last_ns
+        if last is not None and stamp_ns <= last:
             return
         gyro = bool(gyro_only)
         if gyro:
-            if not (self._hist_gyro and self._hist_gyro[-1]):
+            if not (last is not None and self._hist.col(1)[-1]):
                 self._run_first_ns = stamp_ns  # a new gyro-only run starts here
             self._run_last_ns = stamp_ns
-        self._hist_t.append(stamp_ns)
-        self._hist_q.append(frames.normalize(attitude))
-        self._hist_gyro.append(gyro)
+        self._hist.append(stamp_ns, frames.normalize(attitude), gyro)
         self.latest_ns = max(self.latest_ns, stamp_ns)
         self._stream_ns[0] = max(self._stream_ns[0], stamp_ns)
 
@@ -1466,31 +1551,30 @@ class ReacqPipeline:
         d = np.asarray(delta_angle, dtype=np.float64).reshape(-1, 3)
         if d.shape[0] != t.shape[0]:
             raise SampleRejected(f"{t.shape[0]} IRU stamps but {d.shape[0]} delta angles")
-        stamps = t.tolist()
-        if not stamps:
+        if not t.size:
             return
-        after = not self._iru_t or stamps[0] > self._iru_t[-1]
-        if after and bool(np.abs(d).max() <= 1.0) and all(map(operator.lt, stamps, stamps[1:])):
-            self._iru_t.extend(stamps)  # the usual packet: in order and sound
-            self._iru_d.extend(d)
-            self.latest_ns = max(self.latest_ns, stamps[-1])
-            self._stream_ns[1] = max(self._stream_ns[1], stamps[-1])
+        last = self._deltas.last_ns
+        after = last is None or int(t[0]) > last
+        rising = t.size < 2 or bool((t[1:] > t[:-1]).all())
+        if after and rising and bool(np.abs(d).max() <= 1.0):
+            self._deltas.extend(t, d)  # the usual packet: in order and sound
+            newest = int(t[-1])
+            self.latest_ns = max(self.latest_ns, newest)
+            self._stream_ns[1] = max(self._stream_ns[1], newest)
             return
         sound: NDArray[np.bool_] = np.asarray((np.abs(d) <= 1.0).all(axis=1))  # NaN/inf/huge
-        rising = t.size < 2 or bool((np.diff(t) > 0).all())
         if rising and after:
             self.dropped_iru += int(t.size - sound.sum())  # in order: only damage drops
-            self._iru_t.extend(t[sound].tolist())
-            self._iru_d.extend(d[sound])
+            self._deltas.extend(t[sound], d[sound])
         else:
             for ti, di, ok in zip(t.tolist(), d, sound, strict=True):
-                if self._iru_t and ti <= self._iru_t[-1]:
+                last = self._deltas.last_ns
+                if last is not None and ti <= last:
                     continue
                 if not ok:
                     self.dropped_iru += 1
                     continue
-                self._iru_t.append(int(ti))
-                self._iru_d.append(di)
+                self._deltas.append(int(ti), di)
         if t.size:
             self.latest_ns = max(self.latest_ns, int(t[-1]))
             self._stream_ns[1] = max(self._stream_ns[1], int(t[-1]))
@@ -1502,9 +1586,7 @@ class ReacqPipeline:
         s = np.asarray(sigma, dtype=np.float64).reshape(-1)
         if not valid or not (s.shape == (3,) and (s > 0.0).all() and (s <= 1.0).all()):
             return  # a status message, or a fix whose sigma is damaged (0, NaN, huge)
-        self._fix_t.append(int(stamp_ns))
-        self._fix_q.append(frames.normalize(attitude))
-        self._fix_s.append(np.asarray(sigma, dtype=np.float64).reshape(3))
+        self._fixes.append(int(stamp_ns), frames.normalize(attitude), s)
 
     def add_event(
         self, suspend_id: str, start_ns: int, end_ns: int, fix_attitude: ArrayLike
@@ -1575,31 +1657,21 @@ class ReacqPipeline:
             body, fixes with 1σ rad).
         """
         lo = [-(2**63)] * 3 if after_ns is None else [int(v) for v in after_ns]
-        streams: tuple[tuple[str, list[int], tuple[tuple[str, list[Any], int], ...]], ...] = (
-            (
-                "hist_t",
-                self._hist_t,
-                (("hist_q", self._hist_q, 4), ("hist_gyro", self._hist_gyro, 0)),
-            ),
-            ("iru_t", self._iru_t, (("iru_d", self._iru_d, 3),)),
-            ("fix_t", self._fix_t, (("fix_q", self._fix_q, 4), ("fix_s", self._fix_s, 3))),
-        )
         arrays: dict[str, NDArray[Any]] = {}
-        for (name, ts, others), low in zip(streams, lo, strict=True):
-            k = bisect.bisect_right(ts, low) if after_ns is not None else 0
-            arrays[name] = np.asarray(ts[k:], dtype=np.int64)
-            for key, values, width in others:
-                part = np.asarray(values[k:], dtype=np.float64)
-                arrays[key] = part.reshape((-1, width) if width else (-1,))
+        for (name, series, keys), low in zip(self._streams(), lo, strict=True):
+            k = series.search(low, "right") if after_ns is not None else 0
+            arrays[name] = series.t[k:].copy()
+            for c, key in enumerate(keys):
+                arrays[key] = series.col(c)[k:].astype(np.float64)
         meta: dict[str, Any] = {
             "pending": [
                 [p.suspend_id, p.start_ns, p.end_ns, [float(x) for x in p.fix_attitude]]
                 for p in self._pending
             ],
-            "front_ns": [ts[0] if ts else None for ts in (self._hist_t, self._iru_t, self._fix_t)],
+            "front_ns": [series.first_ns for _, series, _ in self._streams()],
             "newest_ns": [
-                ts[-1] if ts else lo[i]
-                for i, ts in enumerate((self._hist_t, self._iru_t, self._fix_t))
+                low if series.last_ns is None else series.last_ns
+                for (_, series, _), low in zip(self._streams(), lo, strict=True)
             ],
             "run_first_ns": self._run_first_ns,
             "run_last_ns": self._run_last_ns,
@@ -1620,29 +1692,16 @@ class ReacqPipeline:
         """
         try:
             front = meta["front_ns"]
-            cols = (
-                ("hist_t", ("hist_q", "hist_gyro"), front[0]),
-                ("iru_t", ("iru_d",), front[1]),
-                ("fix_t", ("fix_q", "fix_s"), front[2]),
-            )
-            kept: dict[str, Any] = {}
-            for tname, others, first in cols:
-                t = np.asarray(arrays[tname], dtype=np.int64)
+            for (tname, series, keys), first in zip(self._streams(), front, strict=True):
+                t = np.asarray(arrays[tname], dtype=np.int64).reshape(-1)
                 sel = t >= (first if first is not None else np.iinfo(np.int64).max)
-                kept[tname] = t[sel].tolist()
-                for o in others:
-                    v = np.asarray(arrays[o])
+                cols = []
+                for key in keys:
+                    v = np.asarray(arrays[key])
                     if v.shape[0] != t.shape[0]:
-                        raise ConfigError(f"reacquisition state: {o} has {v.shape[0]} rows")
-                    kept[o] = list(v[sel])
-            self._hist_t = kept["hist_t"]
-            self._hist_q = [np.asarray(q, dtype=np.float64) for q in kept["hist_q"]]
-            self._hist_gyro = [bool(g) for g in kept["hist_gyro"]]
-            self._iru_t = kept["iru_t"]
-            self._iru_d = [np.asarray(d, dtype=np.float64) for d in kept["iru_d"]]
-            self._fix_t = kept["fix_t"]
-            self._fix_q = [np.asarray(q, dtype=np.float64) for q in kept["fix_q"]]
-            self._fix_s = [np.asarray(x, dtype=np.float64) for x in kept["fix_s"]]
+                        raise ConfigError(f"reacquisition state: {key} has {v.shape[0]} rows")
+                    cols.append(v[sel])
+                series.replace(t[sel], *cols)
             self._pending = [
                 _Pending(str(i), int(a), int(b), np.asarray(q, dtype=np.float64))
                 for i, a, b, q in meta["pending"]
@@ -1658,12 +1717,20 @@ class ReacqPipeline:
             raise ConfigError(f"reacquisition state does not fit: {exc!r}") from exc
 
     # ------------------------------------------------------------------ internals
+    def _streams(self) -> tuple[tuple[str, _Series, tuple[str, ...]], ...]:
+        """Each input held, with the checkpoint's names of its stamps and columns."""
+        return (
+            ("hist_t", self._hist, ("hist_q", "hist_gyro")),
+            ("iru_t", self._deltas, ("iru_d",)),
+            ("fix_t", self._fixes, ("fix_q", "fix_s")),
+        )
+
     def _history(self, start_ns: int, end_ns: int) -> tuple[IntArray, Array]:
-        t = np.asarray(self._hist_t, dtype=np.int64)
+        t = self._hist.t
         if t.size == 0:
-            return t, np.zeros((0, 4))
-        q = np.asarray(self._hist_q)
-        g = np.asarray(self._hist_gyro, dtype=bool)
+            return t.copy(), np.zeros((0, 4))
+        q = self._hist.col(0)
+        g = self._hist.col(1)
         sel = (t >= start_ns) & (t <= end_ns) & g
         # The last sample at or before the start anchors the correction's identity.
         before = np.flatnonzero(t <= start_ns)
@@ -1672,7 +1739,7 @@ class ReacqPipeline:
         return t[sel], q[sel]
 
     def _iru(self) -> tuple[IntArray, Array]:
-        return np.asarray(self._iru_t, dtype=np.int64), np.asarray(self._iru_d).reshape(-1, 3)
+        return self._deltas.t.copy(), self._deltas.col(0).copy()
 
     def _extend_to(self, t: IntArray, q: Array, end_ns: int) -> tuple[IntArray, Array]:
         """Propagate the history's last sample to ``end_ns`` with the gyro if it stops short."""
@@ -1691,7 +1758,7 @@ class ReacqPipeline:
         if t.size < 2:
             return None
         hist = SuspendHistory(p.suspend_id, t, q, ended=True)
-        ft = np.asarray(self._fix_t, dtype=np.int64)
+        ft = self._fixes.t
         window = int(self.config.reacq_window * NS_PER_S)
         sel = (ft >= p.end_ns) & (ft <= p.end_ns + window)
         it, idl = self._iru()
@@ -1701,8 +1768,8 @@ class ReacqPipeline:
                 ref,
                 q[-1],
                 ft[sel],
-                np.asarray(self._fix_q)[sel],
-                np.asarray(self._fix_s)[sel],
+                self._fixes.col(0)[sel],
+                self._fixes.col(1)[sel],
                 it,
                 idl,
                 self.config,
@@ -1721,18 +1788,18 @@ class ReacqPipeline:
 
     def _unended(self) -> SuspendProduct | None:
         """The gyro-only run after the last reacquisition, if any: prior-only correction."""
-        t = np.asarray(self._hist_t, dtype=np.int64)
+        t = self._hist.t
         if t.size == 0:
             return None
-        g = np.asarray(self._hist_gyro, dtype=bool)
+        g = self._hist.col(1)
         after = t > self._last_end_ns
         if not (g[-1] and after[-1]):
             return None
         # Start of the last contiguous gyro-only run.
         star = np.flatnonzero(~g)
         first = int(star[-1]) if star.size else 0
-        q = np.asarray(self._hist_q)[first:]
-        t = t[first:]
+        q = self._hist.col(0)[first:].copy()
+        t = t[first:].copy()
         if t.size < 2:
             return None
         self._unended_count += 1
@@ -1747,7 +1814,7 @@ class ReacqPipeline:
         if self._pending:
             keep_from = min(p.start_ns for p in self._pending)
         else:
-            t = self._hist_t
+            h = self._hist
             retain = int(3600 * NS_PER_S)
             # Keep the last gyro-only run (and the sample before it) while it is running or
             # ended less than an hour of data ago: its reacquisition event comes from
@@ -1755,28 +1822,21 @@ class ReacqPipeline:
             # the front, so the run's last sample is still held iff t[0] <= its stamp, and
             # the run's first held sample is the first stamp >= the run's first stamp.
             last = self._run_last_ns
+            first = h.first_ns
             recent = (
-                last is not None and bool(t) and t[0] <= last and self.latest_ns - last < retain
+                last is not None
+                and first is not None
+                and first <= last
+                and self.latest_ns - last < retain
             )
             if recent:
-                assert self._run_first_ns is not None
-                k = bisect.bisect_left(t, self._run_first_ns)
-                keep_from = t[k - 1] if k > 0 else t[0]
+                assert self._run_first_ns is not None and first is not None
+                k = h.search(self._run_first_ns)
+                keep_from = int(h.t[k - 1]) if k > 0 else first
             else:
                 keep_from = self.latest_ns
             keep_from = min(keep_from, self.latest_ns - retain)
         margin = int(10 * NS_PER_S)
         cut = keep_from - margin
-
-        def _drop(ts: list[int], *others: list[Any]) -> None:
-            n = 0
-            while n < len(ts) and ts[n] < cut:
-                n += 1
-            if n:
-                del ts[:n]
-                for o in others:
-                    del o[:n]
-
-        _drop(self._hist_t, self._hist_q, self._hist_gyro)
-        _drop(self._iru_t, self._iru_d)
-        _drop(self._fix_t, self._fix_q, self._fix_s)
+        for _, series, _ in self._streams():
+            series.drop_before(cut)
