@@ -57,7 +57,7 @@ def test_bulk_decode_matches_the_type_store(
 ) -> None:
     datas = [_serialize(*r) for r in rows]
     stamps, quats, others = quaternion_stamped_bulk(datas)
-    assert others == []
+    assert others == {}
     assert_array_equal(stamps, [s * 1_000_000_000 + n for s, n, _, _ in rows])
     assert_array_equal(quats, np.array([q for *_, q in rows]))
 
@@ -66,7 +66,7 @@ def test_foreign_buffers_are_handed_back() -> None:
     good = _serialize(5, 7, "truth", (0.0, 0.0, 0.6, 0.8))
     big = _serialize(5, 7, "truth", (0.0, 0.0, 0.6, 0.8), big=True)
     stamps, quats, others = quaternion_stamped_bulk([good, b"\x00\x01\x00\x00short", big])
-    assert others == [1, 2]
+    assert others == {1: b"\x00\x01\x00\x00short", 2: big}
     assert stamps[0] == 5_000_000_007
     assert_array_equal(quats[0], [0.0, 0.0, 0.6, 0.8])
     assert np.isnan(quats[1:]).all()

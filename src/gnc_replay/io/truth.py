@@ -9,6 +9,8 @@ type store.
 
 from __future__ import annotations
 
+from array import array
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -51,34 +53,47 @@ def _field(rows: np.ndarray, start: int, dtype: str) -> np.ndarray:
     return np.ascontiguousarray(rows[:, start : start + size]).view(dtype)[:, 0]
 
 
-def quaternion_stamped_bulk(datas: list[bytes]) -> tuple[np.ndarray, np.ndarray, list[int]]:
+def quaternion_stamped_bulk(
+    datas: Iterable[bytes],
+) -> tuple[np.ndarray, np.ndarray, dict[int, bytes]]:
     """Stamps and quaternions of many little-endian CDR ``QuaternionStamped`` buffers.
+
+    The buffers are copied, grouped by length, into one byte array per length as they
+    come, so a long stream is held as a few arrays, not as an object per message.
 
     Args:
         datas: serialized messages.
 
     Returns:
         ``(stamp_ns (N,), q (N, 4) x y z w, others)``: rows of buffers that are not
-        little-endian CDR of that layout are left as NaN / 0 and listed in ``others``
-        (indices into ``datas``) for the caller to decode another way.
+        little-endian CDR of that layout are left as NaN / 0 and handed back in
+        ``others`` (position in ``datas`` → the buffer, in position order) for the caller
+        to decode another way.
     """
-    n = len(datas)
+    groups: dict[int, tuple[bytearray, array[int]]] = {}
+    n = 0
+    for i, d in enumerate(datas):
+        group = groups.get(len(d))
+        if group is None:
+            group = groups[len(d)] = (bytearray(), array("q"))
+        group[0].extend(d)
+        group[1].append(i)
+        n = i + 1
     stamps = np.zeros(n, dtype=np.int64)
     quats = np.full((n, 4), np.nan)
-    others: list[int] = []
-    by_len: dict[int, list[int]] = {}
-    for i, d in enumerate(datas):
-        by_len.setdefault(len(d), []).append(i)
-    for length, idx in by_len.items():
-        index = np.asarray(idx, dtype=np.int64)
+    others: dict[int, bytes] = {}
+    for length, (buf, positions) in groups.items():
+        index = np.frombuffer(positions, dtype=np.int64)
         if length < 16:
-            others.extend(idx)
+            for k, i in enumerate(positions):
+                others[i] = bytes(buf[k * length : (k + 1) * length])
             continue
-        rows = np.frombuffer(b"".join(datas[i] for i in idx), dtype=np.uint8).reshape(-1, length)
+        rows = np.frombuffer(buf, dtype=np.uint8).reshape(-1, length)
         name_len = _field(rows, 12, "<u4").astype(np.int64)
         offset = 4 + (12 + name_len + 7) // 8 * 8
         good = (rows[:, 1] == _CDR_LE) & (rows[:, 0] == 0) & (offset + 32 <= length)
-        others.extend(int(i) for i in index[~good])
+        for k in np.flatnonzero(~good).tolist():
+            others[positions[k]] = rows[k].tobytes()
         for off in np.unique(offset[good]):
             sel = good & (offset == off)
             sub = rows[sel]
@@ -87,7 +102,7 @@ def quaternion_stamped_bulk(datas: list[bytes]) -> tuple[np.ndarray, np.ndarray,
                 sub, 8, "<u4"
             ).astype(np.int64)
             quats[k] = np.ascontiguousarray(sub[:, off : off + 32]).view("<f8")
-    return stamps, quats, sorted(others)
+    return stamps, quats, dict(sorted(others.items()))
 
 
 def read_truth(bag: Path) -> Truth:
@@ -100,23 +115,25 @@ def read_truth(bag: Path) -> Truth:
     """
     opened = Bag.open(Path(bag))
     store = typestore()
-    datas: list[bytes] = []
     dv: dict[str, np.ndarray] = {}
-    for m in opened.messages(topics=(TRUTH_ATTITUDE, TRUTH_DV)):
-        if m.topic == TRUTH_ATTITUDE:
-            datas.append(m.data)
-            continue
+
+    def attitudes() -> Iterator[bytes]:
+        for m in opened.messages(topics=(TRUTH_ATTITUDE, TRUTH_DV)):
+            if m.topic == TRUTH_ATTITUDE:
+                yield m.data
+                continue
+            try:
+                rec: Any = store.deserialize_cdr(m.data, _VECTOR3_STAMPED)
+            except Exception:  # a damaged record: the truth of one event is not known
+                continue
+            v = rec.vector
+            dv[rec.header.frame_id] = np.array((v.x, v.y, v.z))
+
+    stamps, quats, others = quaternion_stamped_bulk(attitudes())
+    keep = np.ones(stamps.shape[0], dtype=bool)
+    for i, data in others.items():
         try:
-            msg: Any = store.deserialize_cdr(m.data, _VECTOR3_STAMPED)
-        except Exception:  # a damaged record: the truth of one event is not known
-            continue
-        v = msg.vector
-        dv[msg.header.frame_id] = np.array((v.x, v.y, v.z))
-    stamps, quats, others = quaternion_stamped_bulk(datas)
-    keep = np.ones(len(datas), dtype=bool)
-    for i in others:
-        try:
-            msg = store.deserialize_cdr(datas[i], _QUATERNION_STAMPED)
+            msg: Any = store.deserialize_cdr(data, _QUATERNION_STAMPED)
         except Exception:
             keep[i] = False
             continue
