@@ -226,3 +226,21 @@ def test_not_a_bag(tmp_path: Path) -> None:
     bag = Bag.open(junk)
     assert list(bag.messages()) == []
     assert any("bad magic" in str(p) for p in bag.problems)
+
+
+def test_mcap_chunk_written_topic_by_topic(tmp_path: Path) -> None:
+    """A chunk whose records are out of time order plays sorted; ties keep record order."""
+    written = []
+    with open_writer(tmp_path / "b", "mcap") as bag:
+        for topic in ("/b", "/a"):
+            bag.add_topic(topic, "std_msgs/msg/String")
+        for topic in ("/b", "/a"):
+            for i in range(20):
+                t = T0 + (i // 2) * 1_000_000
+                text = f"{topic}:{i}"
+                bag.write_raw(topic, t, serialize_message(String(data=text)))
+                written.append((t, topic, text))
+    opened = Bag.open(tmp_path / "b")
+    assert texts(opened) == sorted(written, key=lambda w: w[0])
+    assert texts(opened, topics=["/a"]) == [w for w in written if w[1] == "/a"]
+    assert opened.problems == []

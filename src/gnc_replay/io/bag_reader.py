@@ -27,6 +27,7 @@ import re
 import sqlite3
 import struct
 import threading
+from array import array
 from binascii import crc32
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
@@ -35,6 +36,7 @@ from io import BytesIO
 from pathlib import Path
 from typing import Any, NamedTuple
 
+import numpy as np
 import yaml
 
 from gnc_replay.errors import BagError
@@ -419,6 +421,56 @@ class _Chunk:
 _CHUNK_OPS = frozenset((0x03, 0x04, 0x05))
 
 
+class _ChunkIndex:
+    """The selected messages of a decoded chunk, as flat arrays into its records buffer.
+
+    Attributes:
+        times: log time of each message.
+        seqs: record index of each message among the chunk's messages.
+        offsets: byte offset of each message's payload in the records buffer.
+        lengths: payload length in bytes.
+        channels: channel id.
+    """
+
+    __slots__ = ("channels", "lengths", "offsets", "seqs", "times")
+
+    def __init__(self) -> None:
+        self.times = array("Q")
+        self.seqs = array("q")
+        self.offsets = array("q")
+        self.lengths = array("q")
+        self.channels = array("H")
+
+    def add(self, log_time: int, seq: int, offset: int, length: int, cid: int) -> None:
+        """Append one message."""
+        self.times.append(log_time)
+        self.seqs.append(seq)
+        self.offsets.append(offset)
+        self.lengths.append(length)
+        self.channels.append(cid)
+
+    def messages(
+        self, records: bytes, cids: dict[int, str], k: int
+    ) -> Iterator[tuple[int, int, int, str, bytes]]:
+        """The messages as ``(t, k, record index, topic, data)``, stably sorted by time.
+
+        Args:
+            records: the decompressed records the offsets point into.
+            cids: topic of each channel id.
+            k: the chunk's order in the file.
+        """
+        stamps = np.frombuffer(self.times, dtype=np.uint64)
+        order: Iterable[int] = range(len(stamps))
+        if len(stamps) > 1 and bool(np.any(stamps[1:] < stamps[:-1])):
+            order = array("q", np.argsort(stamps, kind="stable").astype(np.int64).tobytes())
+        del stamps
+        times, seqs, offsets, lengths = self.times, self.seqs, self.offsets, self.lengths
+        channels = self.channels
+        for i in order:
+            off = offsets[i]
+            yield times[i], k, seqs[i], cids[channels[i]], records[off : off + lengths[i]]
+
+
 class _McapFile:
     """One ``.mcap`` file: index from its summary, or a record-by-record scan if damaged."""
 
@@ -532,17 +584,18 @@ class _McapFile:
 
     def _walk(
         self, records: bytes, cids: dict[int, str] | None, lo: int, hi: int
-    ) -> tuple[list[tuple[int, int, str, bytes]], tuple[int, int, int] | None, str]:
+    ) -> tuple[_ChunkIndex | None, tuple[int, int, int] | None, str]:
         """Parse records: schemas, channels and messages.
 
         With ``cids`` None, index only (register schemas/channels, count messages per
-        channel). Otherwise return the messages of those channels with ``lo <= t < hi``.
+        channel). Otherwise index the messages of those channels with ``lo <= t < hi``.
 
         Returns:
-            (messages as (t, record index, topic, data), (first t, last t, n) or None,
-            damage description or "").
+            (the selected messages' index, None when ``cids`` is None; (first t, last t,
+            n) or None; damage description or "").
         """
-        out: list[tuple[int, int, str, bytes]] = []
+        out = None if cids is None else _ChunkIndex()
+        wanted = cids or {}
         first, last, n = 2**63 - 1, 0, 0
         off, size, seq = 0, len(records), 0
         damage = ""
@@ -569,11 +622,11 @@ class _McapFile:
                         damage = f"message of unknown channel {cid} at chunk byte {off}"
                         break
                     first, last, n = min(first, log_time), max(last, log_time), n + 1
-                    if cids is None:
+                    if out is None:
                         self.counts[cid] = self.counts.get(cid, 0) + 1
-                    elif cid in cids and lo <= log_time < hi:
-                        data = records[body + _MSG_HEAD.size : body + length]
-                        out.append((log_time, seq, cids[cid], data))
+                    elif cid in wanted and lo <= log_time < hi:
+                        hsize = _MSG_HEAD.size
+                        out.add(log_time, seq, body + hsize, length - hsize, cid)
                     seq += 1
                 elif op == 0x03:
                     self._schema(records[body : body + length])
@@ -661,7 +714,8 @@ class _McapFile:
             length = _U64.unpack_from(head, 1)[0] if len(head) == 9 else 0
             body = bio.read(length)
             records, damage = _decode_chunk(body, partial=len(body) < length or not length)
-        out, times, walk_damage = self._walk(records, cids, lo, hi)
+            del body
+        index, times, walk_damage = self._walk(records, cids, lo, hi)
         found = times[2] if times else 0
         if damage or walk_damage or (chunk.expected >= 0 and found < chunk.expected):
             why = damage or walk_damage or "fewer messages than its index lists"
@@ -670,9 +724,8 @@ class _McapFile:
                 f"{chunk.expected if chunk.expected >= 0 else '?'} message(s) readable",
                 where,
             )
-        out.sort(key=lambda r: r[0])
-        for ts, s, topic, data in out:
-            yield ts, k, s, topic, data
+        if index is not None:
+            yield from index.messages(records, cids, k)
 
 
 def _string(buf: bytes, off: int) -> tuple[str, int]:
