@@ -421,6 +421,9 @@ class _Chunk:
 _CHUNK_OPS = frozenset((0x03, 0x04, 0x05))
 
 
+_DTYPES = {"Q": np.uint64, "q": np.int64, "H": np.uint16}
+
+
 class _ChunkIndex:
     """The selected messages of a decoded chunk, as flat arrays into its records buffer.
 
@@ -460,15 +463,22 @@ class _ChunkIndex:
             k: the chunk's order in the file.
         """
         stamps = np.frombuffer(self.times, dtype=np.uint64)
-        order: Iterable[int] = range(len(stamps))
+        columns: tuple[array[int], ...] = (
+            self.times,
+            self.seqs,
+            self.offsets,
+            self.lengths,
+            self.channels,
+        )
         if len(stamps) > 1 and bool(np.any(stamps[1:] < stamps[:-1])):
-            order = array("q", np.argsort(stamps, kind="stable").astype(np.int64).tobytes())
+            order = np.argsort(stamps, kind="stable")
+            columns = tuple(
+                array(c.typecode, np.frombuffer(c, dtype=_DTYPES[c.typecode])[order].tobytes())
+                for c in columns
+            )
         del stamps
-        times, seqs, offsets, lengths = self.times, self.seqs, self.offsets, self.lengths
-        channels = self.channels
-        for i in order:
-            off = offsets[i]
-            yield times[i], k, seqs[i], cids[channels[i]], records[off : off + lengths[i]]
+        for t, seq, off, length, cid in zip(*columns, strict=True):
+            yield t, k, seq, cids[cid], records[off : off + length]
 
 
 class _McapFile:
