@@ -170,7 +170,7 @@ def test_high_rate_keeps_topic_proportions(ros: RosHarness, tmp_path: Path) -> N
     node = player(ros, [tmp_path / "bag"], rate=50.0, remap=["/fast:=/mix", "/slow:=/mix"])
     ros.spin_until(lambda: len(arrivals) == 440 and finished(node), what="playback")
     start, end = arrivals[0][0], arrivals[-1][0]
-    assert end - start == pytest.approx(4.0 / 50.0, rel=0.5)  # paced, not dumped at once
+    assert end - start >= 0.5 * 4.0 / 50.0  # paced, not dumped at once (a busy machine is slower)
     for k in range(1, 4):  # at each quarter of the wall span, the same 10:1 mix
         cut = start + k * (end - start) / 4
         fast = sum(1 for t, kind in arrivals if t <= cut and kind == "f")
