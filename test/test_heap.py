@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import platform
+import subprocess
 import sys
 
 import pytest
@@ -47,3 +48,42 @@ def test_release_lets_go_of_names_the_method_cache_holds() -> None:
     heap.release()
     assert held == before + 1
     assert sys.getrefcount(name) == before
+
+
+_REMAPPED = """
+import ctypes, sys
+from gnc_replay import heap
+
+if sys.argv[1] == "pinned":
+    assert heap.pin_thresholds()
+elif sys.argv[1] == "rosenv":
+    from gnc_replay import rosenv
+
+    rosenv.configure()
+libc = heap._libc()
+libc.malloc.restype = ctypes.c_void_p
+libc.malloc.argtypes = [ctypes.c_size_t]
+libc.free.argtypes = [ctypes.c_void_p]
+libc.mallinfo2.restype = heap._MallInfo2
+size = 4 * 1024 * 1024
+libc.free(libc.malloc(size))  # mapped (above 128 KiB); freeing it raises the threshold
+before = libc.mallinfo2().hblks
+block = libc.malloc(size)
+print(libc.mallinfo2().hblks - before)
+libc.free(block)
+"""
+
+
+@glibc
+@pytest.mark.parametrize(("mode", "mapped"), [("pinned", 1), ("rosenv", 1), ("default", 0)])
+def test_pinned_thresholds_keep_large_blocks_out_of_the_heaps(mode: str, mapped: int) -> None:
+    """A large block freed raises glibc's threshold, so the next one comes from a heap and
+    its pages stay resident when freed; pinned, every large block has its own mapping."""
+    done = subprocess.run(
+        [sys.executable, "-c", _REMAPPED, mode],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=True,
+    )
+    assert int(done.stdout) == mapped

@@ -13,7 +13,16 @@ last lookup alive, and rosidl's message conversions make a new string per field 
 so after a replay thousands of such strings sit scattered through arenas the replay
 otherwise emptied, holding them. :func:`release` empties that cache first.
 
-Off glibc both are harmless no-ops (``release`` returns False, ``in_use_bytes`` None).
+glibc also raises its mmap threshold each time a large block it had mapped is freed (up
+to 32 MiB), and the trim threshold with it (twice that). After a few replays, the blocks
+that read-ahead threads and growing numpy buffers ask for then come from the threads'
+arenas, whose heaps keep the freed pages resident: ``malloc_trim`` does not shrink a
+thread arena's heap. :func:`pin_thresholds` fixes both thresholds, which turns the raise
+off: a large block is mapped and, when freed, unmapped. Every entry point that starts
+rclpy calls it (through :func:`gnc_replay.rosenv.configure`).
+
+Off glibc all three are harmless no-ops (``release`` and ``pin_thresholds`` return False,
+``in_use_bytes`` None).
 """
 
 from __future__ import annotations
@@ -53,6 +62,38 @@ def _libc() -> Any:
         return ctypes.CDLL(name)
     except OSError:
         return None
+
+
+#: ``mallopt`` parameters (glibc's malloc.h)
+M_TRIM_THRESHOLD = -1
+M_MMAP_THRESHOLD = -3
+#: Blocks of this size or more are mapped on their own, bytes (glibc's default is 128 KiB,
+#: raised at run time; 256 KiB measured as fast as the default on the graph benchmark)
+MMAP_THRESHOLD = 256 * 1024
+#: Free memory at a heap's top beyond this is given back on free, bytes
+TRIM_THRESHOLD = 512 * 1024
+
+
+def pin_thresholds(
+    mmap_threshold: int = MMAP_THRESHOLD, trim_threshold: int = TRIM_THRESHOLD
+) -> bool:
+    """Fix glibc's mmap and trim thresholds for the rest of the process.
+
+    Args:
+        mmap_threshold: blocks of at least this size get a mapping of their own, bytes.
+        trim_threshold: free top memory beyond this is returned on free, bytes.
+
+    Returns:
+        True when glibc took both settings.
+    """
+    mallopt = getattr(_libc(), "mallopt", None)
+    if mallopt is None:
+        return False
+    mallopt.argtypes = [ctypes.c_int, ctypes.c_int]
+    mallopt.restype = ctypes.c_int
+    return bool(mallopt(M_MMAP_THRESHOLD, mmap_threshold)) and bool(
+        mallopt(M_TRIM_THRESHOLD, trim_threshold)
+    )
 
 
 def release() -> bool:

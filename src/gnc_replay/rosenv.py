@@ -6,7 +6,9 @@ point that starts rclpy calls :func:`configure` first; it sets
 user has asked for a real network (``GNC_REPLAY_NETWORK=1``, or ``--network`` on the CLI),
 in which case the user's own ``ROS_AUTOMATIC_DISCOVERY_RANGE`` / ``ROS_DOMAIN_ID`` apply.
 It also points Fast DDS at the project's default profiles (``config/fastdds_profiles.xml``:
-reliable writers' heartbeat period) unless ``FASTRTPS_DEFAULT_PROFILES_FILE`` is set.
+reliable writers' heartbeat period) unless ``FASTRTPS_DEFAULT_PROFILES_FILE`` is set, and
+pins the C allocator's thresholds (:func:`gnc_replay.heap.pin_thresholds`) so that a
+long-lived process's DDS and reader threads do not keep freed memory resident.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ import os
 import socket
 from dataclasses import dataclass
 
+from gnc_replay import heap
 from gnc_replay.errors import ConfigError
 
 #: Port range used to reserve domain ids, as ros-jazzy-domain-coordinator does (ephemeral
@@ -92,6 +95,7 @@ def configure(network: bool | None = None, domain_id: int | None = None) -> RosE
         if domain_id is None:
             existing = os.environ.get("GNC_REPLAY_DOMAIN_ID")
             domain_id = int(existing) if existing else reserve_domain_id()
+    heap.pin_thresholds()
     if not 0 <= domain_id <= 232:
         raise ConfigError(f"ROS domain id {domain_id} out of range 0..232")
     os.environ["ROS_DOMAIN_ID"] = str(domain_id)
