@@ -16,6 +16,10 @@ Figures printed:
   RSS at the end of each pass (the same point of every cycle: less sawtooth).
 * Throughput: messages played / wall second, per pass (every pass has the same mix) and
   per ``--window-min`` window of wall time; the last/first ratio of each.
+* CPU throughput: messages per CPU second of this process, per pass, and the slope of the
+  CPU seconds a pass takes. A pass costs the same CPU whatever else the machine runs, so
+  this separates the code slowing down from the machine doing so; beside it, the cores
+  stolen by the hypervisor and used by other processes over the soak (/proc/stat).
 * Every pass is checked: the same message count, every message acknowledged by every node
   (a problem of the run otherwise), the same number of suspends and ΔV events.
 
@@ -68,11 +72,22 @@ class Pass:
     arenas_end: tuple[int, int] | None = None
     #: anonymous memory at the end per kind of mapping (:func:`anon_mappings`), bytes
     anon_end: dict[str, int] = field(default_factory=dict)
+    #: CPU seconds over the pass: this process (all threads), the machine's stolen time
+    #: (hypervisor), and every other process's busy time (:func:`machine_cpu`)
+    cpu_s: float = 0.0
+    steal_s: float = 0.0
+    others_s: float = 0.0
 
     @property
     def rate(self) -> float:
         """Messages per wall second over the pass (replay plus summary)."""
         return self.sent / (self.end_s - self.start_s)
+
+    @property
+    def cpu_rate(self) -> float:
+        """Messages per CPU second of this process: steady when the code's cost per pass
+        is, whatever else the machine runs."""
+        return self.sent / self.cpu_s if self.cpu_s > 0 else float("nan")
 
 
 class Sampler:
@@ -117,6 +132,7 @@ def one_pass(
     graph.add_arguments(parser)
     args = parser.parse_args([] if plots else ["--no-plots"])
     start = time.monotonic() - t0
+    cpu0, machine0 = time.process_time(), machine_cpu()
     sent = suspends = events = 0
     problems: list[str] = []
     for bag in bags:
@@ -134,6 +150,8 @@ def one_pass(
         problems += [f"{bag.name}: {k}: {v}" for k, v in sorted(unit.rejected.items())]
         heap.release()  # as gnc-replay run does after each bag
     end = time.monotonic() - t0
+    cpu = time.process_time() - cpu0
+    machine1 = machine_cpu()
     return Pass(
         index,
         start,
@@ -147,7 +165,24 @@ def one_pass(
         rss_parts(),
         sys.getallocatedblocks(),
         pymalloc_arenas(),
+        cpu_s=cpu,
+        steal_s=machine1[1] - machine0[1],
+        others_s=max(0.0, machine1[0] - machine0[0] - cpu),
     )
+
+
+def machine_cpu() -> tuple[float, float]:
+    """(busy, stolen) CPU seconds of the whole machine since boot, all cores (the ``cpu``
+    line of /proc/stat: busy is user + nice + system + irq + softirq; stolen is the time a
+    hypervisor ran someone else while this machine wanted to run); zeros off Linux."""
+    try:
+        with open("/proc/stat") as f:
+            fields = [int(x) for x in f.readline().split()[1:9]]
+    except (OSError, ValueError):
+        return 0.0, 0.0
+    hz = os.sysconf("SC_CLK_TCK")
+    user, nice, system, _idle, _iowait, irq, softirq, steal = fields
+    return (user + nice + system + irq + softirq) / hz, steal / hz
 
 
 GLIBC_HEAP_ALIGN = 64 * 1024 * 1024  # HEAP_MAX_SIZE of a 64-bit glibc: thread arenas' heaps
@@ -344,6 +379,8 @@ def main(argv: list[str] | None = None) -> int:
                 )
                 + "  anon "
                 + " ".join(f"{k} {v / MIB:.1f}" for k, v in sorted(p.anon_end.items()))
+                + f"  cpu {p.cpu_s:.1f} s ({p.cpu_rate:.0f} msg/cpu-s) steal {p.steal_s:.1f} s "
+                f"others {p.others_s:.1f} s"
                 + f"  suspends {p.suspends} dV events {p.dv_events}"
                 + (f"  PROBLEMS: {p.problems}" if p.problems else ""),
                 flush=True,
@@ -518,6 +555,26 @@ def report(passes: list[Pass], samples: list[tuple[float, int]], opts: argparse.
         print(
             f"throughput per pass: first {rates[0]:.0f}, last {rates[-1]:.0f}, median "
             f"{statistics.median(rates):.0f} msg/s; last/first {rates[-1] / rates[0]:.2f}"
+        )
+        cpu = [p.cpu_rate for p in passes]
+        k = max(1, min(5, len(passes) // 4))
+        head, tail = statistics.median(cpu[:k]), statistics.median(cpu[-k:])
+        cpu_slope = (
+            least_squares_slope([p.end_s for p in passes], [p.cpu_s for p in passes])
+            if len(passes) >= 2
+            else 0.0
+        )
+        print(
+            f"CPU throughput per pass (messages per CPU second of this process): first "
+            f"{cpu[0]:.0f}, last {cpu[-1]:.0f}, median {statistics.median(cpu):.0f}; median "
+            f"of the last {k} / first {k} passes {tail / head:.2f}; CPU s per pass slope "
+            f"{cpu_slope * 3600:+.2f} s/h"
+        )
+        span = passes[-1].end_s - passes[0].start_s
+        print(
+            f"machine during the soak: stolen {sum(p.steal_s for p in passes) / span:.2f} "
+            f"cores, other processes {sum(p.others_s for p in passes) / span:.2f} cores, "
+            f"this one {sum(p.cpu_s for p in passes) / span:.2f} cores (of {os.cpu_count()})"
         )
     wins = windows(passes, opts.window_min * 60.0)
     for lo, hi, rate in wins:
