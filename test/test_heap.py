@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import platform
 import subprocess
 import sys
@@ -56,6 +57,8 @@ from gnc_replay import heap
 
 if sys.argv[1] == "pinned":
     assert heap.pin_thresholds()
+elif sys.argv[1] == "user":
+    assert not heap.pin_thresholds()
 elif sys.argv[1] == "rosenv":
     from gnc_replay import rosenv
 
@@ -74,13 +77,24 @@ libc.free(block)
 """
 
 
+_USER_THRESHOLD = {"MALLOC_MMAP_THRESHOLD_": str(16 * 1024 * 1024)}
+
+
 @glibc
-@pytest.mark.parametrize(("mode", "mapped"), [("pinned", 1), ("rosenv", 1), ("default", 0)])
-def test_pinned_thresholds_keep_large_blocks_out_of_the_heaps(mode: str, mapped: int) -> None:
+@pytest.mark.parametrize(
+    ("mode", "mapped", "user_env"),
+    [("pinned", 1, {}), ("rosenv", 1, {}), ("default", 0, {}), ("user", 0, _USER_THRESHOLD)],
+)
+def test_pinned_thresholds_keep_large_blocks_out_of_the_heaps(
+    mode: str, mapped: int, user_env: dict[str, str]
+) -> None:
     """A large block freed raises glibc's threshold, so the next one comes from a heap and
-    its pages stay resident when freed; pinned, every large block has its own mapping."""
+    its pages stay resident when freed; pinned, every large block has its own mapping. A
+    threshold the user gave glibc (here 16 MiB) is left alone."""
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("MALLOC_", "GLIBC_TUNABLES"))}
     done = subprocess.run(
         [sys.executable, "-c", _REMAPPED, mode],
+        env={**env, **user_env},
         capture_output=True,
         text=True,
         timeout=60,

@@ -14,12 +14,14 @@ so after a replay thousands of such strings sit scattered through arenas the rep
 otherwise emptied, holding them. :func:`release` empties that cache first.
 
 glibc also raises its mmap threshold each time a large block it had mapped is freed (up
-to 32 MiB), and the trim threshold with it (twice that). After a few replays, the blocks
-that read-ahead threads and growing numpy buffers ask for then come from the threads'
-arenas, whose heaps keep the freed pages resident: ``malloc_trim`` does not shrink a
-thread arena's heap. :func:`pin_thresholds` fixes both thresholds, which turns the raise
-off: a large block is mapped and, when freed, unmapped. Every entry point that starts
-rclpy calls it (through :func:`gnc_replay.rosenv.configure`).
+to 32 MiB), and the trim threshold with it (twice that). After a few replays, large
+blocks then come from the allocating thread's arena, and a thread arena gives the free
+top of its heap back only above the raised trim threshold (``malloc_trim`` returns only
+the main arena's top), so the freed pages stay resident. :func:`pin_thresholds` fixes
+both thresholds, which turns the raise off: a large block is mapped and, when freed,
+unmapped. Every entry point that starts rclpy calls it (through
+:func:`gnc_replay.rosenv.configure`), unless the user set glibc's own thresholds
+(``MALLOC_MMAP_THRESHOLD_``, ``MALLOC_TRIM_THRESHOLD_``, or ``GLIBC_TUNABLES``).
 
 Off glibc all three are harmless no-ops (``release`` and ``pin_thresholds`` return False,
 ``in_use_bytes`` None).
@@ -30,6 +32,7 @@ from __future__ import annotations
 import ctypes
 import ctypes.util
 import gc
+import os
 import sys
 from functools import cache
 from typing import Any
@@ -84,15 +87,28 @@ def pin_thresholds(
         trim_threshold: free top memory beyond this is returned on free, bytes.
 
     Returns:
-        True when glibc took both settings.
+        True when glibc took both settings; False off glibc or when the environment sets
+        glibc's malloc thresholds (the user's choice wins).
     """
     mallopt = getattr(_libc(), "mallopt", None)
-    if mallopt is None:
+    if mallopt is None or _user_thresholds():
         return False
     mallopt.argtypes = [ctypes.c_int, ctypes.c_int]
     mallopt.restype = ctypes.c_int
     return bool(mallopt(M_MMAP_THRESHOLD, mmap_threshold)) and bool(
         mallopt(M_TRIM_THRESHOLD, trim_threshold)
+    )
+
+
+def _user_thresholds() -> bool:
+    """Whether the environment sets glibc's mmap or trim threshold."""
+    env = os.environ
+    tunables = env.get("GLIBC_TUNABLES", "")
+    return (
+        "MALLOC_MMAP_THRESHOLD_" in env
+        or "MALLOC_TRIM_THRESHOLD_" in env
+        or "malloc.mmap_threshold" in tunables
+        or "malloc.trim_threshold" in tunables
     )
 
 
