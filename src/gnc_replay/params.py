@@ -9,18 +9,24 @@ them when the parameter is declared.
 from __future__ import annotations
 
 import os
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
+import numpy as np
 import yaml
 from rcl_interfaces.msg import (
     FloatingPointRange,
     IntegerRange,
     ParameterDescriptor,
 )
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.node import Node
 
+from gnc_replay.core import spec
 from gnc_replay.errors import ConfigError
+
+_C = TypeVar("_C")
 
 _REPO_CONFIG = Path(__file__).resolve().parents[2] / "config"
 
@@ -88,8 +94,58 @@ def declare(
             descriptor.floating_point_range = [
                 FloatingPointRange(from_value=float(low), to_value=float(high))
             ]
-    value = node.declare_parameter(name, default, descriptor).value
+    try:
+        value = node.declare_parameter(name, default, descriptor).value
+    except (InvalidParameterValueException, InvalidParameterTypeException) as exc:
+        raise ConfigError(f"{node.get_name()}: parameter {name}: {exc}") from exc
     numeric = isinstance(value, int | float) and not isinstance(value, bool)
     if numeric and ((low is not None and value < low) or (high is not None and value > high)):
         raise ConfigError(f"{node.get_name()}: parameter {name}={value} outside [{low}, {high}]")
     return value
+
+
+def declare_settings(
+    node: Node,
+    cls: type[_C],
+    defaults: Mapping[str, Any],
+    *,
+    source: str,
+    derived: Mapping[str, Any] | None = None,
+) -> _C:
+    """Declare one parameter per setting of the config dataclass ``cls`` and build it.
+
+    Each field made with :func:`gnc_replay.core.spec.setting` and ``parameter=True`` becomes
+    a parameter of the same name: its type from the field's annotation, its descriptor
+    (description, unit, range) from the field's metadata, its default from ``defaults``
+    (the node's ``ros__parameters``). Overrides given to the node win, as with any
+    declared parameter. ``derived`` supplies the fields the node computes itself.
+
+    Args:
+        node: the node that owns the parameters.
+        cls: a dataclass whose settings are the parameters.
+        defaults: default values by parameter name.
+        source: where the defaults come from, for errors (e.g. ``config/ekf.yaml``).
+        derived: values of the settings with ``parameter=False``.
+
+    Raises:
+        ConfigError: when a default is missing or a value is out of range.
+    """
+    values: dict[str, Any] = dict(derived or {})
+    for name, s in spec.parameters(cls).items():
+        if name not in defaults:
+            raise ConfigError(f"{source} has no value for {name}")
+        default = spec.coerce(cls, name, defaults[name])
+        if isinstance(default, np.ndarray):
+            default = [float(v) for v in default]
+        values[name] = declare(
+            node,
+            name,
+            default,
+            s.text(),
+            low=s.low,
+            high=s.high,
+            additional_constraints=s.constraint(),
+        )
+    built = spec.from_mapping(cls, values, node.get_name())
+    spec.check(built, node.get_name())
+    return built
