@@ -8,11 +8,9 @@ them when the parameter is declared.
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import Any
 
-import yaml
 from rcl_interfaces.msg import (
     FloatingPointRange,
     IntegerRange,
@@ -20,30 +18,25 @@ from rcl_interfaces.msg import (
 )
 from rclpy.node import Node
 
+from gnc_replay import config
 from gnc_replay.errors import ConfigError
-
-_REPO_CONFIG = Path(__file__).resolve().parents[2] / "config"
 
 
 def config_directory() -> Path:
-    """``$GNC_REPLAY_CONFIG`` or the repository's ``config/``."""
-    return Path(os.environ.get("GNC_REPLAY_CONFIG", _REPO_CONFIG))
+    """``$GNC_REPLAY_CONFIG`` or the packaged defaults (a file is looked up in the former first).
+
+    Prefer :func:`gnc_replay.config.config_file`, which falls back to the default per file.
+    """
+    return config.override_directory() or config.defaults_directory()
 
 
 def load_yaml(name: str) -> dict[str, Any]:
-    """Load ``config/<name>`` (a YAML mapping).
+    """Load the effective ``config/<name>`` (a YAML mapping; see :mod:`gnc_replay.config`).
 
     Raises:
         ConfigError: when it is missing or not a mapping.
     """
-    path = config_directory() / name
-    try:
-        data = yaml.safe_load(path.read_text())
-    except (OSError, yaml.YAMLError) as exc:
-        raise ConfigError(f"cannot read {path}: {exc}") from exc
-    if not isinstance(data, dict):
-        raise ConfigError(f"{path} is not a YAML mapping")
-    return data
+    return config.load_yaml(name)
 
 
 def node_defaults(node_name: str, file: str | None = None) -> dict[str, Any]:

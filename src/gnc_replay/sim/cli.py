@@ -8,12 +8,10 @@ import sys
 import time
 from pathlib import Path
 
+from gnc_replay import config
 from gnc_replay.errors import GncReplayError
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_PARTIAL = 0, 1, 2, 3
-
-_REPO = Path(__file__).resolve().parents[3]
-SCENARIO_DIR = _REPO / "config" / "scenarios"
 
 #: The shipped bags (``make bags``): one per Burk group, an RCS and a main-engine
 #: maneuver; both storage formats. ``--all`` adds every other scenario.
@@ -29,7 +27,11 @@ SHIPPED: tuple[str, ...] = (
 
 def simulate_add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``simulate``."""
-    parser.add_argument("scenario", type=Path, help="scenario YAML (config/scenarios/*.yaml)")
+    parser.add_argument(
+        "scenario",
+        type=Path,
+        help="scenario YAML, or the name of a packaged one (config/scenarios), e.g. wheel_bias",
+    )
     parser.add_argument("-o", "--output", type=Path, required=True, help="bag directory to create")
     parser.add_argument(
         "--storage",
@@ -39,6 +41,17 @@ def simulate_add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--seed", type=int, default=None, help="random seed (default: scenario)")
     parser.add_argument("--force", action="store_true", help="replace an existing bag")
+
+
+def resolve_scenario(arg: Path) -> Path:
+    """``arg`` itself, or the packaged scenario it names (a bare name without a suffix).
+
+    Raises:
+        ConfigError: when ``arg`` is a bare name of no scenario.
+    """
+    if arg.exists() or arg.suffix or len(arg.parts) != 1:
+        return arg
+    return config.scenario_file(arg.name)
 
 
 def _one(
@@ -71,7 +84,8 @@ def _one(
 def simulate_run(args: argparse.Namespace) -> int:
     """``gnc-replay simulate``."""
     try:
-        print(_one(args.scenario, args.output, args.storage, args.seed, args.force))
+        path = resolve_scenario(args.scenario)
+        print(_one(path, args.output, args.storage, args.seed, args.force))
     except GncReplayError as exc:
         print(f"gnc-replay simulate: {exc}", file=sys.stderr)
         return EXIT_FAILED
@@ -93,14 +107,16 @@ def make_bags_run(args: argparse.Namespace) -> int:
     """``gnc-replay make-bags``: regenerate bags bit for bit (existing ones replaced)."""
     names = list(SHIPPED)
     if args.all:
-        names += sorted(p.stem for p in SCENARIO_DIR.glob("*.yaml") if p.stem not in SHIPPED)
+        names += [p.stem for p in config.scenario_files() if p.stem not in SHIPPED]
     if args.only:
         names = [n for n in names if n in args.only] or list(args.only)
     args.directory.mkdir(parents=True, exist_ok=True)
     try:
         for name in names:
-            path = SCENARIO_DIR / f"{name}.yaml"
-            print(_one(path, args.directory / name, None, None, True), flush=True)
+            print(
+                _one(config.scenario_file(name), args.directory / name, None, None, True),
+                flush=True,
+            )
     except GncReplayError as exc:
         print(f"gnc-replay make-bags: {exc}", file=sys.stderr)
         return EXIT_FAILED
