@@ -3,7 +3,8 @@
 The defaults are the repository's top-level ``config/`` directory. It ships inside the
 package as ``gnc_replay/defaults`` (in the source tree a symlink to ``../../config``, in a
 wheel real files) and is found through :mod:`importlib.resources`, so a checkout on
-``PYTHONPATH``, an editable install and a wheel all read the same files.
+``PYTHONPATH``, an editable install and a wheel all read the same files. Paths are
+resolved: in a checkout they name ``config/`` itself.
 
 ``$GNC_REPLAY_CONFIG`` names a directory of overrides laid out like ``config/``: a file there
 wins over the default of the same name (``scenarios/<name>.yaml`` included); every other
@@ -52,7 +53,7 @@ def _default_file(name: str) -> Path | None:
     resource = _defaults().joinpath(*name.split("/"))
     if not resource.is_file():
         return None
-    return _extracted.enter_context(resources.as_file(resource))
+    return _extracted.enter_context(resources.as_file(resource)).resolve()
 
 
 def defaults_directory() -> Path:
@@ -64,7 +65,7 @@ def defaults_directory() -> Path:
     root = _defaults()
     if not isinstance(root, Path) or not root.is_dir():
         raise ConfigError(f"gnc_replay's packaged configuration ({root}) is missing")
-    return root
+    return root.resolve()
 
 
 def config_file(name: str) -> Path:
@@ -141,3 +142,10 @@ def scenario_file(name: str) -> Path:
 def scenario_files() -> list[Path]:
     """Every effective scenario file (defaults overlaid by the user's), by name."""
     return _overlay(SCENARIOS, "*.yaml")
+
+
+def source_tree() -> Path | None:
+    """The checkout this package runs from (holding ``pyproject.toml``, ``bags/``, ``msg/``),
+    or None for an installed wheel, which ships none of them."""
+    root = Path(__file__).resolve().parents[2]
+    return root if (root / "pyproject.toml").is_file() and (root / "src").is_dir() else None
