@@ -159,7 +159,7 @@ def burst(bag: Path, rate: float, truth: bool, domain_id: int, out: Path) -> int
     )
     if unit.problems or unit.rejected:
         print(f"  problems: {unit.problems} {unit.rejected}")
-    from gnc_replay.io.bag_reader import Bag
+    from gnc_replay.io.bag import Bag
 
     # Nodes that publish CDR bytes themselves (acks, estimates) pass the same wrapper:
     # only the bag's topics are the player's.

@@ -13,7 +13,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 from std_msgs.msg import String
 
 from gnc_replay.errors import BagError
-from gnc_replay.io.bag_reader import Bag, Storage, is_damage, merge
+from gnc_replay.io.bag import Bag, Storage, is_damage, merge
 from gnc_replay.io.bags import open_writer
 
 T0 = 1_700_000_000_000_000_000

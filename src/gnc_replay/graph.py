@@ -559,7 +559,7 @@ def _accounting(player: Any, executor: Any, timeout_s: float = 5.0) -> list[str]
 
 def _damage(player: Any) -> list[str]:
     """The player's problems that mean damaged input (not mere notices)."""
-    from gnc_replay.io.bag_reader import is_damage
+    from gnc_replay.io.bag import is_damage
 
     return [str(p) for p in player.problems if is_damage(p)]
 

@@ -16,7 +16,7 @@ import numpy as np
 
 from gnc_replay.core import evaluation, frames
 from gnc_replay.io import ck, products
-from gnc_replay.io.bag_reader import Bag
+from gnc_replay.io.bag import Bag
 from gnc_replay.io.bags import typestore
 from gnc_replay.io.truth import Truth, read_truth
 

@@ -145,7 +145,7 @@ def test_truncated(runs: dict[str, Run], name: str, needles: tuple[str, ...]) ->
 
 
 def test_truncated_sqlite3_salvage_counts(runs: dict[str, Run]) -> None:
-    from gnc_replay.io.bag_reader import Bag
+    from gnc_replay.io.bag import Bag
 
     bag = Bag.open(CORPUS / "truncated_sqlite3")
     readable = sum(1 for m in bag.messages() if not m.topic.startswith("/truth/"))

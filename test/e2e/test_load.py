@@ -29,7 +29,7 @@ from rclpy.serialization import deserialize_message
 
 from gnc_replay import cli, graph
 from gnc_replay.delivery import losses
-from gnc_replay.io.bag_reader import Bag
+from gnc_replay.io.bag import Bag
 from gnc_replay.nodes.player import PlayerNode
 from gnc_replay.testing import RosHarness, SlowSubscriber
 

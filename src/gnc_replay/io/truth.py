@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from gnc_replay.errors import BagError
-from gnc_replay.io.bag_reader import Bag
+from gnc_replay.io.bag import Bag
 from gnc_replay.io.bags import typestore
 
 TRUTH_ATTITUDE = "/truth/attitude"

@@ -60,7 +60,7 @@ from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
 from gnc_replay.errors import BagError, ConfigError
-from gnc_replay.io.bag_reader import Bag, BagMessage, TopicInfo, is_damage, merge
+from gnc_replay.io.bag import Bag, BagMessage, TopicInfo, is_damage, merge
 from gnc_replay.nodes.common import events_executor, without_type_description
 from gnc_replay.nodes.conversions import ack_to_cdr
 from gnc_replay.params import declare, node_defaults

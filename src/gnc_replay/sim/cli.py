@@ -114,7 +114,7 @@ def info_add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def info_run(args: argparse.Namespace) -> int:
     """``gnc-replay info``: 0 clean, 3 damaged (problems on stderr), 1 unreadable."""
-    from gnc_replay.io.bag_reader import Bag, is_damage
+    from gnc_replay.io.bag import Bag, is_damage
     from gnc_replay.sim.info import describe, describe_salvaged
 
     try:

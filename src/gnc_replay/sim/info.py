@@ -75,7 +75,7 @@ def describe(path: Path | str) -> str:
 
 
 def describe_salvaged(bag: Any) -> str:
-    """What a damaged bag still holds (a :class:`gnc_replay.io.bag_reader.Bag`): files,
+    """What a damaged bag still holds (a :class:`gnc_replay.io.bag.Bag`): files,
     storage, time span and per-topic counts as far as they could be read."""
     info = bag.info
     duration = max(0, info.end_ns - info.start_ns)

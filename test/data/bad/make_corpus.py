@@ -84,7 +84,7 @@ Record = tuple[int, str, str, Any]  # (log time ns, topic, msgtype, message obje
 
 def base_records() -> tuple[list[Record], dict[str, str]]:
     """The base scenario simulated and read back: records in bag order, custom metadata."""
-    from gnc_replay.io.bag_reader import Bag
+    from gnc_replay.io.bag import Bag
     from gnc_replay.io.bags import typestore
     from gnc_replay.sim import bagout, scenario, simulate
 
