@@ -123,7 +123,7 @@ def bench_node(n: int, bias_every_s: float = 0.0) -> tuple[float, float, int, in
     from rclpy.parameter import Parameter
 
     from gnc_replay.core import telemetry as tm
-    from gnc_replay.nodes import conversions as cv
+    from gnc_replay.nodes import msgs as cv
     from gnc_replay.nodes.delta_v import EVENT_QOS, DeltaVNode
     from gnc_replay.testing import PROBE_QOS, RosHarness
 

@@ -86,7 +86,7 @@ def node_case(packets: list[tm.IruSamples], fixes: list[tm.SruFix]) -> float:
     from rclpy.experimental import EventsExecutor  # type: ignore[attr-defined]
     from rclpy.parameter import Parameter
 
-    from gnc_replay.nodes import conversions as cv
+    from gnc_replay.nodes import msgs as cv
     from gnc_replay.nodes.ekf import EkfNode
     from gnc_replay.testing import PROBE_QOS, RosHarness
 

@@ -79,7 +79,7 @@ def test_iru_from_msg(
 ) -> None:
     from gnc_msgs.msg import IruPacket
 
-    from gnc_replay.nodes import conversions as cv
+    from gnc_replay.nodes import msgs as cv
 
     msg = IruPacket()
     _stamp(msg, sec, nsec)
@@ -105,7 +105,7 @@ def test_sru_from_msg(
 ) -> None:
     from gnc_msgs.msg import SruFix
 
-    from gnc_replay.nodes import conversions as cv
+    from gnc_replay.nodes import msgs as cv
 
     msg = SruFix()
     _stamp(msg, sec, nsec)
@@ -123,7 +123,7 @@ def test_sru_from_msg(
 def test_onboard_from_msg(mode: int, q: list[float], r: list[float]) -> None:
     from gnc_msgs.msg import OnboardAttitude
 
-    from gnc_replay.nodes import conversions as cv
+    from gnc_replay.nodes import msgs as cv
 
     msg = OnboardAttitude()
     msg.mode = mode
@@ -141,7 +141,7 @@ def test_onboard_from_msg(mode: int, q: list[float], r: list[float]) -> None:
 def test_pulses_from_msg(interval: float, ids: list[int], on: list[float]) -> None:
     from gnc_msgs.msg import ThrusterPulses
 
-    from gnc_replay.nodes import conversions as cv
+    from gnc_replay.nodes import msgs as cv
 
     msg = ThrusterPulses()
     msg.interval = interval
@@ -159,7 +159,7 @@ def test_pulses_from_msg(interval: float, ids: list[int], on: list[float]) -> No
 def test_accel_from_msg(values: list[float], dn: int, engine: bool) -> None:
     from gnc_msgs.msg import AccelCounts
 
-    from gnc_replay.nodes import conversions as cv
+    from gnc_replay.nodes import msgs as cv
 
     msg = AccelCounts()
     msg.interval, msg.z_pre_aim, msg.delta_z = values[:3]
@@ -181,7 +181,7 @@ def test_accel_from_msg(values: list[float], dn: int, engine: bool) -> None:
 def test_mode_from_msg(control: int, phase: int, valid: bool, dvv: list[float], event: str) -> None:
     from gnc_msgs.msg import AacsMode
 
-    from gnc_replay.nodes import conversions as cv
+    from gnc_replay.nodes import msgs as cv
 
     msg = AacsMode()
     msg.control_mode, msg.phase = control, phase
@@ -201,7 +201,7 @@ def test_mode_from_msg(control: int, phase: int, valid: bool, dvv: list[float], 
 def test_estimate_from_msg(mode: int, q: list[float], values: list[float], ncov: int) -> None:
     from gnc_msgs.msg import AttitudeEstimate
 
-    from gnc_replay.nodes import conversions as cv
+    from gnc_replay.nodes import msgs as cv
 
     msg = AttitudeEstimate()
     fields = msg.get_fields_and_field_types()
@@ -217,7 +217,7 @@ def test_estimate_from_msg(mode: int, q: list[float], values: list[float], ncov:
 def test_reacquisition_from_msg(values: list[float], sec: int, nsec: int) -> None:
     from gnc_msgs.msg import ReacquisitionEvent
 
-    from gnc_replay.nodes import conversions as cv
+    from gnc_replay.nodes import msgs as cv
 
     msg = ReacquisitionEvent()
     for name, kind in msg.get_fields_and_field_types().items():

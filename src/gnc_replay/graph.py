@@ -48,7 +48,7 @@ NODES: dict[str, NodeSpec] = {
         ),
         NodeSpec(
             "dashboard",
-            "gnc_replay.nodes.dashboard",
+            "gnc_replay.nodes.dashboard.node",
             "DashboardNode",
             "live ops dashboard on 127.0.0.1",
         ),

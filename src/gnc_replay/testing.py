@@ -263,7 +263,7 @@ class StandInPlayer(Node):
         from gnc_msgs.srv import Seek, SetRate
         from std_srvs.srv import Trigger
 
-        from gnc_replay.nodes import conversions as conv
+        from gnc_replay.nodes import msgs as conv
 
         super().__init__("player", **kwargs)
         self._conv = conv

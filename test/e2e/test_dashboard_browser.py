@@ -36,7 +36,7 @@ from rclpy.serialization import serialize_message
 
 from gnc_replay.core import frames
 from gnc_replay.io.bags import open_writer
-from gnc_replay.nodes import conversions as conv
+from gnc_replay.nodes import msgs as conv
 from gnc_replay.nodes.dashboard import DashboardNode
 from gnc_replay.nodes.player import PlayerNode, PlayState
 from gnc_replay.testing import CliRun, RosHarness

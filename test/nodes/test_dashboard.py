@@ -31,7 +31,7 @@ from gnc_msgs.msg import (
 from rclpy.parameter import Parameter
 
 from gnc_replay.core import frames
-from gnc_replay.nodes import conversions as conv
+from gnc_replay.nodes import msgs as conv
 from gnc_replay.nodes.dashboard import STATIC_DIR, DashboardNode
 from gnc_replay.testing import RosHarness, StandInPlayer
 

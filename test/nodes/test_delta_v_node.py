@@ -19,7 +19,7 @@ from rclpy.parameter import Parameter
 
 from gnc_replay.core import dv, frames
 from gnc_replay.core import telemetry as tm
-from gnc_replay.nodes import conversions as cv
+from gnc_replay.nodes import msgs as cv
 from gnc_replay.nodes.delta_v import EVENT_QOS, DeltaVNode
 from gnc_replay.testing import PROBE_QOS, RosHarness
 

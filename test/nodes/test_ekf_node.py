@@ -12,7 +12,7 @@ from rosgraph_msgs.msg import Clock
 
 from gnc_replay.core import frames
 from gnc_replay.core import telemetry as tm
-from gnc_replay.nodes import conversions as cv
+from gnc_replay.nodes import msgs as cv
 from gnc_replay.nodes.ekf import EkfNode
 from gnc_replay.testing import PROBE_QOS, RosHarness
 

@@ -12,7 +12,9 @@ from hypothesis import strategies as st
 from rclpy.serialization import deserialize_message, serialize_message
 
 from gnc_replay.errors import SampleRejected
-from gnc_replay.nodes import conversions as conv
+from gnc_replay.nodes import cdr
+from gnc_replay.nodes import msgs as conv
+from gnc_replay.nodes.dashboard import conversions as dash_conv
 
 finite = st.floats(-1e3, 1e3, allow_nan=False)
 
@@ -39,8 +41,8 @@ def test_estimate_raw_matches_rclpy(
     msg.mode = mode
     msg.time_since_fix = tsf
     data = serialize_message(msg)
-    assert conv.dashboard_estimate_raw(data) == conv.dashboard_estimate(msg)
-    assert conv.dashboard_estimate_mode_raw(data) == (sec * 1_000_000_000 + 17, mode)
+    assert dash_conv.dashboard_estimate_raw(data) == dash_conv.dashboard_estimate(msg)
+    assert dash_conv.dashboard_estimate_mode_raw(data) == (sec * 1_000_000_000 + 17, mode)
 
 
 @settings(max_examples=40, deadline=None)
@@ -56,17 +58,17 @@ def test_sru_state_raw_matches_rclpy(frame: str, state: int, valid: bool) -> Non
     msg.seq = 2**40 + 3
     msg.sid_state = state
     msg.valid = valid
-    assert conv.dashboard_sru_state_raw(serialize_message(msg)) == conv.dashboard_sru(msg)
+    assert dash_conv.dashboard_sru_state_raw(serialize_message(msg)) == dash_conv.dashboard_sru(msg)
 
 
 def test_truncated_buffers_are_rejected() -> None:
     data = serialize_message(AttitudeEstimate(n_states=6, covariance=[0.0] * 36))
     with pytest.raises(SampleRejected):
-        conv.dashboard_estimate_raw(data[:-9])
+        dash_conv.dashboard_estimate_raw(data[:-9])
     with pytest.raises(SampleRejected):
-        conv.dashboard_sru_state_raw(serialize_message(SruFix())[:20])
+        dash_conv.dashboard_sru_state_raw(serialize_message(SruFix())[:20])
     with pytest.raises(SampleRejected):
-        conv.dashboard_estimate_mode_raw(b"\x00\x00\x00\x00" + data[4:])  # big-endian mark
+        dash_conv.dashboard_estimate_mode_raw(b"\x00\x00\x00\x00" + data[4:])  # big-endian mark
 
 
 @settings(max_examples=40, deadline=None)
@@ -81,7 +83,7 @@ def test_estimate_attitude_raw_matches_rclpy(frame: str, q: tuple[float, ...], n
     msg.header.stamp.sec = 1_500_000_000
     msg.header.frame_id = frame
     msg.attitude.x, msg.attitude.y, msg.attitude.z, msg.attitude.w = unit.tolist()
-    stamp, got = conv.estimate_attitude_raw(serialize_message(msg))
+    stamp, got = cdr.estimate_attitude_raw(serialize_message(msg))
     ref = conv.estimate_from_msg(msg)
     assert stamp == ref.stamp_ns
     np.testing.assert_array_equal(got, ref.quaternion)
@@ -91,7 +93,7 @@ def test_estimate_attitude_raw_rejects_a_non_unit_quaternion_by_seq() -> None:
     msg = AttitudeEstimate(n_states=6, covariance=[0.0] * 36, seq=41)
     msg.attitude.w = 0.5
     with pytest.raises(SampleRejected, match="seq 41"):
-        conv.estimate_attitude_raw(serialize_message(msg))
+        cdr.estimate_attitude_raw(serialize_message(msg))
 
 
 @settings(max_examples=60, deadline=None)
@@ -124,7 +126,7 @@ def test_estimate_cdr_is_what_rclpy_reads_back(
         time_since_fix=since,
     )
     expected = conv.estimate_to_msg(est, seq=seq, frame_id=frame)
-    data = conv.estimate_to_cdr(est, seq=seq, frame_id=frame)
+    data = cdr.estimate_to_cdr(est, seq=seq, frame_id=frame)
     assert len(data) == len(serialize_message(expected))
     assert deserialize_message(data, AttitudeEstimate) == expected  # padding bytes aside
 
@@ -159,9 +161,9 @@ def _sensor_messages(seed: int) -> list[tuple[Any, Any, Any]]:
     onboard.attitude.x, onboard.attitude.y, onboard.attitude.z, onboard.attitude.w = q.tolist()
     onboard.mode = int(rng.integers(0, 3))
     return [
-        (iru, conv.iru_from_msg, conv.iru_from_cdr),
-        (sru, conv.sru_from_msg, conv.sru_from_cdr),
-        (onboard, conv.onboard_from_msg, conv.onboard_from_cdr),
+        (iru, conv.iru_from_msg, cdr.iru_from_cdr),
+        (sru, conv.sru_from_msg, cdr.sru_from_cdr),
+        (onboard, conv.onboard_from_msg, cdr.onboard_from_cdr),
     ]
 
 
@@ -188,7 +190,7 @@ def test_sensor_cdr_readers_agree_with_the_message_path(seed: int) -> None:
 def test_ack_cdr_is_what_rclpy_reads_back(life: int, node: str, topic: str, count: int) -> None:
     from gnc_msgs.msg import Ack
 
-    back = deserialize_message(conv.ack_to_cdr(life, node, topic, count), Ack)
+    back = deserialize_message(cdr.ack_to_cdr(life, node, topic, count), Ack)
     assert (back.node, back.topic, back.count) == (node, topic, count)
     assert back.header.stamp.sec * 1_000_000_000 + back.header.stamp.nanosec == life
     assert back.header.frame_id == ""

@@ -20,7 +20,7 @@ from rclpy.parameter import Parameter
 from gnc_replay.core import frames
 from gnc_replay.core import telemetry as tm
 from gnc_replay.io import ck
-from gnc_replay.nodes import conversions as cv
+from gnc_replay.nodes import msgs as cv
 from gnc_replay.nodes.reacquisition import EVENT_QOS, ReacquisitionNode
 from gnc_replay.testing import RosHarness
 

@@ -48,8 +48,8 @@ from gnc_replay import params
 from gnc_replay.core import dv
 from gnc_replay.core import telemetry as tm
 from gnc_replay.errors import ConfigError, GncReplayError, SampleRejected
-from gnc_replay.nodes import common, flow
-from gnc_replay.nodes import conversions as cv
+from gnc_replay.nodes import cdr, common, flow
+from gnc_replay.nodes import msgs as cv
 
 SENSOR_QOS = common.sensor_qos(2000)
 EVENT_QOS = common.event_qos(100)
@@ -250,7 +250,7 @@ class DeltaVNode(Node):
 
     def _on_estimate(self, data: bytes) -> None:
         try:
-            stamp_ns, q = cv.estimate_attitude_raw(data)
+            stamp_ns, q = cdr.estimate_attitude_raw(data)
         except SampleRejected as exc:
             self._malformed(exc)
             return

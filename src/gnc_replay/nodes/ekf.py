@@ -32,8 +32,8 @@ from gnc_replay.core import mekf
 from gnc_replay.core import telemetry as tm
 from gnc_replay.errors import CheckpointError, ConfigError, SampleRejected
 from gnc_replay.io import checkpoint as ckpt
-from gnc_replay.nodes import common, flow
-from gnc_replay.nodes import conversions as cv
+from gnc_replay.nodes import cdr, common, flow
+from gnc_replay.nodes import msgs as cv
 
 #: Sensor streams: reliable and deep enough for a burst of packets between spins.
 SENSOR_QOS = common.sensor_qos(200)
@@ -266,9 +266,9 @@ class EkfNode(Node):
     # ------------------------------------------------------------------ callbacks
     def _on_iru(self, data: bytes) -> None:
         try:
-            samples = cv.iru_from_cdr(data)
+            samples = cdr.iru_from_cdr(data)
         except SampleRejected as exc:
-            self._bad(mekf.BadInput(cv.stamp_raw(data) or 0, "iru_malformed", str(exc)))
+            self._bad(mekf.BadInput(cdr.stamp_raw(data) or 0, "iru_malformed", str(exc)))
             return
         self._iru_samples += len(samples)
         self._resumed(int(samples.stamp_ns[0]) if len(samples.stamp_ns) else 0)
@@ -276,9 +276,9 @@ class EkfNode(Node):
         self.checkpoint("/iru/rates")
 
     def _on_sru(self, data: bytes) -> None:
-        stamp = cv.stamp_raw(data) or 0
+        stamp = cdr.stamp_raw(data) or 0
         try:
-            fix = cv.sru_from_cdr(data)
+            fix = cdr.sru_from_cdr(data)
         except SampleRejected as exc:
             self._bad(mekf.BadInput(stamp, "fix_rejected", str(exc)))
             return
@@ -329,7 +329,7 @@ class EkfNode(Node):
     def _emit(self, result: mekf.StepResult) -> None:
         for est in result.estimates:
             self._est_seq += 1
-            self.pub_estimate.publish(cv.estimate_to_cdr(est, self._est_seq))
+            self.pub_estimate.publish(cdr.estimate_to_cdr(est, self._est_seq))
         for r in map(self._named, result.reacquisitions):
             self._reacq_seq += 1
             self._ckpt_at = None  # the state after a reacquisition is saved at once

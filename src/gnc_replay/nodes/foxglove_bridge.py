@@ -43,7 +43,7 @@ from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
 from gnc_replay.io.bags import typestore
-from gnc_replay.nodes import conversions as conv
+from gnc_replay.nodes import msgs as conv
 from gnc_replay.nodes.dashboard import CLOCK_QOS, LATCHED_QOS
 from gnc_replay.params import declare, node_defaults
 

@@ -61,8 +61,8 @@ from std_srvs.srv import Trigger
 
 from gnc_replay.errors import BagError, ConfigError
 from gnc_replay.io.bag import Bag, BagMessage, TopicInfo, is_damage, merge
+from gnc_replay.nodes.cdr import ack_to_cdr
 from gnc_replay.nodes.common import events_executor, without_type_description
-from gnc_replay.nodes.conversions import ack_to_cdr
 from gnc_replay.params import declare, node_defaults
 
 NS_PER_S = 1_000_000_000

@@ -41,8 +41,8 @@ from gnc_replay.core import telemetry as tm
 from gnc_replay.errors import CheckpointError, ConfigError, GncReplayError, SampleRejected
 from gnc_replay.io import checkpoint as ckpt
 from gnc_replay.io import ck
-from gnc_replay.nodes import common, flow
-from gnc_replay.nodes import conversions as cv
+from gnc_replay.nodes import cdr, common, flow
+from gnc_replay.nodes import msgs as cv
 
 SENSOR_QOS = common.sensor_qos(500)
 #: Events and fits are rare and matter: late joiners get them.
@@ -287,7 +287,7 @@ class ReacquisitionNode(Node):
 
     def _on_onboard(self, data: bytes) -> None:
         try:
-            att = cv.onboard_from_cdr(data)
+            att = cdr.onboard_from_cdr(data)
         except SampleRejected as exc:
             self._reject(exc)
             return
@@ -306,7 +306,7 @@ class ReacquisitionNode(Node):
 
     def _on_iru(self, data: bytes) -> None:
         try:
-            samples = cv.iru_from_cdr(data)
+            samples = cdr.iru_from_cdr(data)
         except SampleRejected as exc:
             self._reject(exc)
             return
@@ -318,7 +318,7 @@ class ReacquisitionNode(Node):
 
     def _on_sru(self, data: bytes) -> None:
         try:
-            fix = cv.sru_from_cdr(data)
+            fix = cdr.sru_from_cdr(data)
         except SampleRejected as exc:
             self._reject(exc)
             return

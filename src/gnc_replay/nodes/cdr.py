@@ -1,0 +1,228 @@
+"""Raw CDR readers and writers of the high-rate streams, taken and sent as bytes.
+
+Subscriptions with ``raw=True`` hand over the serialized message; the readers here take
+the fields with struct/numpy and pass them to the checks the message path uses
+(:mod:`gnc_replay.nodes.checks`): one result or one rejection. The writers build what
+rclpy's serialization of the message would give, without the message object. Layouts are
+little-endian CDR with offsets counted from the end of the 4-byte encapsulation header.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+from typing import Any
+
+import numpy as np
+
+from gnc_replay.core import telemetry as tm
+from gnc_replay.errors import SampleRejected
+from gnc_replay.nodes import checks
+
+Array = tm.Array
+
+
+_HEADER = struct.Struct("<iII")  # stamp sec, nanosec, frame_id length (with its NUL)
+_U32 = struct.Struct("<I")
+
+
+def _check_cdr(data: bytes, topic: str) -> None:
+    if len(data) < 4 or data[0] != 0 or data[1] != 0x01:
+        raise SampleRejected("not a little-endian CDR message", topic)
+
+
+def _body(data: bytes, topic: str) -> tuple[int, int]:
+    """(header stamp in UTC POSIX ns, offset of the first field after the Header).
+
+    Every sensor message here continues its Header with a uint64, so the offset is
+    aligned to 8 (CDR alignment counts from the end of the 4-byte encapsulation).
+    """
+    _check_cdr(data, topic)
+    if len(data) < 16:
+        raise SampleRejected(f"truncated header ({len(data)} bytes)", topic)
+    sec, nanosec, length = _HEADER.unpack_from(data, 4)
+    pos = 16 + length
+    if pos > len(data):
+        raise SampleRejected(f"truncated frame_id (at byte 16, {length} bytes)", topic)
+    return sec * tm.NS_PER_S + nanosec, pos + (-(pos - 4) % 8)
+
+
+def _fields(data: bytes, pos: int, layout: struct.Struct, topic: str) -> tuple[Any, ...]:
+    if pos + layout.size > len(data):
+        raise SampleRejected(f"truncated message (at byte {pos})", topic)
+    return layout.unpack_from(data, pos)
+
+
+def _sequence(data: bytes, pos: int, dtype: str, topic: str) -> tuple[Any, int]:
+    """An 8-byte-element sequence at ``pos``: (array, offset past it). The array is a
+    read-only view of ``data`` (bytes are immutable)."""
+    pos += -(pos - 4) % 4
+    if pos + 4 > len(data):
+        raise SampleRejected(f"truncated sequence length (at byte {pos})", topic)
+    (n,) = _U32.unpack_from(data, pos)
+    pos += 4
+    if n == 0:
+        return np.zeros(0, dtype=dtype), pos
+    pos += -(pos - 4) % 8
+    end = pos + 8 * n
+    if end > len(data):
+        raise SampleRejected(f"truncated array of {n} (at byte {pos})", topic)
+    return np.frombuffer(data, dtype=dtype, count=n, offset=pos), end
+
+
+def stamp_raw(data: bytes) -> int | None:
+    """Header stamp (UTC POSIX ns) of a serialized (CDR) message that starts with a Header.
+
+    Reads only the first 12 bytes, so a subscriber can drop a message before paying for
+    its deserialization. None for a big-endian or truncated buffer.
+    """
+    if len(data) < 12 or data[1] != 0x01:  # encapsulation: CDR little endian
+        return None
+    sec = int.from_bytes(data[4:8], "little", signed=True)
+    nanosec = int.from_bytes(data[8:12], "little")
+    return sec * tm.NS_PER_S + nanosec
+
+
+_IRU_HEAD = struct.Struct("<QB7xd")  # seq, unit_id, sample_interval
+_SRU_BODY = struct.Struct("<QBBB5x4d3dH")  # seq, unit, state, valid, q, sigma, stars
+_ONBOARD_BODY = struct.Struct("<Q4d3dB")  # seq, q, rate, mode
+
+
+def iru_from_cdr(data: bytes, topic: str = "/iru/rates") -> tm.IruSamples:
+    """Serialized gnc_msgs/IruPacket → :class:`IruSamples`, as
+    :func:`~gnc_replay.nodes.msgs.iru_from_msg`.
+
+    The arrays are read-only views of ``data``.
+
+    Raises:
+        SampleRejected: on a buffer that is not little-endian CDR of the type, or what
+            :func:`~gnc_replay.nodes.msgs.iru_from_msg` rejects.
+    """
+    _, pos = _body(data, topic)
+    seq, unit, interval = _fields(data, pos, _IRU_HEAD, topic)
+    stamps, pos = _sequence(data, pos + _IRU_HEAD.size, "<i8", topic)
+    rate, pos = _sequence(data, pos, "<f8", topic)
+    delta, _ = _sequence(data, pos, "<f8", topic)
+    return checks.iru_samples(stamps, rate, delta, interval, unit, seq, topic)
+
+
+def sru_from_cdr(data: bytes, topic: str = "/sru/attitude") -> tm.SruFix:
+    """Serialized gnc_msgs/SruFix → :class:`SruFix`, as :func:`~gnc_replay.nodes.msgs.sru_from_msg`.
+
+    Raises:
+        SampleRejected: as :func:`~gnc_replay.nodes.msgs.sru_from_msg`, or on a damaged buffer.
+    """
+    stamp, pos = _body(data, topic)
+    seq, unit, state, valid, *q, s1, s2, s3, stars = _fields(data, pos, _SRU_BODY, topic)
+    return checks.sru_fix(stamp, seq, unit, state, valid != 0, q, (s1, s2, s3), stars, topic)
+
+
+def onboard_from_cdr(data: bytes, topic: str = "/aacs/attitude") -> tm.OnboardAttitude:
+    """Serialized gnc_msgs/OnboardAttitude → :class:`OnboardAttitude`, as
+    :func:`~gnc_replay.nodes.msgs.onboard_from_msg`.
+
+    Raises:
+        SampleRejected: as :func:`~gnc_replay.nodes.msgs.onboard_from_msg`, or on a damaged buffer.
+    """
+    stamp, pos = _body(data, topic)
+    seq, qx, qy, qz, qw, wx, wy, wz, mode = _fields(data, pos, _ONBOARD_BODY, topic)
+    return checks.onboard_attitude(stamp, seq, (qx, qy, qz, qw), (wx, wy, wz), mode, topic)
+
+
+def _cdr_string(text: str, out: bytearray) -> None:
+    raw = text.encode() + b"\x00"
+    out += bytes(-(len(out) - 4) % 4) + struct.pack("<I", len(raw)) + raw
+
+
+def ack_to_cdr(life_ns: int, node: str, topic: str, count: int) -> bytes:
+    """Serialized gnc_msgs/Ack (header stamp = the acker's start, node, topic, count):
+    what rclpy reads back as that message (tested); built without a message object, as
+    every node sends one per ``ack_every`` messages of every topic it takes."""
+    out = bytearray(struct.pack("<4siII", b"\x00\x01\x00\x00", *_sec_nsec(life_ns), 1) + b"\x00")
+    _cdr_string(node, out)
+    _cdr_string(topic, out)
+    out += bytes(-(len(out) - 4) % 8) + struct.pack("<Q", count)
+    return bytes(out)
+
+
+def estimate_to_cdr(est: Any, seq: int = 0, frame_id: str = "body") -> bytes:
+    """:class:`gnc_replay.core.mekf.Estimate` → serialized gnc_msgs/AttitudeEstimate.
+
+    What rclpy's serialization of :func:`~gnc_replay.nodes.msgs.estimate_to_msg` gives
+    (little-endian CDR, zero padding; rclpy reads it back as that message, tested), built
+    without the message object: the EKF publishes one per estimate and the object costs
+    more than the step.
+    """
+    name = frame_id.encode() + b"\x00"
+    head = struct.pack("<4siII", b"\x00\x01\x00\x00", *_sec_nsec(int(est.stamp_ns)), len(name))
+    out = bytearray(head + name)
+    out += bytes(-(len(out) - 4) % 8)
+    since = float(est.time_since_fix)
+    n = int(est.n_states)
+    fixed = np.concatenate(
+        (est.quaternion, est.rate, est.bias, est.scale_factor, est.misalignment)
+    ).astype("<f8")
+    out += struct.pack("<Q", int(seq)) + fixed.tobytes() + struct.pack("<B", n)
+    cov = np.ascontiguousarray(est.covariance, dtype="<f8").ravel()
+    out += bytes(-(len(out) - 4) % 4) + struct.pack("<I", cov.shape[0])
+    if cov.shape[0]:
+        out += bytes(-(len(out) - 4) % 8) + cov.tobytes()
+    out += struct.pack("<B", int(est.mode))
+    out += bytes(-(len(out) - 4) % 8)
+    out += struct.pack("<d", since if math.isfinite(since) else -1.0)
+    return bytes(out)
+
+
+def _sec_nsec(t_ns: int) -> tuple[int, int]:
+    sec, nsec = divmod(t_ns, tm.NS_PER_S)
+    return sec, nsec
+
+
+def header_end(data: bytes, topic: str) -> int:
+    """Offset just past a little-endian CDR std_msgs/Header (stamp, frame_id)."""
+    if len(data) < 16 or data[1] != 0x01:
+        raise SampleRejected("not little-endian CDR", topic)
+    return 16 + int.from_bytes(data[12:16], "little")
+
+
+def align(offset: int, size: int) -> int:
+    """CDR alignment: offsets count from the end of the 4-byte encapsulation header."""
+    return 4 + -(-(offset - 4) // size) * size
+
+
+def estimate_layout(data: bytes) -> tuple[int, int, int, int, int, int]:
+    """Where the fields of a serialized gnc_msgs/AttitudeEstimate lie.
+
+    Returns:
+        (stamp_ns, attitude offset, n_states, covariance count, its offset, mode).
+
+    Raises:
+        SampleRejected: when the buffer is not little-endian CDR or is too short.
+    """
+    topic = "/attitude/estimate"
+    stamp = stamp_raw(data)
+    q_at = align(header_end(data, topic), 8) + 8  # past uint64 seq
+    n_at = q_at + 8 * (4 + 3 + 3 + 3 + 6)  # attitude, rate, bias, scale factor, misalignment
+    len_at = align(n_at + 1, 4)
+    if stamp is None or len(data) < len_at + 4:
+        raise SampleRejected("truncated AttitudeEstimate", topic)
+    count = int.from_bytes(data[len_at : len_at + 4], "little")
+    cov_at = align(len_at + 4, 8) if count else len_at + 4
+    mode_at = cov_at + 8 * count
+    if len(data) < align(mode_at + 1, 8) + 8:
+        raise SampleRejected("truncated AttitudeEstimate", topic)
+    return stamp, q_at, data[n_at], count, cov_at, data[mode_at]
+
+
+def estimate_attitude_raw(data: bytes, topic: str = "/attitude/estimate") -> tuple[int, Array]:
+    """Serialized gnc_msgs/AttitudeEstimate (CDR) → (stamp_ns, q J2000→body), without
+    decoding the covariance: all the ΔV node needs of the EKF's stream.
+
+    Raises:
+        SampleRejected: on a buffer that is not little-endian CDR of the type, or a
+            non-unit quaternion.
+    """
+    stamp, q_at, _, _, _, _ = estimate_layout(data)
+    seq = int.from_bytes(data[q_at - 8 : q_at], "little")
+    q = np.frombuffer(data, dtype="<f8", count=4, offset=q_at).astype(np.float64)
+    return stamp, tm.check_unit_quaternion(q, checks.locate(topic, seq))

@@ -1,0 +1,432 @@
+"""Live-style ops dashboard: a page on 127.0.0.1 fed by the graph's topics.
+
+The node subscribes to the topic contract (README "Topics"), keeps a bounded history and
+serves a self-contained page (every asset in ``nodes/dashboard/static/``, nothing fetched
+from the network) that updates live over server-sent events:
+
+* sim time, the player's state and replay controls (pause / resume / rate / seek, calling
+  the player's ``~/pause``, ``~/resume``, ``~/set_rate``, ``~/seek`` services);
+* a suspend timeline: SRU star-ID state, EKF mode, AACS phase;
+* attitude error and 1σ (mrad): the EKF estimate and the back-corrected history, against
+  ``/truth/attitude`` when a bag carries truth (``core.frames.attitude_error``);
+* the reacquisition table with the fitted parameters and the magnetometer-equivalent
+  field error (|θ| · B: 0.5 mrad at 20,000 nT ≈ 10 nT, Burk §II);
+* ΔV per event with RA/Dec and σ; ``/diagnostics`` as a status list;
+* limit lines and alarm colours for configurable thresholds.
+
+Cost on the graph: a ROS callback only copies a few fields into a list under a lock; the
+matching against truth, decimation, JSON encoding and HTTP all run on two background
+threads, and updates go to the page in batches at most every ``update_period_s``
+(wall clock). A client that joins late receives the history so far as one snapshot.
+
+The package's modules: :mod:`.conversions` (messages → JSON-ready views), :mod:`.truth`
+(the truth history), :mod:`.model` (history and batches), :mod:`.server` (HTTP: the
+endpoints), :mod:`.node` (this node: subscriptions and replay controls).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import QuaternionStamped
+from gnc_msgs.msg import (
+    AacsMode,
+    AttitudeEstimate,
+    CorrectedAttitude,
+    DeltaVEvent,
+    PlaybackState,
+    ReacquisitionEvent,
+    ReacquisitionFit,
+    SruFix,
+)
+from gnc_msgs.srv import Seek, SetRate
+from rclpy.clock import Clock as RosClock
+from rclpy.clock_type import ClockType
+from rclpy.node import Node
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+)
+from rosgraph_msgs.msg import Clock
+from std_srvs.srv import Trigger
+
+from gnc_replay.errors import ConfigError, SampleRejected
+from gnc_replay.nodes import cdr, msgs
+from gnc_replay.nodes.dashboard import conversions as conv
+from gnc_replay.nodes.dashboard.model import NS, DashboardModel
+from gnc_replay.nodes.dashboard.server import start_server, url_host
+from gnc_replay.params import declare, node_defaults
+
+#: Latched state topic of the player (transient local, like the player publishes it).
+LATCHED_QOS = QoSProfile(
+    depth=1,
+    history=HistoryPolicy.KEEP_LAST,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+#: /clock: only the latest value matters.
+CLOCK_QOS = QoSProfile(
+    depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.BEST_EFFORT
+)
+
+
+class DashboardNode(Node):
+    """The ops dashboard node: subscriptions, bounded history, HTTP server on loopback.
+
+    Parameters (defaults in ``config/dashboard.yaml``): ``host``, ``port`` (0 = a free
+    port, logged), ``player_node``, ``playback_state_topic``, ``update_period_s``,
+    ``plot_period_s``, ``history_points``, ``truth_history_limit``,
+    ``corrected_points_per_chunk``, ``truth_source``, ``truth_period_s``,
+    ``truth_tolerance_s``, ``truth_wait_s``,
+    ``knowledge_limit_rad``, ``warn_fraction``, ``time_since_fix_limit_s``,
+    ``fit_residual_limit_rad``, ``dv_sigma_limit_m_s``, ``field_magnitude_nT``,
+    ``service_timeout_s``, ``queue_depth``.
+    """
+
+    PARAMS: ClassVar[tuple[tuple[str, str, float | None, float | None], ...]] = (
+        ("host", "interface to serve on; 127.0.0.1 keeps it on this machine", None, None),
+        ("port", "TCP port of the page; 0 = pick a free one (logged)", 0, 65535),
+        ("player_node", "fully qualified name of the player node (its services)", None, None),
+        ("playback_state_topic", "the player's latched gnc_msgs/PlaybackState topic", None, None),
+        ("update_period_s", "s (wall clock) between batched page updates", 0.02, 10.0),
+        ("plot_period_s", "s (sim time) between plotted estimate points", 0.0, 3600.0),
+        ("max_points_per_s", "estimates taken per s of wall clock at most; 0 = all", 0.0, 1e6),
+        ("history_points", "points kept per plotted series and timeline", 10, 10_000_000),
+        ("truth_history_limit", "truth samples kept to compare corrected history", 10, 1e8),
+        ("corrected_points_per_chunk", "plotted points per corrected chunk", 2, 1_000_000),
+        ("truth_source", "auto | bag | topic | none: where truth comes from", None, None),
+        ("truth_period_s", "s (sim time) between truth samples kept; 0 = all", 0.0, 3600.0),
+        ("truth_tolerance_s", "s, largest gap to interpolate truth over", 0.0, 3600.0),
+        ("truth_wait_s", "s (wall) an estimate waits for truth at its stamp", 0.0, 60.0),
+        ("knowledge_limit_rad", "rad, attitude knowledge limit (limit line, alarm)", 0.0, 1.0),
+        ("warn_fraction", "fraction of a limit above which a value turns amber", 0.0, 1.0),
+        ("time_since_fix_limit_s", "s without an SRU fix before the alarm", 0.0, 1e7),
+        ("fit_residual_limit_rad", "rad, reacquisition fit residual limit", 0.0, 1.0),
+        ("dv_sigma_limit_m_s", "m/s, 1-sigma of |dV| above which an event is marked", 0.0, 1e3),
+        ("field_magnitude_nT", "nT, field magnitude for the magnetometer equivalent", 0.0, 1e9),
+        ("service_timeout_s", "s to wait for a player service", 0.1, 120.0),
+        ("queue_depth", "subscription queue depth (KEEP_LAST, reliable)", 1, 100_000),
+    )
+
+    def __init__(self, node_name: str = "dashboard", **kwargs: Any) -> None:
+        super().__init__(node_name, **kwargs)
+        defaults = node_defaults("dashboard")
+        cfg: dict[str, Any] = {}
+        for name, description, low, high in self.PARAMS:
+            cfg[name] = declare(self, name, defaults[name], description, low=low, high=high)
+        self.config = cfg
+        self.model = DashboardModel(cfg)
+        qos = QoSProfile(
+            depth=int(cfg["queue_depth"]),
+            history=HistoryPolicy.KEEP_LAST,
+            reliability=ReliabilityPolicy.RELIABLE,
+        )
+        # High-rate streams: best effort, so a slow dashboard never holds a publisher back.
+        stream = QoSProfile(
+            depth=int(cfg["queue_depth"]),
+            history=HistoryPolicy.KEEP_LAST,
+            reliability=ReliabilityPolicy.BEST_EFFORT,
+        )
+        m = self.model
+        self._subscribe_estimate(stream)
+        self._stream_qos = stream
+        self._truth_subscribed = False
+        self._truth_bags: str | None = None
+        source = str(cfg["truth_source"])
+        if source not in ("auto", "bag", "topic", "none"):
+            raise ConfigError(f"truth_source must be auto, bag, topic or none, not {source!r}")
+        self._want_truth_topic = source == "topic"
+        self._started = time.monotonic()
+        self._truth_timer = self.create_timer(
+            0.5, self._check_truth_source, clock=RosClock(clock_type=ClockType.STEADY_TIME)
+        )
+        self._subscribe(
+            CorrectedAttitude, "/attitude/corrected", qos, conv.dashboard_corrected, m.add_corrected
+        )
+        self._subscribe_sru_states(stream)
+        self._subscribe(
+            AacsMode, "/aacs/mode", qos, conv.dashboard_mode, lambda v: m.add("mode", v)
+        )
+        self._subscribe(
+            ReacquisitionEvent, "/attitude/reacquisition", qos,
+            conv.dashboard_reacquisition, lambda v: m.add("reacq", v),
+        )  # fmt: skip
+        self._subscribe(
+            ReacquisitionFit, "/attitude/reacquisition/fit", qos,
+            conv.dashboard_fit, lambda v: m.add("fit", v),
+        )  # fmt: skip
+        self._subscribe(
+            DeltaVEvent, "/dv/event", qos, conv.dashboard_delta_v, lambda v: m.add("dv", v)
+        )
+        self._subscribe(
+            DiagnosticArray, "/diagnostics", qos, conv.dashboard_diagnostics,
+            lambda v: m.add("diag", v),
+        )  # fmt: skip
+        self._subscribe(
+            PlaybackState, str(cfg["playback_state_topic"]), LATCHED_QOS,
+            conv.dashboard_playback, self._on_playback,
+        )  # fmt: skip
+        self._subscribe(
+            Clock, "/clock", CLOCK_QOS, conv.dashboard_clock,
+            lambda v: m.add("clock", v),
+        )  # fmt: skip
+        player = str(cfg["player_node"]).rstrip("/")
+        self._player_clients = {
+            "pause": self.create_client(Trigger, f"{player}/pause"),
+            "resume": self.create_client(Trigger, f"{player}/resume"),
+            "rate": self.create_client(SetRate, f"{player}/set_rate"),
+            "seek": self.create_client(Seek, f"{player}/seek"),
+        }
+        self._server = start_server(self, str(cfg["host"]), int(cfg["port"]))
+        self.port = int(self._server.server_address[1])
+        self.url = f"http://{url_host(str(cfg['host']))}:{self.port}/"
+        self._stop = threading.Event()
+        self._threads = [
+            threading.Thread(target=self._server.serve_forever, name="dashboard-http", daemon=True),
+            threading.Thread(target=self._flush_loop, name="dashboard-flush", daemon=True),
+        ]
+        for thread in self._threads:
+            thread.start()
+        self.get_logger().info(f"dashboard on {self.url}")
+
+    def _subscribe(
+        self,
+        msg_type: Any,
+        topic: str,
+        qos: QoSProfile,
+        convert: Callable[[Any], Any],
+        sink: Callable[[Any], None],
+    ) -> None:
+        logger = self.get_logger()
+
+        def callback(msg: Any) -> None:
+            try:
+                sink(convert(msg))
+            except SampleRejected as exc:
+                logger.warning(f"dashboard: {exc}", throttle_duration_sec=5.0)
+
+        self.create_subscription(msg_type, topic, callback, qos)
+
+    def _subscribe_estimate(self, qos: QoSProfile) -> None:
+        """Raw /attitude/estimate, thinned in the callback before it is decoded.
+
+        An estimate is taken when its mode differs from the last one taken, or when
+        ``plot_period_s`` of sim time and ``1 / max_points_per_s`` of wall time have
+        passed since then (a replay at ``--max`` runs ~900× real time: the page cannot
+        show more). The newest estimate not taken waits in ``_newest`` and is taken by
+        the flush thread, so the current values on the page are never stale.
+        """
+        period_ns = int(float(self.config["plot_period_s"]) * NS)
+        rate = float(self.config["max_points_per_s"])
+        min_wall = 1.0 / rate if rate > 0.0 else 0.0
+        taken: dict[str, Any] = {"t": None, "wall": -math.inf, "mode": None}
+        self._newest: bytes | None = None
+        logger = self.get_logger()
+        received = self.model.received
+
+        def callback(data: bytes) -> None:
+            received["/attitude/estimate"] += 1
+            try:
+                t, mode = conv.dashboard_estimate_mode_raw(data)
+                last = taken["t"]
+                now = time.monotonic()
+                due = last is None or t < last or mode != taken["mode"]
+                if not due and (t - last < period_ns or now - taken["wall"] < min_wall):
+                    self._newest = data
+                    return
+                item = conv.dashboard_estimate_raw(data)
+            except SampleRejected as exc:
+                logger.warning(f"dashboard: {exc}", throttle_duration_sec=5.0)
+                return
+            taken.update(t=t, wall=now, mode=mode)
+            self._newest = None
+            self.model.add_estimate(item)
+
+        self.create_subscription(AttitudeEstimate, "/attitude/estimate", callback, qos, raw=True)
+
+    def _take_newest(self) -> None:
+        """Flush thread: hand the newest estimate not taken by the callback to the model."""
+        data, self._newest = self._newest, None
+        if data is not None:
+            with contextlib.suppress(SampleRejected):
+                self.model.add_estimate(conv.dashboard_estimate_raw(data))
+
+    def _subscribe_sru_states(self, qos: QoSProfile) -> None:
+        """Raw /sru/attitude: only the star-ID state is read, and only changes are kept."""
+        last: list[tuple[int, bool]] = []
+        logger = self.get_logger()
+        received = self.model.received
+        add = self.model.add
+
+        def callback(data: bytes) -> None:
+            received["/sru/attitude"] += 1
+            try:
+                t, state, valid = conv.dashboard_sru_state_raw(data)
+            except SampleRejected as exc:
+                logger.warning(f"dashboard: {exc}", throttle_duration_sec=5.0)
+                return
+            if last and last[0] == (state, valid):
+                return
+            last[:] = [(state, valid)]
+            add("sru", (t, state, valid))
+
+        self.create_subscription(SruFix, "/sru/attitude", callback, qos, raw=True)
+
+    def _check_truth_source(self) -> None:
+        """Subscribe to /truth/attitude when asked to, or in ``auto`` when no player
+        named a readable bag within ``truth_wait_s`` + 2 s (runs on the executor)."""
+        source = str(self.config["truth_source"])
+        waited = time.monotonic() - self._started > float(self.config["truth_wait_s"]) + 2.0
+        if self._want_truth_topic or (source == "auto" and self._truth_bags is None and waited):
+            self._subscribe_truth()
+        if self._truth_subscribed or source in ("bag", "none"):
+            self._truth_timer.cancel()
+
+    def _on_playback(self, item: dict[str, Any]) -> None:
+        self.model.add("playback", item)
+        source = str(self.config["truth_source"])
+        if source in ("auto", "bag") and item["bag"] and item["bag"] != self._truth_bags:
+            self._truth_bags = item["bag"]
+            self.model.truth_expected = True
+            threading.Thread(
+                target=self._load_truth, args=(item["bag"],), name="dashboard-truth", daemon=True
+            ).start()
+
+    def _load_truth(self, bags: str) -> None:
+        """Read the truth of the bag(s) being played (a thread); fall back to the topic."""
+        from gnc_replay.io.truth import read_truth
+
+        stamps, quats, dv = [], [], {}
+        for path in bags.split(","):
+            try:
+                truth = read_truth(Path(path))
+            except Exception as exc:  # BagError, or whatever a bag without truth raises
+                with contextlib.suppress(Exception):  # the node may be shutting down
+                    self.get_logger().info(f"dashboard: no truth from {path} ({exc})")
+                continue
+            stamps.append(truth.stamp_ns)
+            quats.append(truth.attitude)
+            dv.update(truth.dv_icrf)
+        t = np.concatenate(stamps) if stamps else np.zeros(0, dtype=np.int64)
+        q = np.concatenate(quats) if quats else np.zeros((0, 4))
+        order = np.argsort(t, kind="stable")
+        self.model.add("truth_bag", (t[order], q[order], dv))
+        if t.shape[0] >= 2:
+            with contextlib.suppress(Exception):
+                self.get_logger().info(f"dashboard: {t.shape[0]} truth attitudes from the bag")
+        elif str(self.config["truth_source"]) == "auto":
+            self._want_truth_topic = True  # the executor thread subscribes (timer)
+        else:
+            self.model.truth_expected = False
+
+    def _subscribe_truth(self) -> None:
+        """Raw /truth/attitude, thinned to one sample per ``truth_period_s`` of sim time.
+
+        Truth comes at every IRU sample (8 Hz); the stamp is read from the first bytes
+        of the CDR buffer and the rest is decoded only for the samples kept.
+        """
+        if self._truth_subscribed:
+            return
+        self._truth_subscribed = True
+        self.model.truth_expected = True
+        qos = self._stream_qos
+        period_ns = int(float(self.config["truth_period_s"]) * NS)
+        last: list[int] = []
+        logger = self.get_logger()
+        add = self.model.add_truth
+
+        def callback(data: bytes) -> None:
+            t = cdr.stamp_raw(data)
+            if t is not None and last and 0 <= t - last[0] < period_ns:
+                return
+            try:
+                item = conv.dashboard_truth_raw(data)
+            except SampleRejected as exc:
+                logger.warning(f"dashboard: {exc}", throttle_duration_sec=5.0)
+                return
+            last[:] = [item[0]]
+            add(item)
+
+        self.create_subscription(QuaternionStamped, "/truth/attitude", callback, qos, raw=True)
+
+    def _flush_loop(self) -> None:
+        period = float(self.config["update_period_s"])
+        while not self._stop.wait(period):
+            try:
+                self._take_newest()
+                self.model.flush()
+            except Exception as exc:  # keep the page alive whatever one batch did
+                self.get_logger().error(f"dashboard flush failed: {exc!r}")
+
+    # -- replay controls ---------------------------------------------------------------
+
+    def control(self, action: str, body: dict[str, Any]) -> tuple[bool, str]:
+        """Call the player's service for ``action`` and wait for its answer.
+
+        Must not run on the executor thread that spins this node (it blocks until the
+        response arrives, which that executor delivers).
+
+        Args:
+            action: ``pause``, ``resume``, ``rate`` (body ``rate`` > 0) or ``seek`` (body
+                ``time_s``: bag time, UTC POSIX s).
+
+        Returns:
+            (success, message).
+
+        Raises:
+            KeyError, ValueError: on an unknown action or a bad argument.
+        """
+        client = self._player_clients[action]
+        if action in ("pause", "resume"):
+            request: Any = Trigger.Request()
+        elif action == "rate":
+            rate = float(body["rate"])
+            if not rate > 0.0:
+                raise ValueError(f"rate must be > 0, got {rate}")
+            request = SetRate.Request(rate=rate)
+        else:
+            t = float(body["time_s"])
+            request = Seek.Request(time=msgs.ns_to_time(round(t * NS)))
+        if not client.service_is_ready():
+            result = (False, f"service {client.srv_name} is not available")
+            self.model.add("control", {"action": action, "ok": False, "message": result[1]})
+            return result
+        done = threading.Event()
+        future = client.call_async(request)
+        future.add_done_callback(lambda _f: done.set())
+        if not done.wait(float(self.config["service_timeout_s"])):
+            future.cancel()
+            ok, message = False, f"service {client.srv_name} did not answer"
+        else:
+            response = future.result()
+            ok = bool(response.success)
+            message = str(getattr(response, "message", ""))
+        self.model.add("control", {"action": action, "ok": ok, "message": message})
+        return ok, message
+
+    def destroy_node(self) -> None:
+        """Stop the HTTP server and the flusher, then destroy the node."""
+        self._stop.set()
+        self.model.close()
+        self._server.shutdown()
+        self._server.server_close()
+        for thread in self._threads:
+            thread.join(timeout=5.0)
+        super().destroy_node()
+
+
+def main(args: list[str] | None = None) -> int:
+    """Run the node alone (the same as ``gnc-replay node dashboard``) until Ctrl-C."""
+    from gnc_replay.nodes import common
+
+    return common.main_for("dashboard", args)
