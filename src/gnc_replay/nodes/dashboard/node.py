@@ -137,7 +137,6 @@ class DashboardNode(Node):
             history=HistoryPolicy.KEEP_LAST,
             reliability=ReliabilityPolicy.BEST_EFFORT,
         )
-        m = self.model
         self._subscribe_estimate(stream)
         self._stream_qos = stream
         self._truth_subscribed = False
@@ -150,6 +149,30 @@ class DashboardNode(Node):
         self._truth_timer = self.create_timer(
             0.5, self._check_truth_source, clock=RosClock(clock_type=ClockType.STEADY_TIME)
         )
+        self._subscribe_topics(qos, stream)
+        player = str(cfg["player_node"]).rstrip("/")
+        self._player_clients = {
+            "pause": self.create_client(Trigger, f"{player}/pause"),
+            "resume": self.create_client(Trigger, f"{player}/resume"),
+            "rate": self.create_client(SetRate, f"{player}/set_rate"),
+            "seek": self.create_client(Seek, f"{player}/seek"),
+        }
+        self._server = start_server(self, str(cfg["host"]), int(cfg["port"]))
+        self.port = int(self._server.server_address[1])
+        self.url = f"http://{url_host(str(cfg['host']))}:{self.port}/"
+        self._stop = threading.Event()
+        self._threads = [
+            threading.Thread(target=self._server.serve_forever, name="dashboard-http", daemon=True),
+            threading.Thread(target=self._flush_loop, name="dashboard-flush", daemon=True),
+        ]
+        for thread in self._threads:
+            thread.start()
+        self.get_logger().info(f"dashboard on {self.url}")
+
+    def _subscribe_topics(self, qos: QoSProfile, stream: QoSProfile) -> None:
+        """Every topic but the estimate and truth: converted, then handed to the model."""
+        m = self.model
+        cfg = self.config
         self._subscribe(
             CorrectedAttitude, "/attitude/corrected", qos, conv.dashboard_corrected, m.add_corrected
         )
@@ -180,24 +203,6 @@ class DashboardNode(Node):
             Clock, "/clock", CLOCK_QOS, conv.dashboard_clock,
             lambda v: m.add("clock", v),
         )  # fmt: skip
-        player = str(cfg["player_node"]).rstrip("/")
-        self._player_clients = {
-            "pause": self.create_client(Trigger, f"{player}/pause"),
-            "resume": self.create_client(Trigger, f"{player}/resume"),
-            "rate": self.create_client(SetRate, f"{player}/set_rate"),
-            "seek": self.create_client(Seek, f"{player}/seek"),
-        }
-        self._server = start_server(self, str(cfg["host"]), int(cfg["port"]))
-        self.port = int(self._server.server_address[1])
-        self.url = f"http://{url_host(str(cfg['host']))}:{self.port}/"
-        self._stop = threading.Event()
-        self._threads = [
-            threading.Thread(target=self._server.serve_forever, name="dashboard-http", daemon=True),
-            threading.Thread(target=self._flush_loop, name="dashboard-flush", daemon=True),
-        ]
-        for thread in self._threads:
-            thread.start()
-        self.get_logger().info(f"dashboard on {self.url}")
 
     def _subscribe(
         self,
