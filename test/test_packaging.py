@@ -96,7 +96,7 @@ def test_the_wheel_holds_the_code_config_and_data(wheel: Path) -> None:
     }
     expected |= {
         p.relative_to(src).as_posix()
-        for p in (src / "gnc_replay" / "nodes" / "static").iterdir()
+        for p in (src / "gnc_replay" / "nodes" / "dashboard" / "static").iterdir()
         if p.is_file()
     }
     expected |= {
