@@ -130,35 +130,37 @@ def _cdr_stamp(head: bytes) -> int | None:
 
 def burst(bag: Path, rate: float, truth: bool, domain_id: int, out: Path) -> int:
     """One ``run -r RATE`` of ``bag`` through the in-process graph, instrumented."""
-    from gnc_replay import graph
+    from gnc_replay.graph import in_process, outcome, settings
+    from gnc_replay.verbs import run as run_verb
 
     parser = argparse.ArgumentParser()
-    graph.add_arguments(parser)
+    run_verb.add_arguments(parser)
     args = parser.parse_args(["-r", str(rate), "--no-plots"])
-    unit = graph.ReplayResult(bag.name, [bag], out / bag.name)
+    unit = outcome.ReplayUnit(bag.name, (bag,), out / bag.name)
     probe = Probe()
-    player_overrides = graph._player_overrides
+    player_overrides = settings.player_overrides
 
     def with_truth(*a: Any, **k: Any) -> list[Any]:
         params = player_overrides(*a, **k)
         return [p for p in params if p.name != "exclude_regex"] if truth else params
 
     undo = probe.install()
-    graph._player_overrides = with_truth  # type: ignore[assignment]
+    settings.player_overrides = with_truth  # type: ignore[assignment]
     try:
-        graph._replay_in_process(unit, args, domain_id)
+        result = in_process.replay_in_process(unit, args, domain_id)
     finally:
-        graph._player_overrides = player_overrides  # type: ignore[assignment]
+        settings.player_overrides = player_overrides  # type: ignore[assignment]
         undo()
-    speed = unit.bag_span_s / unit.wall_s
+    speed = result.bag_span_s / result.wall_s
     what = "all topics, truth included" if truth else "truth excluded"
     print(
         f"\n{bag.name} at -r {rate:g} ({what}):"
-        f" {unit.sent} messages in {unit.wall_s:.1f} s = {unit.sent / unit.wall_s:.0f} msg/s "
+        f" {result.sent} messages in {result.wall_s:.1f} s = "
+        f"{result.sent / result.wall_s:.0f} msg/s "
         f"(x{speed:.0f} real time, asked x{rate:g})"
     )
-    if unit.problems or unit.rejected:
-        print(f"  problems: {unit.problems} {unit.rejected}")
+    if result.problems or result.rejected:
+        print(f"  problems: {result.problems} {result.rejected}")
     from gnc_replay.io.bag_reader import Bag
 
     # Nodes that publish CDR bytes themselves (acks, estimates) pass the same wrapper:
@@ -213,33 +215,33 @@ def slow(delays_ms: list[float], domain_id: int) -> None:
     from rclpy.parameter import Parameter
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-    from gnc_replay import graph
+    from gnc_replay.graph import settings, spin
     from gnc_replay.nodes.player import PlayerNode
     from gnc_replay.testing import SlowSubscriber
 
     topics: dict[str, type] = {"/iru/rates": IruPacket, "/sru/attitude": SruFix}
     qos = QoSProfile(
-        depth=graph.MAX_IN_FLIGHT + 1,
+        depth=settings.MAX_IN_FLIGHT + 1,
         history=HistoryPolicy.KEEP_LAST,
         reliability=ReliabilityPolicy.RELIABLE,
     )
     print(
         f"\nslow subscriber under --max ({SLOW_BAG.name} bag, /iru/rates + /sru/attitude, "
-        f"{graph.MAX_IN_FLIGHT} in flight, ack every {graph.ACK_EVERY}):"
+        f"{settings.MAX_IN_FLIGHT} in flight, ack every {settings.ACK_EVERY}):"
     )
     print(f"  {'delay ms':>8s} {'capacity msg/s':>14s} {'replay msg/s':>12s} {'ratio':>6s} lost")
     for d in delays_ms:
         context = Context()
         rclpy.init(context=context, domain_id=domain_id)
-        executor = graph._executor("events", context)
-        sub = SlowSubscriber(topics, d / 1e3, qos, graph.ACK_EVERY, context=context)
+        executor = spin.executor("events", context)
+        sub = SlowSubscriber(topics, d / 1e3, qos, settings.ACK_EVERY, context=context)
         executor.add_node(sub)
         params = {
             "progress": False,
             "clock_hz": 0.0,
             "max": True,
             "ackers": 1,
-            "max_in_flight": graph.MAX_IN_FLIGHT,
+            "max_in_flight": settings.MAX_IN_FLIGHT,
             "topics": list(topics),
         }
         player = PlayerNode(

@@ -4,8 +4,8 @@ Issue 8's benchmark. For each Grand Finale suite bag (``bags/rev27*``, ``bags/re
 in the same run, interleaved, medians of ``--repeats`` rounds:
 
 * ``player``: the player alone under ``--max`` with the graph's own settings (truth
-  excluded, /clock at 40 Hz, at most ``graph.MAX_IN_FLIGHT`` in flight) feeding one
-  subscriber that takes every played topic and acks every ``graph.ACK_EVERY`` messages;
+  excluded, /clock at 40 Hz, at most ``graph.settings.MAX_IN_FLIGHT`` in flight) feeding one
+  subscriber that takes every played topic and acks every ``graph.settings.ACK_EVERY`` messages;
 * ``in-process``: ``gnc-replay run`` 's composed graph, all nodes on one executor;
 * ``processes``: ``gnc-replay run --processes``, one process per node (fewer repeats:
   process start-up makes it the slowest case).
@@ -78,23 +78,25 @@ def suite_bags() -> list[Path]:
 
 
 def graph_args(extra: list[str]) -> argparse.Namespace:
-    from gnc_replay import graph
+    from gnc_replay.verbs import run as run_verb
 
     parser = argparse.ArgumentParser()
-    graph.add_arguments(parser)
+    run_verb.add_arguments(parser)
     return parser.parse_args([*extra, "--no-plots"])
 
 
 def run_graph(bag: Path, processes: bool, domain_id: int, out: Path) -> Figure:
     """The graph as ``gnc-replay run`` runs it (without the summary and plots)."""
-    from gnc_replay import graph
+    from gnc_replay.graph.in_process import replay_in_process
+    from gnc_replay.graph.outcome import ReplayUnit
+    from gnc_replay.graph.processes import replay_processes
 
     args = graph_args(["--processes"] if processes else [])
-    unit = graph.ReplayResult(bag.name, [bag], out / bag.name)
-    (graph._replay_processes if processes else graph._replay_in_process)(unit, args, domain_id)
-    if unit.problems or unit.rejected:
-        print(f"  warning: {bag.name}: {unit.problems} {unit.rejected}", file=sys.stderr)
-    return Figure(unit.sent, unit.wall_s, unit.bag_span_s, unit.wait_s)
+    unit = ReplayUnit(bag.name, (bag,), out / bag.name)
+    result = (replay_processes if processes else replay_in_process)(unit, args, domain_id)
+    if result.problems or result.rejected:
+        print(f"  warning: {bag.name}: {result.problems} {result.rejected}", file=sys.stderr)
+    return Figure(result.sent, result.wall_s, result.bag_span_s, result.wait_s)
 
 
 def played_topics(bag: Path) -> list[tuple[str, str]]:
@@ -126,23 +128,23 @@ def run_player(bag: Path, domain_id: int) -> Figure:
     from rclpy.node import Node
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-    from gnc_replay import graph
+    from gnc_replay.graph import outcome, registry, settings, spin
     from gnc_replay.nodes import player as player_mod
 
     args = graph_args([])
     topics = played_topics(bag)
     context = Context()
     rclpy.init(context=context, domain_id=domain_id)
-    executor = graph._executor(args.executor, context)
+    executor = spin.executor(args.executor, context)
     qos = QoSProfile(
-        depth=graph.MAX_IN_FLIGHT + 1,
+        depth=settings.MAX_IN_FLIGHT + 1,
         history=HistoryPolicy.KEEP_LAST,
         reliability=ReliabilityPolicy.RELIABLE,
     )
     sink = Node("sink", context=context)
     player = None
     try:
-        ack = player_mod.Acknowledger(sink, [t for t, _ in topics], every=graph.ACK_EVERY)
+        ack = player_mod.Acknowledger(sink, [t for t, _ in topics], every=settings.ACK_EVERY)
         got = [0]
 
         def subscriber(topic: str) -> Callable[[Any], None]:
@@ -156,16 +158,16 @@ def run_player(bag: Path, domain_id: int) -> Figure:
             cls = player_mod._import_type(msgtype)
             sink.create_subscription(cls, topic, subscriber(topic), qos)
         executor.add_node(sink)
-        player = graph.node_class("player")(
-            context=context, parameter_overrides=graph._player_overrides([bag], args, 1)
+        player = registry.node_class("player")(
+            context=context, parameter_overrides=settings.player_overrides([bag], args, 1)
         )
         executor.add_node(player)
         started = time.monotonic()
         while not player.done.is_set():
-            graph.spin_until(executor, player, player.finished)  # as the graph spins
-        problems = graph._accounting(player, executor)  # the tail acks, as the graph waits
-        wall_s, wait_s = graph._replay_times(player, started)  # as ReplayResult's
-        graph._spin_for(executor, 0.5)  # and its drain
+            spin.spin_until(executor, player, player.finished)  # as the graph spins
+        problems = outcome.accounting(player, executor)  # the tail acks, as the graph waits
+        wall_s, wait_s = outcome.replay_times(player, started)  # as ReplayResult's
+        spin.spin_for(executor, 0.5)  # and its drain
         if problems:
             print(f"  warning: {problems}", file=sys.stderr)
         sent = int(player.messages_sent)
@@ -198,7 +200,7 @@ def run_skeleton(bag: Path, domain_id: int) -> Figure:
     from rclpy.context import Context
     from rclpy.node import Node
 
-    from gnc_replay import graph
+    from gnc_replay.graph import outcome, registry, settings, spin
     from gnc_replay.nodes import flow
     from gnc_replay.nodes import player as player_mod
     from gnc_replay.nodes.common import sensor_qos
@@ -207,7 +209,7 @@ def run_skeleton(bag: Path, domain_id: int) -> Figure:
     types = dict(played_topics(bag))
     context = Context()
     rclpy.init(context=context, domain_id=domain_id)
-    executor = graph._executor(args.executor, context)
+    executor = spin.executor(args.executor, context)
     qos = sensor_qos(100)
     nodes: list[Any] = []
     player = None
@@ -217,7 +219,7 @@ def run_skeleton(bag: Path, domain_id: int) -> Figure:
             node = Node(f"skeleton_{name}", context=context)
             nodes.append(node)
             present = [t for t in topics if t in types]
-            ack = flow.acknowledger(node, present, graph.ACK_EVERY)
+            ack = flow.acknowledger(node, present, settings.ACK_EVERY)
             pub = node.create_publisher(AttitudeEstimate, "/attitude/estimate", 100)
             for topic in present:
                 cls = player_mod._import_type(types[topic])
@@ -231,16 +233,16 @@ def run_skeleton(bag: Path, domain_id: int) -> Figure:
                     AttitudeEstimate, "/attitude/estimate", lambda _m: None, qos
                 )
             executor.add_node(node)
-        player = graph.node_class("player")(
-            context=context, parameter_overrides=graph._player_overrides([bag], args, len(nodes))
+        player = registry.node_class("player")(
+            context=context, parameter_overrides=settings.player_overrides([bag], args, len(nodes))
         )
         executor.add_node(player)
         started = time.monotonic()
         while not player.done.is_set():
-            graph.spin_until(executor, player, player.finished)  # as the graph spins
-        problems = graph._accounting(player, executor)
-        wall_s, wait_s = graph._replay_times(player, started)  # as ReplayResult's
-        graph._spin_for(executor, 0.5)
+            spin.spin_until(executor, player, player.finished)  # as the graph spins
+        problems = outcome.accounting(player, executor)
+        wall_s, wait_s = outcome.replay_times(player, started)  # as ReplayResult's
+        spin.spin_for(executor, 0.5)
         if problems:
             print(f"  warning: {problems}", file=sys.stderr)
         span_s = sum(s.duration_ns for s in player.segments) / 1e9

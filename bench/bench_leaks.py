@@ -102,7 +102,7 @@ def spin_cycles(domain_id: int, n: int) -> dict[str, float]:
     from rclpy.node import Node
     from rclpy.task import Future
 
-    from gnc_replay import graph
+    from gnc_replay.graph import spin
     from gnc_replay.nodes.common import events_executor
 
     context = rclpy.Context()
@@ -119,7 +119,7 @@ def spin_cycles(domain_id: int, n: int) -> dict[str, float]:
                 done, timeout_sec=0.0
             ),
             "spin_once": lambda: executor.spin_once(timeout_sec=0.0),
-            "graph.spin_until (a watch timer made and destroyed)": lambda: graph.spin_until(
+            "spin.spin_until (a watch timer made and destroyed)": lambda: spin.spin_until(
                 executor, node, done
             ),
         }.items():
@@ -139,17 +139,18 @@ def spin_cycles(domain_id: int, n: int) -> dict[str, float]:
 
 
 def replay_cycle(bag: Path, out: Path, domain_id: int) -> Callable[[], None]:
-    from gnc_replay import graph
+    from gnc_replay.graph import in_process, outcome
+    from gnc_replay.verbs import run as run_verb
 
     parser = argparse.ArgumentParser()
-    graph.add_arguments(parser)
+    run_verb.add_arguments(parser)
     args = parser.parse_args(["--no-plots"])
 
     def cycle() -> None:
-        unit = graph.ReplayResult(bag.name, [bag], out / bag.name)
-        graph._replay_in_process(unit, args, domain_id)
-        if unit.problems:
-            raise SystemExit(f"replay of {bag} had problems: {unit.problems}")
+        unit = outcome.ReplayUnit(bag.name, (bag,), out / bag.name)
+        result = in_process.replay_in_process(unit, args, domain_id)
+        if result.problems:
+            raise SystemExit(f"replay of {bag} had problems: {result.problems}")
 
     return cycle
 

@@ -125,29 +125,31 @@ def one_pass(
     index: int, bags: list[Path], out: Path, domain_id: int, plots: bool, t0: float
 ) -> Pass:
     """Replay every bag through the graph and summarize it, as ``gnc-replay run`` does."""
-    from gnc_replay import graph, heap, report
+    from gnc_replay import heap, report
     from gnc_replay.errors import GncReplayError
+    from gnc_replay.graph import in_process, outcome
+    from gnc_replay.verbs import run as run_verb
 
     parser = argparse.ArgumentParser()
-    graph.add_arguments(parser)
+    run_verb.add_arguments(parser)
     args = parser.parse_args([] if plots else ["--no-plots"])
     start = time.monotonic() - t0
     cpu0, machine0 = time.process_time(), machine_cpu()
     sent = suspends = events = 0
     problems: list[str] = []
     for bag in bags:
-        unit = graph.ReplayResult(bag.name, [bag], out / bag.name)
+        unit = outcome.ReplayUnit(bag.name, (bag,), out / bag.name)
         try:
-            graph._replay_in_process(unit, args, domain_id)
+            result = in_process.replay_in_process(unit, args, domain_id)
         except GncReplayError as exc:
-            unit.problems.append(str(exc))
+            result = outcome.ReplayOutcome(problems=(str(exc),))
         heap.release()  # as gnc-replay run does: the replay's garbage before the summary
         summary = report.summarize(unit.name, bag, unit.out, plots=plots)
-        sent += unit.sent
+        sent += result.sent
         suspends += len(summary.suspends)
         events += len(summary.dv_events)
-        problems += [f"{bag.name}: {p}" for p in unit.problems + summary.problems]
-        problems += [f"{bag.name}: {k}: {v}" for k, v in sorted(unit.rejected.items())]
+        problems += [f"{bag.name}: {p}" for p in [*result.problems, *summary.problems]]
+        problems += [f"{bag.name}: {k}: {v}" for k, v in sorted(result.rejected.items())]
         heap.release()  # as gnc-replay run does after each bag
     end = time.monotonic() - t0
     cpu = time.process_time() - cpu0

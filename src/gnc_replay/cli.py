@@ -9,8 +9,9 @@ Exit codes (the same for every verb):
 3     products written, but the input was damaged or partial (what was skipped is listed)
 ====  ==============================================================================
 
-Every failure prints a one-line reason on stderr. Verbs live in their own modules and are
-imported only when used, so ``gnc-replay dv-accuracy`` never loads rclpy.
+Every failure prints a one-line reason on stderr. Each verb is a module of
+:mod:`gnc_replay.verbs`, imported only when used, so ``gnc-replay dv-accuracy`` never loads
+rclpy.
 """
 
 from __future__ import annotations
@@ -32,101 +33,44 @@ EXIT_PARTIAL = 3
 
 @dataclass(frozen=True)
 class Verb:
-    """A CLI verb: ``module.<add>(parser)`` declares its arguments, ``module.<run>(args)``
-    does the work and returns an exit code."""
+    """A CLI verb: ``gnc_replay.verbs.<module>``, whose ``add_arguments(parser)`` declares
+    its arguments and whose ``main(args)`` does the work and returns an exit code."""
 
     name: str
     module: str
-    add: str
-    run: str
     help: str
 
 
 VERBS: tuple[Verb, ...] = (
-    Verb(
-        "run",
-        "gnc_replay.graph",
-        "add_arguments",
-        "run",
-        "replay bags through the whole graph and write the products",
-    ),
-    Verb(
-        "play", "gnc_replay.nodes.player", "add_arguments", "run", "replay bags like ros2 bag play"
-    ),
-    Verb(
-        "node",
-        "gnc_replay.graph",
-        "node_add_arguments",
-        "node_run",
-        "start one node alone (the ros2 run stand-in)",
-    ),
-    Verb(
-        "simulate",
-        "gnc_replay.sim.cli",
-        "simulate_add_arguments",
-        "simulate_run",
-        "write a bag with simulated telemetry and truth from a scenario",
-    ),
-    Verb(
-        "make-bags",
-        "gnc_replay.sim.cli",
-        "make_bags_add_arguments",
-        "make_bags_run",
-        "regenerate the shipped bags bit for bit",
-    ),
-    Verb(
-        "info",
-        "gnc_replay.sim.cli",
-        "info_add_arguments",
-        "info_run",
-        "print what ros2 bag info would (duration, topics, types, counts)",
-    ),
-    Verb(
-        "import",
-        "gnc_replay.sim.cli",
-        "import_add_arguments",
-        "import_run",
-        "turn a telemetry CSV table into a bag",
-    ),
-    Verb(
-        "dv-accuracy",
-        "gnc_replay.dv_cli",
-        "dv_accuracy_add_arguments",
-        "dv_accuracy_run",
-        "telemetry dV accuracy, Roth eq. 4-5",
-    ),
+    Verb("run", "run", "replay bags through the whole graph and write the products"),
+    Verb("play", "play", "replay bags like ros2 bag play"),
+    Verb("node", "node", "start one node alone (the ros2 run stand-in)"),
+    Verb("simulate", "simulate", "write a bag with simulated telemetry and truth from a scenario"),
+    Verb("make-bags", "make_bags", "regenerate the shipped bags bit for bit"),
+    Verb("info", "info", "print what ros2 bag info would (duration, topics, types, counts)"),
+    Verb("import", "import_", "turn a telemetry CSV table into a bag"),
+    Verb("dv-accuracy", "dv_accuracy", "telemetry dV accuracy, Roth eq. 4-5"),
     Verb(
         "dv-calibrate-thrust",
-        "gnc_replay.dv_cli",
-        "dv_calibrate_thrust_add_arguments",
-        "dv_calibrate_thrust_run",
+        "dv_calibrate_thrust",
         "solve Roth eq. 1 for thrust from known dV events",
     ),
+    Verb("gates-fit", "gates_fit", "Goodson's weighted maximum-likelihood Gates-model fit"),
     Verb(
-        "gates-fit",
-        "gnc_replay.dv_cli",
-        "gates_fit_add_arguments",
-        "gates_fit_run",
-        "Goodson's weighted maximum-likelihood Gates-model fit",
-    ),
-    Verb(
-        "dv-export",
-        "gnc_replay.dv_cli",
-        "small_forces_add_arguments",
-        "small_forces_run",
-        "export dV events as a small-forces file for orbit determination",
+        "dv-export", "dv_export", "export dV events as a small-forces file for orbit determination"
     ),
 )
 
 
 def _load(verb: Verb, attr: str) -> Callable[..., object]:
+    """``gnc_replay.verbs.<verb.module>.<attr>`` (``add_arguments`` or ``main``)."""
+    module_name = f"gnc_replay.verbs.{verb.module}"
     try:
-        module = importlib.import_module(verb.module)
-        fn = getattr(module, attr)
+        fn = getattr(importlib.import_module(module_name), attr)
     except (ImportError, AttributeError) as exc:
         raise ConfigError(f"verb '{verb.name}' is not available: {exc}") from exc
     if not callable(fn):
-        raise ConfigError(f"verb '{verb.name}': {verb.module}.{attr} is not callable")
+        raise ConfigError(f"verb '{verb.name}': {module_name}.{attr} is not callable")
     return fn  # type: ignore[no-any-return]
 
 
@@ -141,7 +85,7 @@ def build_parser(selected: str | None = None) -> argparse.ArgumentParser:
     for verb in VERBS:
         p = sub.add_parser(verb.name, help=verb.help, description=verb.help)
         if verb.name == selected:
-            _load(verb, verb.add)(p)
+            _load(verb, "add_arguments")(p)
     return parser
 
 
@@ -175,7 +119,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SystemExit as exc:
         return EXIT_OK if exc.code == 0 else EXIT_USAGE
     try:
-        code = _load(verb, verb.run)(args)
+        code = _load(verb, "main")(args)
     except KeyboardInterrupt:
         print("gnc-replay: interrupted", file=sys.stderr)
         return EXIT_FAILED

@@ -165,7 +165,7 @@ def test_player_killed_mid_bag_partial_products_marked(tmp_path: Path) -> None:
             proc,
             90,
         )
-        (player,) = _children(proc.pid, "gnc_replay.graph")
+        (player,) = _children(proc.pid, "gnc_replay.graph.processes")
         os.kill(player, signal.SIGKILL)
     finally:
         code, err = _finish(proc)

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from gnc_replay import cli
-from gnc_replay.graph import default_bags
+from gnc_replay.graph.run import default_bags
 
 REPO = Path(__file__).resolve().parents[2]
 #: Corrected RMS / uncorrected RMS goals per Burk group (issue 6).

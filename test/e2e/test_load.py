@@ -27,8 +27,9 @@ from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 
-from gnc_replay import cli, graph
+from gnc_replay import cli
 from gnc_replay.delivery import losses
+from gnc_replay.graph import settings as graph
 from gnc_replay.io.bag_reader import Bag
 from gnc_replay.nodes.player import PlayerNode
 from gnc_replay.testing import RosHarness, SlowSubscriber

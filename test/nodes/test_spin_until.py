@@ -19,7 +19,7 @@ from rclpy.executors import Executor, SingleThreadedExecutor
 from rclpy.task import Future
 from std_msgs.msg import String
 
-from gnc_replay import graph
+from gnc_replay.graph import spin as graph
 from gnc_replay.nodes.common import events_executor
 from gnc_replay.testing import RosHarness
 

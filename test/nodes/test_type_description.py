@@ -15,7 +15,7 @@ from rclpy.parameter import Parameter
 from rclpy.serialization import serialize_message
 from std_msgs.msg import String
 
-from gnc_replay import graph
+from gnc_replay.graph import in_process as graph
 from gnc_replay.io.bags import open_writer
 from gnc_replay.nodes.common import TYPE_DESCRIPTION_SERVICE, without_type_description
 from gnc_replay.nodes.ekf import EkfNode

@@ -14,10 +14,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import os
 import sys
 from collections.abc import Sequence
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -30,9 +28,9 @@ from rclpy.node import Node
 from gnc_replay import params
 from gnc_replay.core import mekf
 from gnc_replay.core import telemetry as tm
-from gnc_replay.errors import CheckpointError, ConfigError, SampleRejected
+from gnc_replay.errors import ConfigError, SampleRejected
 from gnc_replay.io import checkpoint as ckpt
-from gnc_replay.nodes import common, flow
+from gnc_replay.nodes import checkpointing, common, flow, protocol
 from gnc_replay.nodes import conversions as cv
 
 #: Sensor streams: reliable and deep enough for a burst of packets between spins.
@@ -182,52 +180,30 @@ class EkfNode(Node):
             f"ekf: {self.filter.n_states} states, calibration {calibration}, gate "
             f"p={self.config.gate_probability}, estimates at {rate:g} Hz"
         )
-        path = str(values["checkpoint_path"])
-        self._ckpt = ckpt.CheckpointStore(Path(path), "ekf") if path else None
-        self._ckpt_period_ns = round(float(values["checkpoint_period_s"]) * tm.NS_PER_S)
-        self._ckpt_at: int | None = None  # bag time of the last checkpoint
-        self._resumed_from: int | None = None  # bag time of the checkpoint resumed from
-        if self._ckpt is not None and self._ckpt.exists:
-            self._resume(self._ckpt)
+        self._ckpt = checkpointing.NodeCheckpoint(
+            self,
+            "ekf",
+            str(values["checkpoint_path"]),
+            float(values["checkpoint_period_s"]),
+            self._ack,
+            lambda kind, stamp_ns, detail: self._bad(mekf.BadInput(stamp_ns, kind, detail)),
+        )
+        self._ckpt.resume(self._restore, self._afresh)
 
     # ------------------------------------------------------------------ checkpoint
-    def _resume(self, store: ckpt.CheckpointStore) -> None:
-        try:
-            cp = store.load()
-            meta = cp.meta
-            self.filter.import_state(meta["filter"], cp.arrays)
-            self._est_seq = int(meta["est_seq"])
-            self._reacq_seq = int(meta["reacq_seq"])
-            self.bad_counts = {str(k): int(v) for k, v in meta["bad_counts"].items()}
-            self._iru_samples = int(meta["iru_samples"])
-            self._fixes = int(meta["fixes"])
-            self._suspend_names = [(int(t), str(n)) for t, n in meta["suspend_names"]]
-            if self._ack is not None:
-                self._ack.restore({str(k): int(v) for k, v in meta["acked"].items()})
-        except (CheckpointError, ConfigError, KeyError, TypeError, ValueError) as exc:
-            self.filter = mekf.Mekf(self.config)
-            self._bad(mekf.BadInput(0, "checkpoint_unreadable", f"starting afresh: {exc}"))
-            return
-        self._resumed_from = self._ckpt_at = cp.stamp_ns
-        self.get_logger().warning(
-            f"ekf: resumed from the checkpoint at bag time {cp.stamp_ns / tm.NS_PER_S:.3f} s "
-            f"(written by pid {cp.pid}); data after it until now is not in the state"
-        )
+    def _restore(self, cp: ckpt.Checkpoint) -> str:
+        meta = cp.meta
+        self.filter.import_state(meta["filter"], cp.arrays)
+        self._est_seq = int(meta["est_seq"])
+        self._reacq_seq = int(meta["reacq_seq"])
+        self.bad_counts = {str(k): int(v) for k, v in meta["bad_counts"].items()}
+        self._iru_samples = int(meta["iru_samples"])
+        self._fixes = int(meta["fixes"])
+        self._suspend_names = [(int(t), str(n)) for t, n in meta["suspend_names"]]
+        return "data after it until now is not in the state"
 
-    def _resumed(self, stamp_ns: int) -> None:
-        """The first message after a resume: record the gap [checkpoint, this message]."""
-        if self._resumed_from is None or self._ckpt is None:
-            return
-        gap = ckpt.Resume(self._resumed_from, int(stamp_ns), os.getpid())
-        self._resumed_from = None
-        try:
-            self._ckpt.add_resume(gap)
-        except CheckpointError as exc:
-            self.get_logger().error(f"ekf: {exc}")
-        self.get_logger().warning(
-            f"ekf: resumed at bag time {stamp_ns / tm.NS_PER_S:.3f} s: "
-            f"{(stamp_ns - gap.checkpoint_ns) / tm.NS_PER_S:.3f} s since the checkpoint lost"
-        )
+    def _afresh(self) -> None:
+        self.filter = mekf.Mekf(self.config)
 
     def checkpoint(self, topic: str = "", force: bool = False) -> None:
         """Save the state when ``checkpoint_period_s`` of bag time passed (or ``force``).
@@ -237,15 +213,10 @@ class EkfNode(Node):
             force: save now.
         """
         f = self.filter
-        if self._ckpt is None or f.newest_iru_ns is None:
-            return
         now = f.newest_iru_ns
-        if not force and self._ckpt_at is not None and now - self._ckpt_at < self._ckpt_period_ns:
+        if now is None or not self._ckpt.due(now, force):
             return
         state, arrays = f.export_state()
-        acked = self._ack.counts if self._ack is not None else {}
-        if topic in acked:
-            acked[topic] += 1
         meta = {
             "filter": state,
             "est_seq": self._est_seq,
@@ -254,15 +225,9 @@ class EkfNode(Node):
             "iru_samples": self._iru_samples,
             "fixes": self._fixes,
             "suspend_names": self._suspend_names[-64:],
-            "acked": acked,
         }
-        self._ckpt_at = now
-        try:
-            self._ckpt.save(now, meta, arrays)
-        except CheckpointError as exc:
-            self._bad(mekf.BadInput(now, "checkpoint_failed", str(exc)))
+        self._ckpt.save(now, meta, arrays, topic)
 
-    # ------------------------------------------------------------------ setup helpers
     # ------------------------------------------------------------------ callbacks
     def _on_iru(self, data: bytes) -> None:
         try:
@@ -271,7 +236,7 @@ class EkfNode(Node):
             self._bad(mekf.BadInput(cv.stamp_raw(data) or 0, "iru_malformed", str(exc)))
             return
         self._iru_samples += len(samples)
-        self._resumed(int(samples.stamp_ns[0]) if len(samples.stamp_ns) else 0)
+        self._ckpt.resumed(int(samples.stamp_ns[0]) if len(samples.stamp_ns) else 0)
         self._emit(self.filter.add_iru(samples))
         self.checkpoint("/iru/rates")
 
@@ -283,7 +248,7 @@ class EkfNode(Node):
             self._bad(mekf.BadInput(stamp, "fix_rejected", str(exc)))
             return
         self._fixes += 1
-        self._resumed(stamp)
+        self._ckpt.resumed(stamp)
         self._emit(self.filter.add_fix(fix))
         self.checkpoint("/sru/attitude")
 
@@ -332,7 +297,7 @@ class EkfNode(Node):
             self.pub_estimate.publish(cv.estimate_to_cdr(est, self._est_seq))
         for r in map(self._named, result.reacquisitions):
             self._reacq_seq += 1
-            self._ckpt_at = None  # the state after a reacquisition is saved at once
+            self._ckpt.save_next()  # the state after a reacquisition is saved at once
             self.reacquisitions.append(r)
             self.pub_reacq.publish(cv.reacquisition_to_msg(r, self._reacq_seq))
             theta = np.asarray(r.error_body) * 1e3
@@ -437,6 +402,24 @@ class EkfNode(Node):
     def flush(self) -> None:
         """Process everything buffered (end of a replay)."""
         self._emit(self.filter.flush())
+
+    # ------------------------------------------------------------------ graph protocol
+    @property
+    def acks_player(self) -> bool:
+        """The node acknowledges the player messages it processed (``ack_every`` > 0)."""
+        return self._ack is not None
+
+    def rejections(self) -> dict[str, int]:
+        """Nonzero counts of bad input by kind (:class:`~gnc_replay.core.mekf.BadInput`)."""
+        return protocol.nonzero(self.bad_counts)
+
+    def last_rejection(self) -> str:
+        """The detail of the last bad input; "" when none."""
+        return self._last_bad.detail if self._last_bad is not None else ""
+
+    def open_suspend_start_ns(self) -> int | None:
+        """Bag time where the filter's open SID suspend started, UTC POSIX ns, else None."""
+        return self.filter._suspend_start if self.filter._in_suspend else None
 
 
 def main(args: Sequence[str] | None = None) -> int:

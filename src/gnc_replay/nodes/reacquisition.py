@@ -17,7 +17,6 @@ suspends are finished with the fixes so far and a suspend still in progress is f
 
 from __future__ import annotations
 
-import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -38,10 +37,10 @@ from gnc_replay import params
 from gnc_replay.core import mekf  # imported at start-up: it takes ~0.7 s (filterpy)
 from gnc_replay.core import reacq as rq
 from gnc_replay.core import telemetry as tm
-from gnc_replay.errors import CheckpointError, ConfigError, GncReplayError, SampleRejected
+from gnc_replay.errors import ConfigError, GncReplayError, SampleRejected
 from gnc_replay.io import checkpoint as ckpt
 from gnc_replay.io import ck
-from gnc_replay.nodes import common, flow
+from gnc_replay.nodes import checkpointing, common, flow, protocol
 from gnc_replay.nodes import conversions as cv
 
 SENSOR_QOS = common.sensor_qos(500)
@@ -144,7 +143,7 @@ class ReacquisitionNode(Node):
         self.written: list[ck.CkProducts] = []
         self.rejected = 0
         #: products lost (e.g. "output_failed": a write failed), by kind
-        self.rejections: dict[str, int] = {}
+        self.failures: dict[str, int] = {}
         self.last_problem = ""
         self._fit_seq = 0
         self._chunk_seq = 0
@@ -187,58 +186,39 @@ class ReacquisitionNode(Node):
             f"{self.config.reacq_window:g} s of fixes; products in "
             f"{self.output_dir if self.output_dir else '(none)'}"
         )
-        path = str(values["checkpoint_path"])
-        self._ckpt = ckpt.CheckpointStore(Path(path), "reacquisition") if path else None
-        self._ckpt_period_ns = round(float(values["checkpoint_period_s"]) * tm.NS_PER_S)
-        self._ckpt_at: int | None = None
+        self._ckpt = checkpointing.NodeCheckpoint(
+            self,
+            "reacquisition",
+            str(values["checkpoint_path"]),
+            float(values["checkpoint_period_s"]),
+            self._ack,
+            lambda kind, _stamp_ns, detail: self._fail(kind, detail),
+        )
         self._ckpt_newest: list[int] | None = None  # newest stamps in the saved chain
-        self._resumed_from: int | None = None
-        self.resumes: list[ckpt.Resume] = []
-        if self._ckpt is not None and self._ckpt.exists:
-            self._resume(self._ckpt)
+        self._ckpt.resume(self._restore, self._afresh)
 
     # ------------------------------------------------------------------ checkpoint
-    def _resume(self, store: ckpt.CheckpointStore) -> None:
-        try:
-            cp = store.load()
-            meta = cp.meta
-            self.pipeline.import_state(meta["pipeline"], cp.arrays)
-            self._fit_seq = int(meta["fit_seq"])
-            self._chunk_seq = int(meta["chunk_seq"])
-            self.rejected = int(meta["rejected"])
-            self._events_seen = {str(k): int(v) for k, v in meta["events_seen"].items()}
-            if self._ack is not None:
-                self._ack.restore({str(k): int(v) for k, v in meta["acked"].items()})
-            self._ckpt_newest = [int(v) for v in meta["pipeline"]["newest_ns"]]
-        except (CheckpointError, ConfigError, KeyError, TypeError, ValueError) as exc:
-            self.pipeline = rq.ReacqPipeline(self.config)
-            self._fail("checkpoint_unreadable", f"starting afresh: {exc}")
-            return
-        self.resumes = store.resumes()
-        self._resumed_from = self._ckpt_at = cp.stamp_ns
-        self.get_logger().warning(
-            f"reacquisition: resumed from the checkpoint at bag time "
-            f"{cp.stamp_ns / tm.NS_PER_S:.3f} s (written by pid {cp.pid}); "
-            f"{len(meta['pipeline']['pending'])} suspend(s) pending"
-        )
+    def _restore(self, cp: ckpt.Checkpoint) -> str:
+        meta = cp.meta
+        self.pipeline.import_state(meta["pipeline"], cp.arrays)
+        self._fit_seq = int(meta["fit_seq"])
+        self._chunk_seq = int(meta["chunk_seq"])
+        self.rejected = int(meta["rejected"])
+        self._events_seen = {str(k): int(v) for k, v in meta["events_seen"].items()}
+        self._ckpt_newest = [int(v) for v in meta["pipeline"]["newest_ns"]]
+        return f"{len(meta['pipeline']['pending'])} suspend(s) pending"
 
-    def _resumed(self, stamp_ns: int) -> None:
-        if self._resumed_from is None or self._ckpt is None:
-            return
-        gap = ckpt.Resume(self._resumed_from, int(stamp_ns), os.getpid())
-        self._resumed_from = None
-        self.resumes.append(gap)
-        try:
-            self._ckpt.add_resume(gap)
-        except CheckpointError as exc:
-            self._fail("checkpoint_failed", str(exc))
-        self.get_logger().warning(
-            f"reacquisition: resumed at bag time {stamp_ns / tm.NS_PER_S:.3f} s: "
-            f"{(stamp_ns - gap.checkpoint_ns) / tm.NS_PER_S:.3f} s since the checkpoint lost"
-        )
+    def _afresh(self) -> None:
+        self.pipeline = rq.ReacqPipeline(self.config)
+        self._ckpt_newest = None
+
+    @property
+    def resumes(self) -> list[ckpt.Resume]:
+        """The gaps of this node's checkpoint resumes (its products name those inside)."""
+        return self._ckpt.resumes
 
     def _fail(self, kind: str, detail: str) -> None:
-        self.rejections[kind] = self.rejections.get(kind, 0) + 1
+        self.failures[kind] = self.failures.get(kind, 0) + 1
         self.last_problem = detail
         self.get_logger().error(f"reacquisition: {detail}")
 
@@ -254,31 +234,21 @@ class ReacquisitionNode(Node):
         """
         pipe = self.pipeline
         now = pipe.latest_ns
-        if self._ckpt is None or now < 0:
-            return
-        if not force and self._ckpt_at is not None and now - self._ckpt_at < self._ckpt_period_ns:
+        if now < 0 or not self._ckpt.due(now, force):
             return
         full = self._ckpt.wants_full or self._ckpt_newest is None
         state, arrays = pipe.export_state(None if full else self._ckpt_newest)
-        acked = self._ack.counts if self._ack is not None else {}
-        if topic in acked:
-            acked[topic] += 1
         meta = {
             "pipeline": state,
             "fit_seq": self._fit_seq,
             "chunk_seq": self._chunk_seq,
             "rejected": self.rejected,
             "events_seen": self._events_seen,
-            "acked": acked,
         }
-        self._ckpt_at = now
-        try:
-            self._ckpt.save(now, meta, arrays, full=full)
-        except CheckpointError as exc:
+        if self._ckpt.save(now, meta, arrays, topic, full=full):
+            self._ckpt_newest = [int(v) for v in state["newest_ns"]]
+        else:
             self._ckpt_newest = None  # the chain may lack this increment: next save is full
-            self._fail("checkpoint_failed", str(exc))
-            return
-        self._ckpt_newest = [int(v) for v in state["newest_ns"]]
 
     # ------------------------------------------------------------------ callbacks
     def _reject(self, exc: GncReplayError) -> None:
@@ -292,7 +262,7 @@ class ReacquisitionNode(Node):
             self._reject(exc)
             return
         gyro = att.mode == tm.OnboardMode.GYRO_ONLY
-        self._resumed(att.stamp_ns)
+        self._ckpt.resumed(att.stamp_ns)
         self.pipeline.add_history(att.stamp_ns, att.quaternion, gyro)
 
     def _on_estimate(self, msg: AttitudeEstimate) -> None:
@@ -311,7 +281,7 @@ class ReacquisitionNode(Node):
             self._reject(exc)
             return
         if len(samples.stamp_ns):
-            self._resumed(int(samples.stamp_ns[0]))
+            self._ckpt.resumed(int(samples.stamp_ns[0]))
         self.pipeline.add_iru(samples.stamp_ns, samples.delta_angle)
         self._advance()
         self.checkpoint("/iru/rates")
@@ -359,7 +329,7 @@ class ReacquisitionNode(Node):
         for product in done:
             self._emit(product)
         if done:
-            self._ckpt_at = None  # save the state without that suspend at once
+            self._ckpt.save_next()  # save the state without that suspend at once
 
     def _emit(self, product: rq.SuspendProduct, suffix: str = "") -> None:
         fit, cor = product.fit, product.corrected
@@ -435,6 +405,27 @@ class ReacquisitionNode(Node):
                     self._emit(product, suffix="_joint")
         except GncReplayError as exc:
             self.get_logger().error(f"reacquisition: flush failed: {exc}")
+
+    # ------------------------------------------------------------------ graph protocol
+    @property
+    def acks_player(self) -> bool:
+        """The node acknowledges the player messages it processed (``ack_every`` > 0)."""
+        return self._ack is not None
+
+    def rejections(self) -> dict[str, int]:
+        """Nonzero counts of lost products by kind, and of rejected input as ``rejected``."""
+        out = protocol.nonzero(self.failures)
+        if self.rejected:
+            out["rejected"] = self.rejected
+        return out
+
+    def last_rejection(self) -> str:
+        """The last lost product or checkpoint problem described; "" when none."""
+        return self.last_problem
+
+    def open_suspend_start_ns(self) -> int | None:
+        """Always None: an open suspend is the EKF's to report."""
+        return None
 
     def destroy_node(self) -> None:
         """Flush (nothing is lost if the graph stops mid-suspend), then destroy."""

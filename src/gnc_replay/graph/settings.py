@@ -1,0 +1,68 @@
+"""The run's parameters of each node: flow control, products' directories, the player's.
+
+Both replay modes give the nodes the same values (in process as parameter overrides, in
+processes as ``--ros-args -p`` arguments).
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from rclpy.parameter import Parameter
+
+#: Downstream nodes of the graph, in the order they are created.
+PIPELINE = ("ekf", "reacquisition", "delta_v")
+#: Flow control under --max: downstream nodes ack every ACK_EVERY messages per topic and
+#: the player keeps at most MAX_IN_FLIGHT unacknowledged ones (so two streams can skew by
+#: at most that many messages at a node: the EKF's merge latency covers it, config/ekf.yaml).
+ACK_EVERY = 8
+MAX_IN_FLIGHT = 32
+#: Nodes that checkpoint their state in --processes mode (and resume when restarted).
+CHECKPOINTED = ("ekf", "reacquisition")
+
+
+def downstream_overrides(name: str, out: Path) -> list[Parameter]:
+    """A pipeline node's parameters in the run. It acknowledges what it processed in every
+    mode: under ``--max`` that is the flow control, and in any mode the player waits for
+    every acker's hello before it plays (so a node process that starts late misses nothing).
+    """
+    values: dict[str, Any] = {"use_sim_time": True, "ack_every": ACK_EVERY}
+    if name == "reacquisition":
+        values["output_dir"] = str(out / "attitude")
+    elif name == "delta_v":
+        values["output_dir"] = str(out / "dv")
+    return [Parameter(k, value=v) for k, v in values.items()]
+
+
+def extras(args: argparse.Namespace) -> dict[str, list[Parameter]]:
+    """The display nodes asked for (``--dashboard``, ``--foxglove``) and their overrides."""
+    wanted = {
+        "dashboard": (args.dashboard, args.dashboard_port),
+        "foxglove": (args.foxglove, args.foxglove_port),
+    }
+    return {
+        name: [] if port is None else [Parameter("port", value=int(port))]
+        for name, (on, port) in wanted.items()
+        if on
+    }
+
+
+def player_overrides(bags: list[Path], args: argparse.Namespace, ackers: int) -> list[Parameter]:
+    """The player's parameters: the bags, truth left out, the pace, ``ackers`` to wait for."""
+    values: dict[str, Any] = {
+        "bags": [str(b) for b in bags],
+        "exclude_regex": "^/truth/",
+        "clock_hz": 40.0,
+        "merge": bool(args.merge),
+        "progress": True,
+    }
+    if getattr(args, "qos_profile_overrides_path", None):
+        values["qos_overrides_path"] = str(args.qos_profile_overrides_path)
+    values.update(ackers=ackers, wait_for_ackers=True, ack_wait_timeout=60.0)
+    if args.rate is None:
+        values.update(max=True, max_in_flight=MAX_IN_FLIGHT)
+    else:
+        values["rate"] = float(args.rate)
+    return [Parameter(k, value=v) for k, v in values.items()]

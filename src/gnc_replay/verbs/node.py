@@ -1,0 +1,89 @@
+"""``gnc-replay node NAME``: start one node alone (the ``ros2 run`` stand-in)."""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import threading
+
+from gnc_replay import rosenv
+from gnc_replay.graph.registry import NODES, node_class
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Arguments of ``gnc-replay node``."""
+    parser.add_argument("name", choices=sorted(NODES), help="node to start")
+    parser.add_argument(
+        "--executor",
+        choices=("events", "single"),
+        default="events",
+        help="rclpy executor (default: events, ~4x cheaper per message)",
+    )
+    parser.add_argument(
+        "--network",
+        action="store_true",
+        help="use the ROS_* discovery settings of the environment "
+        "(default: loopback only, private domain)",
+    )
+    parser.epilog = "Anything after the name, e.g. --ros-args -p key:=value, goes to ROS."
+
+
+def main(args: argparse.Namespace) -> int:
+    """Start one node and spin it until Ctrl-C / SIGTERM; shut down cleanly."""
+    env = rosenv.configure(network=args.network or None)
+    import rclpy  # after configure, and not for --help (see gnc_replay.verbs)
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.signals import SignalHandlerOptions
+
+    from gnc_replay.graph import spin
+    from gnc_replay.nodes.protocol import as_graph_node
+
+    cls = node_class(args.name)
+    ros_args = list(getattr(args, "ros_args", []) or [])
+    # Our own SIGINT/SIGTERM handling: stop spinning, flush with a live context (products
+    # and last messages go out), then shut down. rclpy's handler would kill the context first.
+    rclpy.init(
+        args=[sys.argv[0], *ros_args],
+        domain_id=env.domain_id,
+        signal_handler_options=SignalHandlerOptions.NO,
+    )
+    stop = threading.Event()
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda *_: stop.set())
+    node = None
+    executor = spin.executor(args.executor, None)
+    try:
+        node = cls()
+        executor.add_node(node)
+        print(
+            f"gnc-replay node {args.name}: domain {env.domain_id}, discovery {env.discovery_range}",
+            file=sys.stderr,
+        )
+        failures: dict[str, int] = {}
+        while not stop.is_set() and rclpy.utilities.ok():
+            try:
+                spin.spin_until(executor, node, stop=stop)  # returns on SIGINT/SIGTERM
+            except ExternalShutdownException:
+                raise
+            except Exception as exc:  # a callback raised: say so once per kind, go on
+                key = f"{type(exc).__name__}: {exc}"
+                failures[key] = failures.get(key, 0) + 1
+                if failures[key] == 1:
+                    print(
+                        f"gnc-replay node {args.name}: internal error in a callback ({key}); "
+                        "that message was skipped",
+                        file=sys.stderr,
+                    )
+    except ExternalShutdownException:
+        pass
+    finally:
+        if node is not None:
+            as_graph_node(node).flush()
+            for _ in range(5):  # let the last messages leave
+                executor.spin_once(timeout_sec=0.02)
+            executor.remove_node(node)
+            node.destroy_node()
+        executor.shutdown()
+        rclpy.utilities.try_shutdown()
+    return 0

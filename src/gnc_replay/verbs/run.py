@@ -1,0 +1,85 @@
+"""``gnc-replay run``: replay bags through the whole graph and write the products."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Arguments of ``gnc-replay run``."""
+    parser.add_argument("bags", nargs="*", type=Path, help="bags (default: the shipped bags/)")
+    parser.add_argument(
+        "-o",
+        "--output",
+        type=Path,
+        default=Path("out"),
+        help="output directory; each bag's products go to OUTDIR/<bag>/",
+    )
+    pace = parser.add_mutually_exclusive_group()
+    pace.add_argument(
+        "-r",
+        "--rate",
+        type=float,
+        default=None,
+        help="replay at this rate (1 = real time) instead of --max",
+    )
+    pace.add_argument(
+        "--max", action="store_true", help="as fast as the graph takes it, lossless (the default)"
+    )
+    parser.add_argument(
+        "--merge", action="store_true", help="merge all bags into one replay in time order"
+    )
+    parser.add_argument(
+        "--processes",
+        action="store_true",
+        help="each node in its own process (as a deployment would run them)",
+    )
+    parser.add_argument(
+        "--executor",
+        choices=("events", "single"),
+        default="events",
+        help="executor of the composed graph (default: events)",
+    )
+    parser.add_argument("--dashboard", action="store_true", help="serve the ops dashboard")
+    parser.add_argument("--foxglove", action="store_true", help="serve the Foxglove bridge")
+    parser.add_argument(
+        "--dashboard-port",
+        type=int,
+        default=None,
+        metavar="PORT",
+        help="TCP port of the dashboard (default: config/dashboard.yaml; 0: a free one, logged)",
+    )
+    parser.add_argument(
+        "--foxglove-port",
+        type=int,
+        default=None,
+        metavar="PORT",
+        help="TCP port of the Foxglove bridge (default: config/dashboard.yaml; 0: a free one)",
+    )
+    parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    parser.add_argument(
+        "--restarts",
+        type=int,
+        default=3,
+        metavar="N",
+        help="--processes: restart a node process that dies at most N times (from its "
+        "checkpoint; default 3; 0: a dead node stops the replay)",
+    )
+    parser.add_argument(
+        "--qos-profile-overrides-path",
+        type=Path,
+        default=None,
+        help="the player's per-topic QoS overrides (rosbag2 format); a best-effort topic "
+        "can lose messages: each node's loss is counted and makes the run exit 3",
+    )
+    parser.add_argument(
+        "--network", action="store_true", help="use the ROS_* discovery settings of the environment"
+    )
+
+
+def main(args: argparse.Namespace) -> int:
+    """Replay, summarise, exit 0 / 1 / 3 (:func:`gnc_replay.graph.run.run`)."""
+    from gnc_replay.graph.run import run  # loads rclpy (see gnc_replay.verbs)
+
+    return run(args)
