@@ -2,6 +2,5 @@
 
 Each module has ``add_arguments(parser)`` and ``main(args) -> int``; :mod:`gnc_replay.cli`
 imports only the verb asked for. A verb that starts rclpy imports it (and the modules that
-import it) inside ``main``: loading rclpy takes most of a second, which ``--help`` should
-not pay.
+import it) inside ``main``: loading rclpy takes ~0.3 s, which ``--help`` should not pay.
 """
