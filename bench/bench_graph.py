@@ -127,7 +127,8 @@ def run_player(bag: Path, domain_id: int) -> Figure:
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
     from gnc_replay import graph
-    from gnc_replay.nodes import player as player_mod
+    from gnc_replay.nodes import flow
+    from gnc_replay.nodes.player.topics import import_type
 
     args = graph_args([])
     topics = played_topics(bag)
@@ -142,7 +143,7 @@ def run_player(bag: Path, domain_id: int) -> Figure:
     sink = Node("sink", context=context)
     player = None
     try:
-        ack = player_mod.Acknowledger(sink, [t for t, _ in topics], every=graph.ACK_EVERY)
+        ack = flow.Acknowledger(sink, [t for t, _ in topics], every=graph.ACK_EVERY)
         got = [0]
 
         def subscriber(topic: str) -> Callable[[Any], None]:
@@ -153,7 +154,7 @@ def run_player(bag: Path, domain_id: int) -> Figure:
             return on_msg
 
         for topic, msgtype in topics:
-            cls = player_mod._import_type(msgtype)
+            cls = import_type(msgtype)
             sink.create_subscription(cls, topic, subscriber(topic), qos)
         executor.add_node(sink)
         player = graph.node_class("player")(
@@ -200,8 +201,8 @@ def run_skeleton(bag: Path, domain_id: int) -> Figure:
 
     from gnc_replay import graph
     from gnc_replay.nodes import flow
-    from gnc_replay.nodes import player as player_mod
     from gnc_replay.nodes.common import sensor_qos
+    from gnc_replay.nodes.player.topics import import_type
 
     args = graph_args([])
     types = dict(played_topics(bag))
@@ -220,7 +221,7 @@ def run_skeleton(bag: Path, domain_id: int) -> Figure:
             ack = flow.acknowledger(node, present, graph.ACK_EVERY)
             pub = node.create_publisher(AttitudeEstimate, "/attitude/estimate", 100)
             for topic in present:
-                cls = player_mod._import_type(types[topic])
+                cls = import_type(types[topic])
                 if name == "ekf" and topic == "/iru/rates":
                     cb = flow.acking(ack, topic, lambda _m, p=pub: p.publish(estimate))
                 else:

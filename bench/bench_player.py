@@ -86,7 +86,8 @@ def run_player(bag: Path, kind: str) -> float:
     from gnc_msgs.msg import IruPacket
     from rclpy.parameter import Parameter
 
-    from gnc_replay.nodes.player import Acknowledger, PlayerNode
+    from gnc_replay.nodes.flow import Acknowledger
+    from gnc_replay.nodes.player import PlayerNode
     from gnc_replay.testing import RosHarness
 
     with RosHarness.open(executor_factory(kind)) as ros:

@@ -324,7 +324,7 @@ class SlowSubscriber(Node):
 
     A stand-in for a slow consumer (issue 10, load): each callback blocks for ``delay_s``
     of wall time (the artificial delay under test), records the message's ``seq`` and
-    acks through the ``--max`` protocol (:class:`gnc_replay.nodes.player.Acknowledger`).
+    acks through the ``--max`` protocol (:class:`gnc_replay.nodes.flow.Acknowledger`).
 
     Args:
         topics: topic -> message class to subscribe to.

@@ -20,7 +20,8 @@ from std_srvs.srv import Trigger
 
 from gnc_replay import cli
 from gnc_replay.io.bags import open_writer
-from gnc_replay.nodes.player import Acknowledger, PlayerNode, exit_code
+from gnc_replay.nodes.flow import Acknowledger
+from gnc_replay.nodes.player import PlayerNode, exit_code
 from gnc_replay.testing import RosHarness
 
 T0 = 1_700_000_000_000_000_000

@@ -1,0 +1,759 @@
+"""The player node: the project's ``ros2 bag play``, with lossless ``--max`` and a progress line.
+
+Design (see the README: The player):
+
+* The bag's serialized CDR bytes are published as they are (``Publisher.publish(bytes)``);
+  only a message's header stamp is peeked at, to report stamps running backwards.
+* A **read-ahead thread** fills a bounded queue with batches of messages
+  (:class:`~gnc_replay.nodes.player.read_ahead.ReadAhead`); it counts how often and how
+  long playback waited for it.
+* A **playback thread** owns timing, pacing and flow control; a
+  :class:`~gnc_replay.nodes.player.clock.PlaybackClock` says when each message is due.
+  The thread sleeps on a condition until the next message is due, an ack arrives or a
+  control wakes it, so it never busy-spins and never needs the graph's executor to be
+  idle. Acks arrive on a hidden ``<name>_flow`` node spun by an executor of its own. The
+  node itself (services, state, parameters) can live on any executor beside other nodes;
+  service handlers only post requests.
+* ``--max``: as fast as possible, with at most ``max_in_flight`` messages per topic not yet
+  acknowledged by each downstream acker (``gnc_msgs/Ack`` on ``/player/ack``, cumulative
+  per-topic counts; :class:`~gnc_replay.nodes.flow.Acknowledger` is the cheap client side,
+  :class:`~gnc_replay.nodes.player.acks.AckLedger` the player's).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import struct
+import threading
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from enum import Enum
+from pathlib import Path
+from typing import Any
+
+from builtin_interfaces.msg import Time
+from gnc_msgs.msg import Ack, PlaybackState
+from gnc_msgs.srv import Burst, GetRate, IsPaused, PlayNext, Seek, SetRate
+from rclpy.duration import Duration
+from rclpy.event_handler import PublisherEventCallbacks
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.task import Future
+from rosgraph_msgs.msg import Clock
+from std_srvs.srv import Trigger
+
+from gnc_replay.errors import BagError
+from gnc_replay.io.bag_reader import Bag, BagMessage, is_damage
+from gnc_replay.nodes.common import events_executor, without_type_description
+from gnc_replay.nodes.flow import ACK_QOS
+from gnc_replay.nodes.player.acks import AckLedger
+from gnc_replay.nodes.player.clock import NS_PER_S, PlaybackClock
+from gnc_replay.nodes.player.controls import Controls
+from gnc_replay.nodes.player.options import declare_options
+from gnc_replay.nodes.player.progress import Progress
+from gnc_replay.nodes.player.read_ahead import (
+    ReadAhead,
+    ReadAheadStats,
+    Segment,
+    estimate_total,
+    segment_messages,
+    timeline,
+)
+from gnc_replay.nodes.player.topics import select_topics
+from gnc_replay.params import node_defaults
+
+#: QoS of the latched state topic.
+STATE_QOS = QoSProfile(
+    depth=1,
+    history=HistoryPolicy.KEEP_LAST,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+CLOCK_QOS = QoSProfile(
+    depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE
+)
+
+
+class PlayState(Enum):
+    """Playback states (values as in ``gnc_msgs/PlaybackState``)."""
+
+    PLAYING = PlaybackState.STATE_PLAYING
+    PAUSED = PlaybackState.STATE_PAUSED
+    STOPPED = PlaybackState.STATE_STOPPED
+    FINISHED = PlaybackState.STATE_FINISHED
+
+
+@dataclass(slots=True)
+class _Run:
+    """The playback loop's state (playback thread only).
+
+    Attributes:
+        seg: the segment playing, ``segments[seg_index]``.
+        reader: its read-ahead.
+        clock: bag time for pacing (unused under ``--max``, whose rate may be 0).
+        rate: the rate last applied (0 under ``--max`` unless set).
+        new_paused, new_rate, stop, seek, steps: the controls last read.
+        nxt: the next message (None at the end of the segment).
+        window: ``--max`` flow control instead of pacing.
+        headers: topics whose messages start with a header (stamps checked).
+        next_clock, next_state: wall time of the next ``/clock`` and ``~/state``, s.
+        done_before: bag time of the segments finished, ns (for % done).
+        stats: read-ahead counters of the readers closed.
+        last_bag: bag of the last message published (-1 before).
+    """
+
+    seg_index: int
+    seg: Segment
+    reader: ReadAhead
+    clock: PlaybackClock
+    rate: float
+    new_paused: bool
+    new_rate: float
+    window: bool
+    headers: set[str]
+    clock_period: float
+    next_clock: float
+    next_state: float
+    progress: Progress
+    total_ns: int
+    nxt: BagMessage | None = None
+    stop: bool = False
+    seek: int | None = None
+    steps: int = 0
+    done_before: int = 0
+    stats: ReadAheadStats = field(default_factory=ReadAheadStats)
+    last_bag: int = -1
+
+
+def _stamp(ns: int) -> Time:
+    sec, nanosec = divmod(int(ns), NS_PER_S)
+    return Time(sec=sec, nanosec=nanosec)
+
+
+class PlayerNode(Node):
+    """Replay bags like ``ros2 bag play`` (see the module docstring and the README: The player).
+
+    Args:
+        bags: bag paths (override the ``bags`` parameter when given).
+        node_name: node name (``player``).
+        **kwargs: passed to :class:`rclpy.node.Node` (``context``, ``parameter_overrides``...).
+
+    Raises:
+        ConfigError: bad parameters (regex, QoS overrides file, ranges).
+        BagError: no bag could be opened at all.
+    """
+
+    def __init__(
+        self, bags: Sequence[str | Path] | None = None, node_name: str = "player", **kwargs: Any
+    ) -> None:
+        super().__init__(node_name, **kwargs)
+        self.options = declare_options(self, node_defaults("player"), bags)
+        opts = self.options
+        self.problems: list[BagError] = []
+        self._problem_lock = threading.Lock()
+        self._reported = 0
+        self.bags = self._open_bags()
+        self.outputs = select_topics(self.bags, opts, self._problem)
+        #: Per topic: subscriptions whose QoS cannot match the publisher's (they get nothing).
+        self.qos_incompatible: dict[str, int] = {}
+        self._topic_pubs: dict[str, Any] = {
+            name: self.create_publisher(
+                out.msg_class,
+                out.output,
+                out.qos,
+                event_callbacks=PublisherEventCallbacks(
+                    incompatible_qos=self._incompatible_handler(name)
+                ),
+            )
+            for name, out in self.outputs.items()
+        }
+        #: Best-effort topics: delivery can lose them, so --max does not wait for their acks
+        #: (a lost message is never acknowledged); what each acker lost is in :meth:`delivery`.
+        self.lossy = {
+            n for n, o in self.outputs.items() if o.qos.reliability == ReliabilityPolicy.BEST_EFFORT
+        }
+        self.segments = timeline(self.bags, opts)
+        self.messages_total = estimate_total(self.bags, self.segments, self.outputs)
+        self._clock_pub = (
+            self.create_publisher(Clock, "/clock", CLOCK_QOS) if opts.clock_hz > 0 else None
+        )
+        self._state_pub = self.create_publisher(PlaybackState, "~/state", STATE_QOS)
+        self._acks = AckLedger(
+            {n: o.output for n, o in self.outputs.items()},
+            self.lossy,
+            opts.max_in_flight,
+            opts.ack_stall_timeout,
+            self._problem,
+            self.get_logger().warning,
+        )
+        #: Ackers that came back (restarted): node, topic, sent and processed at the time.
+        self.rejoins = self._acks.rejoins
+        #: ackers left out of flow control after holding a window closed for
+        #: ``ack_stall_timeout`` s: (topic, node) -> the count they were stuck at
+        self.stalled = self._acks.stalled
+        self._create_flow_node()
+
+        self._controls = Controls(paused=opts.start_paused, rate=opts.rate)
+        self.state = PlayState.PAUSED if opts.start_paused else PlayState.PLAYING
+        self.messages_sent = 0
+        self.position_ns = self.segments[0].start_ns if self.segments else 0
+        self.done = threading.Event()
+        #: completed with ``done``: an executor can spin until the end of the replay
+        #: (``spin_until_future_complete``) instead of polling ``done``
+        self.finished = Future()
+        #: time.monotonic() when the first message went out (after the waits for
+        #: subscribers and ackers: DDS discovery, other processes starting), None before
+        self.play_started: float | None = None
+        self._closing = threading.Event()
+        self.read_ahead_stats = ReadAheadStats()
+        self._last_stamp: dict[str, int] = {}
+        self._create_services()
+
+        self._publish_state()
+        self._thread = threading.Thread(target=self._play_guarded, name="player", daemon=True)
+        self._ack_thread = threading.Thread(target=self._spin_acks, name="player-acks", daemon=True)
+        self._ack_thread.start()
+        self._thread.start()
+
+    # --- set-up -----------------------------------------------------------------------
+
+    def _open_bags(self) -> list[Bag]:
+        """Every bag that opens (the others are problems).
+
+        Raises:
+            BagError: none opened.
+        """
+        bags: list[Bag] = []
+        for path in self.options.bags:
+            try:
+                bags.append(Bag.open(path, index=len(bags)))
+            except BagError as exc:
+                self.problems.append(exc)
+        if not bags:
+            why = "; ".join(str(p) for p in self.problems)
+            raise BagError(
+                f"no bag could be opened: {why}" if self.options.bags else "no bag given"
+            )
+        return bags
+
+    def _create_flow_node(self) -> None:
+        """The hidden node of the ack subscription, spun by the ack thread only."""
+        flow_name = f"_{self.get_name()}_flow"
+        self._flow = Node(
+            flow_name,
+            namespace=self.get_namespace(),
+            context=self.context,
+            parameter_overrides=without_type_description(),
+        )
+        # rclpy's EventsExecutor: ~10 % of a whole-graph replay is this thread's
+        # spinning, and the SingleThreadedExecutor rebuilds its wait set in Python each time.
+        self._flow_exec = events_executor(self.context)
+        self._flow_exec.add_node(self._flow)
+        self.ack_topic = self.resolve_topic_name(self.options.ack_topic)
+        self._ack_sub = self._flow.create_subscription(Ack, self.ack_topic, self._on_ack, ACK_QOS)
+
+    def _create_services(self) -> None:
+        for srv, name, cb in (
+            (Trigger, "~/pause", self._srv_pause),
+            (Trigger, "~/resume", self._srv_resume),
+            (Trigger, "~/toggle_paused", self._srv_toggle),
+            (Trigger, "~/stop", self._srv_stop),
+            (IsPaused, "~/is_paused", self._srv_is_paused),
+            (SetRate, "~/set_rate", self._srv_set_rate),
+            (GetRate, "~/get_rate", self._srv_get_rate),
+            (PlayNext, "~/play_next", self._srv_play_next),
+            (Burst, "~/burst", self._srv_burst),
+            (Seek, "~/seek", self._srv_seek),
+        ):
+            self.create_service(srv, name, cb)
+
+    def _problem(self, message: str, where: str = "") -> None:
+        with self._problem_lock:
+            self.problems.append(BagError(message, where))
+
+    def _read_ahead(self, seg: Segment, start_ns: int) -> ReadAhead:
+        """A read-ahead of ``seg`` from bag time ``start_ns`` on."""
+        opts = self.options
+        messages = segment_messages(self.bags, seg, start_ns, list(self.outputs))
+        return ReadAhead(messages, opts.read_ahead_batches, opts.read_ahead_batch)
+
+    # --- flow control -------------------------------------------------------------------
+
+    def _on_ack(self, msg: Ack) -> None:
+        life = int(msg.header.stamp.sec) * NS_PER_S + int(msg.header.stamp.nanosec)
+        if self._acks.on_ack(msg.topic, msg.node, life, int(msg.count)):
+            self._wake()
+
+    def _incompatible_handler(self, name: str) -> Callable[[Any], None]:
+        def on_event(event: Any) -> None:
+            self.qos_incompatible[name] = int(event.total_count)
+            self.get_logger().warning(
+                f"{self.outputs[name].output}: {event.total_count} subscription(s) with a QoS "
+                f"incompatible with the player's ({event.last_policy_kind.name}): "
+                "they receive nothing"
+            )
+            self._wake()
+
+        return on_event
+
+    def delivery(self) -> dict[str, tuple[int, dict[str, int]]]:
+        """Per output topic: messages sent, and what each acker acknowledged processing."""
+        return self._acks.delivery()
+
+    def _ackers_matched(self) -> bool:
+        """Every topic's publisher is matched to at least as many subscriptions as nodes
+        announced acking it (graph discovery runs ahead of matching: without this the
+        first messages could go to a subscription not yet connected)."""
+        for name, pub in self._topic_pubs.items():
+            matched = pub.get_subscription_count() + self.qos_incompatible.get(name, 0)
+            if matched < self._acks.ackers_of(name):
+                return False
+        return True
+
+    def ackers_known(self) -> set[str]:
+        """Names of the downstream nodes that have acknowledged something."""
+        return self._acks.ackers_known()
+
+    def _spin_acks(self) -> None:
+        """Ack thread: the hidden flow node's executor, independent of the graph's.
+
+        It runs until the node is destroyed, so the final acknowledgements that arrive
+        after the last message was sent still count (see :meth:`delivery`).
+        """
+        try:
+            while self.context.ok() and not self._closing.is_set():
+                self._flow_exec.spin_once(timeout_sec=0.1)
+        except Exception:  # context shut down under us
+            pass
+
+    # --- services (executor thread): post requests, wake the playback thread ---------
+
+    def _wake(self) -> None:
+        self._controls.wake()
+
+    def _srv_pause(self, _req: Any, res: Any) -> Any:
+        self._controls.set_paused(True)
+        res.success, res.message = True, "paused"
+        return res
+
+    def _srv_resume(self, _req: Any, res: Any) -> Any:
+        self._controls.set_paused(False)
+        res.success, res.message = True, "playing"
+        return res
+
+    def _srv_toggle(self, _req: Any, res: Any) -> Any:
+        paused = self._controls.toggle_paused()
+        res.success, res.message = True, "paused" if paused else "playing"
+        return res
+
+    def _srv_stop(self, _req: Any, res: Any) -> Any:
+        self._controls.stop()
+        res.success, res.message = True, "stopped"
+        return res
+
+    def _srv_is_paused(self, _req: Any, res: Any) -> Any:
+        res.paused = self._controls.paused
+        return res
+
+    def _srv_set_rate(self, req: Any, res: Any) -> Any:
+        res.success = self._controls.set_rate(req.rate)
+        return res
+
+    def _srv_get_rate(self, _req: Any, res: Any) -> Any:
+        res.rate = self._controls.rate
+        return res
+
+    def _steppable(self) -> bool:
+        return self._controls.paused and not self.done.is_set()
+
+    def _srv_play_next(self, _req: Any, res: Any) -> Any:
+        timeout = self.options.control_timeout
+        res.success = self._steppable() and self._controls.request(timeout, steps=1) == 1
+        return res
+
+    def _srv_burst(self, req: Any, res: Any) -> Any:
+        n = int(req.num_messages)
+        steppable = self._steppable()
+        timeout = self.options.control_timeout
+        res.actually_burst = self._controls.request(timeout, steps=n) if steppable and n > 0 else 0
+        return res
+
+    def _srv_seek(self, req: Any, res: Any) -> Any:
+        if self.done.is_set() or not self.segments:
+            res.success = False
+            return res
+        target = int(req.time.sec) * NS_PER_S + int(req.time.nanosec)
+        self._controls.request(self.options.control_timeout, seek_ns=target)
+        res.success = True
+        return res
+
+    # --- state, clock, progress --------------------------------------------------------
+
+    def _publish_state(self) -> None:
+        msg = PlaybackState()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.state = self.state.value
+        msg.rate = 0.0 if self.options.max else self._controls.rate
+        msg.position = _stamp(self.position_ns)
+        if self.segments:
+            msg.start = _stamp(min(s.start_ns for s in self.segments))
+            msg.end = _stamp(max(s.stop_ns for s in self.segments))
+        msg.messages_sent = self.messages_sent
+        msg.messages_total = self.messages_total
+        msg.bag = ",".join(str(b.info.path) for b in self.bags)
+        self._state_pub.publish(msg)
+
+    def _publish_clock(self, ns: int) -> None:
+        if self._clock_pub is not None:
+            msg = Clock()
+            msg.clock = _stamp(ns)
+            self._clock_pub.publish(msg)
+
+    def _report_problems(self) -> None:
+        """Log problems found since the last call (bags report while streaming)."""
+        found: list[BagError] = []
+        for bag in self.bags:
+            found.extend(bag.problems)
+        with self._problem_lock:
+            for p in found:
+                if all(p is not q for q in self.problems):
+                    self.problems.append(p)
+            new = self.problems[self._reported :]
+            self._reported = len(self.problems)
+        for p in new:
+            if is_damage(p):
+                self.get_logger().warning(str(p))
+            else:
+                self.get_logger().info(str(p))
+
+    @property
+    def damaged(self) -> bool:
+        """True when any problem means damaged or partial input."""
+        self._report_problems()
+        return any(is_damage(p) for p in self.problems)
+
+    # --- playback thread ----------------------------------------------------------------
+
+    def _play_guarded(self) -> None:
+        try:
+            self._play()
+        except BaseException as exc:  # never die silently
+            self._problem(f"playback failed: {exc!r}")
+            self.state = PlayState.STOPPED
+        finally:
+            self._report_problems()
+            with contextlib.suppress(Exception):  # context already shut down
+                self._publish_state()
+            self._controls.release()
+            self.done.set()
+            with contextlib.suppress(Exception):  # ends a spin waiting for it (any thread)
+                self.finished.set_result(True)
+
+    def _wait_until(self, cond: Callable[[], bool], timeout: float) -> bool:
+        deadline = time.monotonic() + timeout
+        while not cond():
+            if self._controls.stopped:
+                return False
+            left = deadline - time.monotonic()
+            if left <= 0:
+                return False
+            self._controls.wait(min(left, 0.1))
+        return True
+
+    def _play(self) -> None:
+        self._wait_to_start()
+        if not self.segments:
+            self.state = PlayState.FINISHED
+            return
+        self.play_started = time.monotonic()
+        self._loop()
+        # Let reliable delivery finish before anyone tears the process down.
+        deadline = time.monotonic() + self.options.drain_timeout
+        for pub in self._topic_pubs.values():
+            left = deadline - time.monotonic()
+            if left <= 0:
+                break
+            pub.wait_for_all_acked(Duration(seconds=left))
+
+    def _wait_to_start(self) -> None:
+        """The ``delay``, then the waits for subscribers and ackers (each bounded)."""
+        opts = self.options
+        if opts.delay > 0:
+            self._wait_until(lambda: False, opts.delay)
+        if opts.wait_for_subscribers > 0:
+            pubs = list(self._topic_pubs.values())
+            if not self._wait_until(
+                lambda: all(p.get_subscription_count() >= opts.wait_for_subscribers for p in pubs),
+                opts.subscriber_wait_timeout,
+            ):
+                self.get_logger().warning("not every topic has its subscribers; playing anyway")
+        # Under --max the ackers are the flow control; at a rate, waiting for them keeps a
+        # node that is not up yet (its own process) from missing the start of the bag.
+        wait = (opts.max or opts.wait_for_ackers) and opts.ackers > 0
+        if wait and not self._wait_until(
+            lambda: len(self.ackers_known()) >= opts.ackers, opts.ack_wait_timeout
+        ):
+            self.get_logger().warning(
+                f"{len(self.ackers_known())} of {opts.ackers} acker(s) on "
+                f"{self.ack_topic} after {opts.ack_wait_timeout:.1f} s; playing anyway"
+            )
+        if wait and not self._wait_until(self._ackers_matched, opts.ack_wait_timeout):
+            self.get_logger().warning(
+                "not every acker's subscription is matched to its topic; playing anyway"
+            )
+
+    # --- the playback loop: one turn per message sent or wait -------------------------
+
+    def _loop(self) -> None:
+        """Play the segments until the end (or a stop); one :meth:`_turn` at a time."""
+        run = self._start_run()
+        try:
+            while not self._turn(run):
+                pass
+        finally:
+            if not run.reader.closed:
+                run.stats = run.stats + run.reader.stats
+                run.reader.close()
+            self.read_ahead_stats = run.stats
+
+    def _start_run(self) -> _Run:
+        opts = self.options
+        seg = self.segments[0]
+        reader = self._read_ahead(seg, seg.start_ns)
+        paused, rate = self._controls.paused, self._controls.rate
+        # Under --max the rate may be 0: the clock then runs at 1 and paces nothing.
+        clock = PlaybackClock(seg.start_ns, rate if rate > 0 else 1.0, paused)
+        now = time.monotonic()
+        self._controls.dirty = True
+        self.state = PlayState.PAUSED if paused else PlayState.PLAYING
+        self._publish_clock(seg.start_ns)
+        clock_period = 1.0 / opts.clock_hz if opts.clock_hz > 0 else math.inf
+        return _Run(
+            seg_index=0,
+            seg=seg,
+            reader=reader,
+            clock=clock,
+            rate=rate,
+            new_paused=paused,
+            new_rate=rate,
+            window=opts.max,
+            headers={n for n, o in self.outputs.items() if o.has_header}
+            if opts.check_header_stamps
+            else set(),
+            clock_period=clock_period,
+            next_clock=now + clock_period,
+            next_state=now + opts.state_period,
+            progress=Progress(lambda: self.messages_sent, opts.progress, opts.progress_period),
+            total_ns=sum(s.duration_ns for s in self.segments),
+        )
+
+    def _turn(self, run: _Run) -> bool:
+        """Read the controls, then publish the next message or wait for it (its time, an
+        ack, a control). Returns True when playback is over (finished or stopped)."""
+        run.nxt = self._peek(run)
+        if self._controls.dirty:
+            run.stop, run.seek, run.steps, run.new_paused, run.new_rate = self._controls.take()
+        if run.stop:
+            self.state = PlayState.STOPPED
+            self._controls.release()
+            return True
+        if run.new_rate != run.rate:
+            self._apply_rate(run)
+        if run.new_paused != run.clock.is_paused:
+            self._apply_pause(run)
+        if run.seek is not None:
+            self._seek(run, run.seek)
+            return False
+        now = time.monotonic()
+        self._tick(run, now)
+        if run.nxt is None:
+            return self._next_segment(run)
+        if self._may_publish(run, run.nxt, now):
+            self._publish(run, run.nxt, now)
+        return False
+
+    def _peek(self, run: _Run) -> BagMessage | None:
+        """The next message; a reading error becomes a problem (playback goes on)."""
+        nxt = run.reader.peek()
+        if run.reader.error is not None:
+            self._problem(
+                f"reading stopped: {run.reader.error}", str(self.bags[run.seg.bags[0]].info.path)
+            )
+            run.reader.error = None
+        # The clock never runs past a message not yet published (a late playback).
+        run.clock.hold_at(nxt.timestamp if nxt is not None else run.seg.stop_ns)
+        return nxt
+
+    def _bag_now(self, run: _Run) -> int:
+        """Bag time now, ns: where playback stands when paused or under ``--max``."""
+        if run.clock.is_paused or run.window:
+            return self.position_ns
+        return run.clock.now()
+
+    def _apply_rate(self, run: _Run) -> None:
+        run.rate = run.new_rate
+        if not run.window:  # --max is not paced
+            run.clock.set_rate(run.rate)
+        self._publish_state()
+
+    def _apply_pause(self, run: _Run) -> None:
+        clock = run.clock
+        if run.new_paused:
+            clock.pause()
+            if not run.window:
+                self.position_ns = clock.now()
+        else:
+            clock.jump(self.position_ns)  # resume where the last message played
+            clock.resume()
+        self.state = PlayState.PAUSED if clock.is_paused else PlayState.PLAYING
+        self._publish_state()
+
+    def _seek(self, run: _Run, seek_to: int) -> None:
+        """Restart reading at bag time ``seek_to`` (clamped into the segment holding it)."""
+        run.seek = None
+        run.stats = run.stats + run.reader.stats
+        run.reader.close()
+        run.seg_index = next(
+            (k for k, s in enumerate(self.segments) if s.stop_ns >= seek_to),
+            len(self.segments) - 1,
+        )
+        seg = run.seg = self.segments[run.seg_index]
+        run.done_before = sum(s.duration_ns for s in self.segments[: run.seg_index])
+        target = min(max(seek_to, seg.start_ns), seg.stop_ns)
+        run.reader = self._read_ahead(seg, target)
+        self.position_ns = target
+        run.clock.jump(target)
+        self._last_stamp.clear()
+        self._publish_clock(target)
+        self._publish_state()
+        self._controls.release()
+
+    def _tick(self, run: _Run, now: float) -> None:
+        """``/clock``, ``~/state`` and the progress line when each is due at ``now``."""
+        if now >= run.next_clock:
+            self._publish_clock(self._bag_now(run))
+            run.next_clock = now + run.clock_period
+        if now >= run.next_state:
+            self._report_problems()
+            self._publish_state()
+            run.next_state = now + self.options.state_period
+        run.progress.tick(
+            now,
+            self.position_ns,
+            run.done_before + self.position_ns - run.seg.start_ns,
+            run.total_ns,
+            run.clock.is_paused,
+        )
+
+    def _next_segment(self, run: _Run) -> bool:
+        """At the end of a segment: open the next one (or the first again under ``loop``).
+        Returns True when there is none (playback finished)."""
+        if run.steps:
+            self._controls.end_steps()
+        self._publish_clock(run.seg.stop_ns)
+        self.position_ns = max(self.position_ns, run.seg.start_ns)
+        run.stats = run.stats + run.reader.stats
+        run.reader.close()
+        run.seg_index += 1
+        run.done_before += run.seg.duration_ns
+        if run.seg_index >= len(self.segments):
+            if not self.options.loop:
+                self.state = PlayState.FINISHED
+                run.progress.tick(math.inf, self.position_ns, run.total_ns, run.total_ns, False)
+                run.progress.close()
+                return True
+            run.seg_index, run.done_before = 0, 0
+        run.seg = self.segments[run.seg_index]
+        run.reader = self._read_ahead(run.seg, run.seg.start_ns)
+        run.clock.jump(run.seg.start_ns)
+        self._last_stamp.clear()
+        return False
+
+    def _may_publish(self, run: _Run, nxt: BagMessage, now: float) -> bool:
+        """True when ``nxt`` may go now; otherwise wait for the earliest reason to look
+        again (its time, an ack, a control, the next ``/clock``, state or progress line)."""
+        stepping = run.steps > 0
+        if run.clock.is_paused and not stepping:
+            self._controls.wait(min(run.next_clock, run.next_state, run.progress.next_at) - now)
+            return False
+        if not (run.window or stepping):
+            due = run.clock.due(nxt.timestamp)
+            if due > now:
+                self._controls.wait(
+                    min(due, run.next_clock, run.next_state, run.progress.next_at) - now
+                )
+                return False
+        if run.window and not self._acks.is_open(nxt.topic):
+            self._acks.check_stall(nxt.topic, now)
+            wake = min(run.next_clock, run.next_state, run.progress.next_at)
+            if self.options.ack_stall_timeout > 0:
+                wake = min(wake, now + self.options.ack_stall_timeout)
+            self._controls.wait(wake - now)
+            return False
+        return True
+
+    def _publish(self, run: _Run, nxt: BagMessage, now: float) -> None:
+        """Publish ``nxt`` (a message too short for CDR is skipped and reported)."""
+        topic = nxt.topic
+        data = nxt.data
+        run.reader.advance()
+        if len(data) < 4:
+            self._problem(
+                f"message of {len(data)} byte(s) cannot be CDR; skipped",
+                f"{self.bags[nxt.bag].info.path}: {topic} message #{nxt.position} "
+                f"(t={nxt.timestamp} ns)",
+            )
+            return
+        if topic in run.headers:
+            self._check_stamp(nxt)
+        if nxt.bag != run.last_bag and run.last_bag >= 0 and nxt.timestamp < self.position_ns:
+            self.get_logger().info(
+                f"time jumps back {(self.position_ns - nxt.timestamp) / NS_PER_S:.3f} s "
+                f"into {self.bags[nxt.bag].info.path}"
+            )
+        run.last_bag = nxt.bag
+        self._topic_pubs[topic].publish(data)
+        self._acks.sent[topic] += 1
+        self.messages_sent += 1
+        self.position_ns = nxt.timestamp
+        if run.window and self._clock_pub is not None and now >= run.next_clock:
+            self._publish_clock(nxt.timestamp)
+            run.next_clock = now + run.clock_period
+        if run.steps > 0:
+            self._count_step(run, nxt)
+
+    def _count_step(self, run: _Run, nxt: BagMessage) -> None:
+        """One message of a ``play_next`` or ``burst`` went out."""
+        run.steps = self._controls.step_done()
+        if run.clock.is_paused:
+            run.clock.jump(nxt.timestamp)
+
+    def _check_stamp(self, msg: BagMessage) -> None:
+        data = msg.data
+        fmt = "<iI" if data[1] == 1 else ">iI"
+        try:
+            sec, nsec = struct.unpack_from(fmt, data, 4)
+        except struct.error:
+            return
+        stamp = sec * NS_PER_S + nsec
+        last = self._last_stamp.get(msg.topic)
+        self._last_stamp[msg.topic] = stamp
+        if last is not None and stamp < last:
+            self._problem(
+                f"header stamp runs backwards by {(last - stamp) / NS_PER_S:.6f} s",
+                f"{self.bags[msg.bag].info.path}: {msg.topic} message #{msg.position} "
+                f"(t={msg.timestamp} ns)",
+            )
+
+    def destroy_node(self) -> None:
+        """Stop playback, join the threads, then destroy the hidden flow node and this."""
+        self._controls.stop()
+        self._thread.join(timeout=10.0)
+        self._closing.set()
+        self._ack_thread.join(timeout=10.0)
+        self._flow_exec.remove_node(self._flow)
+        self._flow.destroy_node()
+        self._flow_exec.shutdown()
+        super().destroy_node()

@@ -1,0 +1,218 @@
+"""The bag side of the player: the timeline of segments and the read-ahead thread.
+
+Bags play one after another, each a :class:`Segment` with its own time anchor, or all
+merged into one (``merge``). A :class:`ReadAhead` thread reads a segment's messages into a
+bounded queue of batches, so the playback thread never waits on storage in the steady state.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import queue
+import threading
+import time
+from collections.abc import Collection, Iterator, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from gnc_replay.io.bag_reader import Bag, BagMessage, merge
+from gnc_replay.nodes.player.clock import NS_PER_S
+from gnc_replay.nodes.player.options import PlayerOptions
+
+
+@dataclass(frozen=True)
+class Segment:
+    """A stretch of the timeline played with one time anchor: one bag, or all merged.
+
+    Attributes:
+        bags: indexes of the bags read.
+        start_ns: first bag time played (inclusive).
+        stop_ns: last bag time played (inclusive).
+    """
+
+    bags: tuple[int, ...]
+    start_ns: int
+    stop_ns: int
+
+    @property
+    def duration_ns(self) -> int:
+        """Length in bag time."""
+        return max(0, self.stop_ns - self.start_ns)
+
+
+@dataclass(frozen=True)
+class ReadAheadStats:
+    """How the read-ahead kept up.
+
+    Attributes:
+        batches: batches handed to playback.
+        messages: messages handed to playback.
+        starved: times playback found the queue empty while the reader was still reading.
+        starved_s: total time playback waited for the reader, s.
+        read_s: time the reader thread spent reading (including waits on a full queue), s.
+    """
+
+    batches: int = 0
+    messages: int = 0
+    starved: int = 0
+    starved_s: float = 0.0
+    read_s: float = 0.0
+
+    def __add__(self, other: ReadAheadStats) -> ReadAheadStats:
+        """Counters of two read-aheads (e.g. one per segment) together."""
+        return ReadAheadStats(
+            self.batches + other.batches,
+            self.messages + other.messages,
+            self.starved + other.starved,
+            self.starved_s + other.starved_s,
+            self.read_s + other.read_s,
+        )
+
+
+_END = object()
+
+
+class ReadAhead:
+    """Read messages in a thread into a bounded queue of batches.
+
+    Args:
+        source: the message iterator (consumed in the reader thread).
+        batches: queue capacity in batches.
+        batch: messages per batch.
+    """
+
+    def __init__(self, source: Iterator[BagMessage], batches: int = 64, batch: int = 256) -> None:
+        self._queue: queue.Queue[Any] = queue.Queue(maxsize=max(1, batches))
+        self._batch = max(1, batch)
+        self._stop = threading.Event()
+        self._current: list[BagMessage] = []
+        self._index = 0
+        self._done = False
+        self._stats = {"batches": 0, "messages": 0, "starved": 0, "starved_s": 0.0, "read_s": 0.0}
+        self.error: BaseException | None = None
+        self.closed = False
+        self._thread = threading.Thread(
+            target=self._read, args=(source,), name="player-read-ahead", daemon=True
+        )
+        self._thread.start()
+
+    def _put(self, item: Any) -> bool:
+        while not self._stop.is_set():
+            try:
+                self._queue.put(item, timeout=0.1)
+                return True
+            except queue.Full:
+                continue
+        return False
+
+    def _read(self, source: Iterator[BagMessage]) -> None:
+        t0 = time.perf_counter()
+        batch: list[BagMessage] = []
+        size = self._batch
+        try:
+            for msg in source:
+                batch.append(msg)
+                if len(batch) >= size:
+                    if not self._put(batch):
+                        return
+                    batch = []
+            if batch:
+                self._put(batch)
+        except BaseException as exc:  # reported by the consumer
+            self.error = exc
+        finally:
+            self._stats["read_s"] = time.perf_counter() - t0
+            self._put(_END)
+
+    def peek(self) -> BagMessage | None:
+        """The next message without consuming it (None at the end); blocks for the reader."""
+        if self._index < len(self._current):
+            return self._current[self._index]
+        if self._done:
+            return None
+        try:
+            item = self._queue.get_nowait()
+        except queue.Empty:
+            t0 = time.perf_counter()
+            item = self._queue.get()
+            self._stats["starved"] += 1
+            self._stats["starved_s"] += time.perf_counter() - t0
+        if item is _END:
+            self._done = True
+            return None
+        self._current, self._index = item, 0
+        self._stats["batches"] += 1
+        self._stats["messages"] += len(item)
+        return self._current[0]
+
+    def advance(self) -> None:
+        """Consume the message :meth:`peek` returned."""
+        self._index += 1
+
+    def close(self) -> None:
+        """Stop the reader thread and wait for it (idempotent)."""
+        if self.closed:
+            return
+        self.closed = True
+        self._stop.set()
+        while self._thread.is_alive():
+            with contextlib.suppress(queue.Empty):
+                self._queue.get(timeout=0.05)
+        self._thread.join()
+
+    @property
+    def stats(self) -> ReadAheadStats:
+        """Counters so far."""
+        s = self._stats
+        return ReadAheadStats(
+            int(s["batches"]), int(s["messages"]), int(s["starved"]), s["starved_s"], s["read_s"]
+        )
+
+
+def timeline(bags: Sequence[Bag], opts: PlayerOptions) -> list[Segment]:
+    """The segments to play: one per bag with messages, or one for all under ``merge``;
+    each cut to ``start_offset``, ``playback_duration`` and ``playback_until_ns``.
+
+    ``bags[i]`` must be the bag of index ``i``.
+    """
+    live = [b for b in bags if b.info.message_count]
+    groups = [tuple(b.index for b in live)] if opts.merge else [(b.index,) for b in live]
+    segments = []
+    for group in groups:
+        if not group:
+            continue
+        start = min(bags[i].info.start_ns for i in group)
+        end = max(bags[i].info.end_ns for i in group)
+        lo = start + round(opts.start_offset * NS_PER_S)
+        hi = end
+        if opts.playback_duration > 0:
+            hi = min(hi, lo + round(opts.playback_duration * NS_PER_S))
+        if opts.playback_until_ns > 0:
+            hi = min(hi, opts.playback_until_ns)
+        if lo <= hi:
+            segments.append(Segment(group, lo, hi))
+    return segments
+
+
+def estimate_total(
+    bags: Sequence[Bag], segments: Sequence[Segment], topics: Collection[str]
+) -> int:
+    """Messages of ``topics`` the segments hold (exact for whole bags; scaled by time for a
+    window)."""
+    total = 0.0
+    for seg in segments:
+        for i in seg.bags:
+            info = bags[i].info
+            n = sum(t.count for t in info.topics if t.name in topics)
+            span = info.end_ns - info.start_ns
+            overlap = min(seg.stop_ns, info.end_ns) - max(seg.start_ns, info.start_ns)
+            total += n if span <= 0 or overlap >= span else n * max(0, overlap) / span
+    return round(total)
+
+
+def segment_messages(
+    bags: Sequence[Bag], seg: Segment, start_ns: int, topics: list[str]
+) -> Iterator[BagMessage]:
+    """The messages of ``topics`` in ``seg`` from ``start_ns`` on, in time order."""
+    streams = [bags[i].messages(topics, start=start_ns, stop=seg.stop_ns + 1) for i in seg.bags]
+    return merge(streams)
