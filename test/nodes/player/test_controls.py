@@ -8,6 +8,14 @@ import threading
 from gnc_replay.nodes.player.controls import Controls, Taken
 
 
+def requesting(c: Controls, **changes: object) -> tuple[threading.Thread, list[int]]:
+    """A service handler's request, posted from a thread of its own (it waits)."""
+    result: list[int] = []
+    caller = threading.Thread(target=lambda: result.append(c.request(10.0, **changes)))
+    caller.start()
+    return caller, result
+
+
 def test_requests_are_taken_once_and_dirty_marks_changes() -> None:
     c = Controls(paused=True, rate=1.0)
     assert c.dirty and c.paused and c.rate == 1.0 and not c.stopped
@@ -25,9 +33,7 @@ def test_requests_are_taken_once_and_dirty_marks_changes() -> None:
 def test_a_step_request_waits_for_the_playback_thread() -> None:
     c = Controls(paused=True, rate=1.0)
     c.take()
-    result: list[int] = []
-    caller = threading.Thread(target=lambda: result.append(c.request(10.0, steps=3)))
-    caller.start()
+    caller, result = requesting(c, steps=3)
     while not c.dirty:
         c.wait(0.01)
     taken = c.take()
@@ -39,9 +45,7 @@ def test_a_step_request_waits_for_the_playback_thread() -> None:
 
 def test_a_seek_is_taken_once_and_released() -> None:
     c = Controls(paused=False, rate=1.0)
-    result: list[int] = []
-    caller = threading.Thread(target=lambda: result.append(c.request(10.0, seek_ns=42)))
-    caller.start()
+    caller, result = requesting(c, seek_ns=42)
     while True:
         taken = c.take()
         if taken.seek_ns is not None:
@@ -55,9 +59,7 @@ def test_a_seek_is_taken_once_and_released() -> None:
 
 def test_the_end_of_a_segment_ends_the_steps() -> None:
     c = Controls(paused=True, rate=1.0)
-    result: list[int] = []
-    caller = threading.Thread(target=lambda: result.append(c.request(10.0, steps=5)))
-    caller.start()
+    caller, result = requesting(c, steps=5)
     while c.take().steps == 0:
         c.wait(0.01)
     c.step_done()

@@ -18,6 +18,10 @@ Design (see the README: The player):
   acknowledged by each downstream acker (``gnc_msgs/Ack`` on ``/player/ack``, cumulative
   per-topic counts; :class:`~gnc_replay.nodes.flow.Acknowledger` is the cheap client side,
   :class:`~gnc_replay.nodes.player.acks.AckLedger` the player's).
+
+The playback thread's steps (each under a screen, from :meth:`PlayerNode._loop` down) stay
+here beside the ROS side they drive (publishers, ``/clock``, ``~/state``, services): the
+module is longer than the ~600-line guide, but one turn of the loop reads in one place.
 """
 
 from __future__ import annotations
@@ -519,6 +523,7 @@ class PlayerNode(Node):
             self.read_ahead_stats = run.stats
 
     def _start_run(self) -> _Run:
+        """The loop's state at the start of the first segment (clock, reader, schedule)."""
         opts = self.options
         seg = self.segments[0]
         reader = self._read_ahead(seg, seg.start_ns)
@@ -593,12 +598,14 @@ class PlayerNode(Node):
         return run.clock.now()
 
     def _apply_rate(self, run: _Run) -> None:
+        """A new rate asked for: bag time goes on from where it is, at that rate."""
         run.rate = run.new_rate
         if not run.window:  # --max is not paced
             run.clock.set_rate(run.rate)
         self._publish_state()
 
     def _apply_pause(self, run: _Run) -> None:
+        """Pause (bag time stops where it is) or resume from the last message played."""
         clock = run.clock
         if run.new_paused:
             clock.pause()
@@ -731,6 +738,7 @@ class PlayerNode(Node):
             run.clock.jump(nxt.timestamp)
 
     def _check_stamp(self, msg: BagMessage) -> None:
+        """Report a header stamp earlier than the topic's previous one."""
         data = msg.data
         fmt = "<iI" if data[1] == 1 else ">iI"
         try:

@@ -70,6 +70,9 @@ def declare_options(
 ) -> PlayerOptions:
     """Declare the player's parameters on ``node`` and read them into options.
 
+    One entry per field, in the dataclass's order: a table that reads best whole, hence
+    longer than a screen.
+
     Args:
         node: the player node.
         d: defaults (``config/player.yaml``); a parameter override given to the node wins.
