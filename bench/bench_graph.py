@@ -129,7 +129,8 @@ def run_player(bag: Path, domain_id: int) -> Figure:
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
     from gnc_replay.graph import outcome, registry, settings, spin
-    from gnc_replay.nodes import player as player_mod
+    from gnc_replay.nodes import flow
+    from gnc_replay.nodes.player.topics import import_type
 
     args = graph_args([])
     topics = played_topics(bag)
@@ -144,7 +145,7 @@ def run_player(bag: Path, domain_id: int) -> Figure:
     sink = Node("sink", context=context)
     player = None
     try:
-        ack = player_mod.Acknowledger(sink, [t for t, _ in topics], every=settings.ACK_EVERY)
+        ack = flow.Acknowledger(sink, [t for t, _ in topics], every=settings.ACK_EVERY)
         got = [0]
 
         def subscriber(topic: str) -> Callable[[Any], None]:
@@ -155,7 +156,7 @@ def run_player(bag: Path, domain_id: int) -> Figure:
             return on_msg
 
         for topic, msgtype in topics:
-            cls = player_mod._import_type(msgtype)
+            cls = import_type(msgtype)
             sink.create_subscription(cls, topic, subscriber(topic), qos)
         executor.add_node(sink)
         player = registry.node_class("player")(
@@ -202,8 +203,8 @@ def run_skeleton(bag: Path, domain_id: int) -> Figure:
 
     from gnc_replay.graph import outcome, registry, settings, spin
     from gnc_replay.nodes import flow
-    from gnc_replay.nodes import player as player_mod
     from gnc_replay.nodes.common import sensor_qos
+    from gnc_replay.nodes.player.topics import import_type
 
     args = graph_args([])
     types = dict(played_topics(bag))
@@ -222,7 +223,7 @@ def run_skeleton(bag: Path, domain_id: int) -> Figure:
             ack = flow.acknowledger(node, present, settings.ACK_EVERY)
             pub = node.create_publisher(AttitudeEstimate, "/attitude/estimate", 100)
             for topic in present:
-                cls = player_mod._import_type(types[topic])
+                cls = import_type(types[topic])
                 if name == "ekf" and topic == "/iru/rates":
                     cb = flow.acking(ack, topic, lambda _m, p=pub: p.publish(estimate))
                 else:

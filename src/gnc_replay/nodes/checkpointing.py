@@ -22,7 +22,7 @@ from rclpy.node import Node
 from gnc_replay.core import telemetry as tm
 from gnc_replay.errors import CheckpointError, ConfigError
 from gnc_replay.io import checkpoint as ckpt
-from gnc_replay.nodes.player import Acknowledger
+from gnc_replay.nodes.flow import Acknowledger
 
 #: ``report(kind, stamp_ns, detail)``: a checkpoint problem as the node's bad input.
 Report = Callable[[str, int, str], None]
