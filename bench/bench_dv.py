@@ -29,6 +29,7 @@ import numpy as np
 
 from gnc_replay.core import dv, frames
 from gnc_replay.core.telemetry import NS_PER_S, AacsModeState, ControlMode, Phase
+from gnc_replay.io.propulsion_config import load_propulsion_config
 
 T0 = 1.5e9
 DT = 0.125
@@ -55,7 +56,7 @@ def synthetic(
         b0 + DT * (1 + np.arange(n_acc)),
         DT,
         np.full(n_acc, 515),
-        dv.load_propulsion_config().main_engine.thrust_direction_body,
+        load_propulsion_config().main_engine.thrust_direction_body,
         0.9945,
         0.0,
         True,
@@ -95,7 +96,7 @@ def bench_stream(n: int) -> tuple[float, int, int]:
     from gnc_replay.core import telemetry as tm
 
     _, pulses, _, att = synthetic(n)
-    cfg = dv.load_propulsion_config()
+    cfg = load_propulsion_config()
     recs = [
         tm.ThrusterPulses(
             round(t * NS_PER_S), DT, pulses.thruster_id[j : j + 1], pulses.on_time[j : j + 1], seq=j
@@ -195,7 +196,7 @@ def bench_node(n: int, bias_every_s: float = 0.0) -> tuple[float, float, int, in
             ros.wait_for_subscribers(pub)
 
         def taken() -> int:
-            return len(node._pulses) + len(node._accel) + len(node._modes) + len(node._att)
+            return node.pipeline.buffered()
 
         t0, c0 = time.perf_counter(), time.process_time()
         for k in range(0, len(stream), 500):
@@ -216,7 +217,7 @@ def main() -> None:
     ap.add_argument("--n", type=int, nargs="*", default=None)
     ap.add_argument("--bias-every", type=float, default=600.0, help="s between named events")
     args = ap.parse_args()
-    cfg = dv.load_propulsion_config()
+    cfg = load_propulsion_config()
     if not args.node_only:
         print("bench_dv: ΔV core throughput (best of 3)")
         for n in args.n or (10_000, 100_000, 1_000_000):

@@ -20,6 +20,7 @@ from hypothesis import strategies as st
 from gnc_replay.core import dv, frames, mekf, reacq
 from gnc_replay.core import telemetry as tm
 from gnc_replay.errors import GncReplayError
+from gnc_replay.io.propulsion_config import load_propulsion_config
 
 pytestmark = pytest.mark.ros  # the conversions need the built gnc_msgs
 
@@ -318,7 +319,7 @@ def test_reacq_pipeline(delta: list[float], q: list[float], sigma: list[float], 
 def test_dv_compute_events(
     ids: list[int], on: list[float], interval: float, accel: list[float], dn: int
 ) -> None:
-    config = dv.load_propulsion_config()
+    config = load_propulsion_config()
     n = len(ids)
     t0 = T0 / 1e9
     pulses = dv.PulseTable.from_arrays(

@@ -15,6 +15,8 @@ from numpy.testing import assert_allclose
 from gnc_replay import cli
 from gnc_replay.core import dv, frames
 from gnc_replay.core.telemetry import NS_PER_S, AacsModeState, ControlMode, Phase
+from gnc_replay.io.dv_products import event_to_dict
+from gnc_replay.io.propulsion_config import load_propulsion_config
 
 DATA = Path(__file__).resolve().parent / "data"
 T0 = 1.5e9
@@ -147,7 +149,7 @@ def test_dv_calibrate_thrust(tmp_path: Path, capsys: pytest.CaptureFixture[str])
     assert r["summary"]["propulsion_sigma_pct"] == pytest.approx(1.7)
     assert r["summary"]["recommended_magnitude_constraint_pct"] == 2.0
     # eq. 1 form: T = m·ΔV/Σw_eff
-    cfg = dv.load_propulsion_config()
+    cfg = load_propulsion_config()
     table2 = _calibration_table(
         tmp_path / "cal2.csv",
         [{"event_id": "A", "nav_mag_mm_s": 1.0, "sum_w_eff_s": 2.5, "mass_kg": 2000.0}],
@@ -167,7 +169,7 @@ def test_dv_calibrate_thrust_bad_row(tmp_path: Path, capsys: pytest.CaptureFixtu
 
 
 def _events_json(path: Path, *, bad_pulse: bool = False) -> tuple[Path, list[dv.DvEvent]]:
-    cfg = dv.load_propulsion_config()
+    cfg = load_propulsion_config()
     q = frames.from_rotvec([0.1, 0.2, 0.3])
     att = dv.AttitudeHistory.from_arrays([T0 - 10, T0 + 500], [q, q], max_gap_s=1000.0)
     t = [T0 + 10 + 0.125 * k for k in range(40)]
@@ -188,7 +190,7 @@ def _events_json(path: Path, *, bad_pulse: bool = False) -> tuple[Path, list[dv.
         att,
         cfg,
     )
-    path.write_text(json.dumps([dv.event_to_dict(e) for e in res.events]))
+    path.write_text(json.dumps([event_to_dict(e) for e in res.events]))
     return path, list(res.events)
 
 

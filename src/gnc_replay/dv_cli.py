@@ -31,31 +31,7 @@
     Turn ΔV events (the JSON the delta_v node writes: a list of event records, or
     ``{"events": [...]}``) into a small-forces file for an orbit-determination program.
 
-Small-forces file (CSV, ``--format csv``): ``#`` header lines name the format
-(``gnc_replay small-forces v1``), frame (ICRF = J2000, to ~20 mas) and units; then one row
-per impulsive ΔV:
-
-====================  ======================================================================
-``event_id``          the /aacs/mode event id (``RCS@<utc>`` for unnamed RCS activity)
-``kind``              main_engine_maneuver, rcs_maneuver, wheel_bias or other_rcs
-``epoch_utc``         impulsive epoch, ISO 8601 UTC: the |ΔV|-weighted mean time of the
-                      event's increments
-``epoch_et_s``        the same as ephemeris time, TDB seconds past J2000 (shipped LSK)
-``start_utc``         first and last instant of the event (for finite-burn models)
-``end_utc``
-``dvx_m_s`` … ``dvz_m_s``    ΔV, m/s, ICRF
-``magnitude_m_s``     |ΔV|
-``ra_deg, dec_deg``   direction, RA in [0, 360)
-``cov_xx`` … ``cov_zz``      upper triangle of the ICRF covariance, (m/s)²: xx xy xz yy yz zz
-``sigma_mag_m_s``     1σ of the magnitude, and of the pointing per axis (RA normalized, i.e.
-``sigma_ra_m_s``      arc length, and Dec), m/s
-``sigma_dec_m_s``
-``source``            telemetry, apriori or telemetry+apriori (per parameter, Roth §III-A)
-``flagged``           1 when the event's input was damaged (reason in ``flag_reason``)
-====================  ======================================================================
-
-``--format json`` writes ``{"format": "gnc_replay small-forces v1", "frame": "ICRF",
-"units": {...}, "events": [{the same fields, covariance as a 3×3 list}]}``.
+The small-forces file's format: :mod:`gnc_replay.io.dv_products`.
 """
 
 from __future__ import annotations
@@ -73,8 +49,10 @@ from typing import Any, TextIO
 import numpy as np
 
 from gnc_replay.core import accuracy as acc
-from gnc_replay.core import dv, frames
-from gnc_replay.errors import ConfigError, InputError, OutputError
+from gnc_replay.core import dv
+from gnc_replay.errors import ConfigError, InputError
+from gnc_replay.io.dv_products import small_forces_records, write_small_forces
+from gnc_replay.io.propulsion_config import load_propulsion_config
 
 EXIT_OK = 0
 EXIT_PARTIAL = 3
@@ -91,36 +69,6 @@ ROTH_COLUMNS = (
     "nav_sigma_ra_deg",
     "nav_sigma_dec_deg",
 )
-SMALL_FORCES_FORMAT = "gnc_replay small-forces v1"
-SMALL_FORCES_COLUMNS = (
-    "event_id",
-    "kind",
-    "epoch_utc",
-    "epoch_et_s",
-    "start_utc",
-    "end_utc",
-    "dvx_m_s",
-    "dvy_m_s",
-    "dvz_m_s",
-    "magnitude_m_s",
-    "ra_deg",
-    "dec_deg",
-    "cov_xx",
-    "cov_xy",
-    "cov_xz",
-    "cov_yy",
-    "cov_yz",
-    "cov_zz",
-    "sigma_mag_m_s",
-    "sigma_ra_m_s",
-    "sigma_dec_m_s",
-    "source",
-    "flagged",
-    "flag_reason",
-)
-
-
-# --- shared helpers -------------------------------------------------------------------
 
 
 def _read_table(path: Path, required: Sequence[str]) -> list[tuple[int, dict[str, str]]]:
@@ -191,7 +139,7 @@ def _add_config_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _config(args: argparse.Namespace) -> dv.PropulsionConfig:
-    return dv.load_propulsion_config(
+    return load_propulsion_config(
         args.config,
         gates_main_engine=args.gates_main_engine,
         gates_rcs=args.gates_rcs,
@@ -584,115 +532,6 @@ def read_events_json(path: Path) -> list[dict[str, Any]]:
         if "covariance_icrf_m2_s2" not in e:
             raise InputError(f"event {k} ({e.get('event_id')}) has no covariance", str(path))
     return events
-
-
-def _epoch_et(stamps_ns: Sequence[int]) -> list[float | None]:
-    try:
-        from gnc_replay.io import ck
-    except ImportError:
-        return [None] * len(stamps_ns)
-    with ck.furnished():
-        return [float(x) for x in ck.utc_ns_to_et(np.asarray(stamps_ns, dtype=np.int64))]
-
-
-def small_forces_records(events: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
-    """Small-forces rows (see the module docstring) from event records."""
-    ets = _epoch_et([int(e["epoch_ns"]) for e in events]) if events else []
-    out = []
-    for e, et in zip(events, ets, strict=True):
-        v = np.asarray(e["dv_icrf_m_s"], dtype=np.float64)
-        cov = np.asarray(e["covariance_icrf_m2_s2"], dtype=np.float64).reshape(3, 3)
-        if v.shape != (3,) or not np.all(np.isfinite(v)) or not np.all(np.isfinite(cov)):
-            raise InputError(f"event {e['event_id']}: dV or covariance not finite 3-vector/3x3")
-        ra, dec = frames.ra_dec_deg(v)
-        u, east, north = dv.local_frame(v)
-        out.append(
-            {
-                "event_id": e["event_id"],
-                "kind": e["kind"],
-                "epoch_utc": dv.iso_utc(int(e["epoch_ns"])),
-                "epoch_et_s": et,
-                "start_utc": dv.iso_utc(int(e["start_ns"])),
-                "end_utc": dv.iso_utc(int(e["end_ns"])),
-                "dv_icrf_m_s": [float(x) for x in v],
-                "magnitude_m_s": float(np.linalg.norm(v)),
-                "ra_deg": float(ra),
-                "dec_deg": float(dec),
-                "covariance_icrf_m2_s2": cov.tolist(),
-                "sigma_mag_m_s": math.sqrt(max(float(u @ cov @ u), 0.0)),
-                "sigma_ra_m_s": math.sqrt(max(float(east @ cov @ east), 0.0)),
-                "sigma_dec_m_s": math.sqrt(max(float(north @ cov @ north), 0.0)),
-                "source": e.get("source", "telemetry"),
-                "flagged": bool(e.get("flagged", False)),
-                "flag_reason": e.get("flag_reason", ""),
-            }
-        )
-    return out
-
-
-def write_small_forces(records: Sequence[Mapping[str, Any]], path: Path, fmt: str) -> None:
-    """Write the small-forces file.
-
-    Raises:
-        OutputError: when it cannot be written.
-    """
-    units = {
-        "dv": "m/s",
-        "covariance": "(m/s)^2",
-        "angles": "deg",
-        "epoch_et_s": "TDB seconds past J2000",
-    }
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        if fmt == "json":
-            path.write_text(
-                json.dumps(
-                    {
-                        "format": SMALL_FORCES_FORMAT,
-                        "frame": "ICRF (= J2000 to ~20 mas)",
-                        "units": units,
-                        "events": list(records),
-                    },
-                    indent=2,
-                )
-                + "\n"
-            )
-            return
-        with path.open("w", newline="") as f:
-            f.write(f"# {SMALL_FORCES_FORMAT}: impulsive dV events, one per row\n")
-            f.write("# frame ICRF (= J2000 to ~20 mas); dV m/s; covariance (m/s)^2; angles deg\n")
-            f.write("# epoch: |dV|-weighted mean time of the event's increments; ET = TDB s\n")
-            w = csv.writer(f)
-            w.writerow(SMALL_FORCES_COLUMNS)
-            for r in records:
-                c = np.asarray(r["covariance_icrf_m2_s2"])
-                et = r["epoch_et_s"]
-                w.writerow(
-                    [
-                        r["event_id"],
-                        r["kind"],
-                        r["epoch_utc"],
-                        "" if et is None else f"{et:.6f}",
-                        r["start_utc"],
-                        r["end_utc"],
-                        *(f"{x:.9e}" for x in r["dv_icrf_m_s"]),
-                        f"{r['magnitude_m_s']:.9e}",
-                        f"{r['ra_deg']:.6f}",
-                        f"{r['dec_deg']:.6f}",
-                        *(
-                            f"{c[i, j]:.6e}"
-                            for i, j in ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
-                        ),
-                        f"{r['sigma_mag_m_s']:.6e}",
-                        f"{r['sigma_ra_m_s']:.6e}",
-                        f"{r['sigma_dec_m_s']:.6e}",
-                        r["source"],
-                        int(r["flagged"]),
-                        r["flag_reason"],
-                    ]
-                )
-    except OSError as exc:
-        raise OutputError(f"cannot write {path}: {exc}") from exc
 
 
 def small_forces_add_arguments(parser: argparse.ArgumentParser) -> None:

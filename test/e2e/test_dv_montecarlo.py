@@ -46,9 +46,10 @@ import pytest
 from scipy.stats import chi2
 
 from gnc_replay.core import accuracy as acc
-from gnc_replay.core import dv
+from gnc_replay.core import dv, frames
 from gnc_replay.core.telemetry import NS_PER_S, AacsModeState, ControlMode, Phase
 from gnc_replay.dv_cli import ROTH_COLUMNS
+from gnc_replay.io.propulsion_config import load_propulsion_config
 from gnc_replay.sim import scenario, simulate
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -161,7 +162,7 @@ def angle_deg(a: np.ndarray, b: np.ndarray) -> float:
 
 @pytest.fixture(scope="module")
 def sim_config() -> dv.PropulsionConfig:
-    return dv.load_propulsion_config(telemetry_model="simulator")
+    return load_propulsion_config(telemetry_model="simulator")
 
 
 @pytest.fixture(scope="module")
@@ -208,7 +209,7 @@ def test_roth_cassini_model_fails_against_the_simulator(samples: list[Sample]) -
     model, so the estimate is the commanded burn, and the simulator's execution errors —
     the unremoved +0.14 % accelerometer bias, ~1 mrad pointing — exceed Goodson's fit).
     Why the NEES test uses the simulator model."""
-    roth = dv.load_propulsion_config()
+    roth = load_propulsion_config()
     values = []
     exec_mag, exec_ang = [], []
     for s in samples:
@@ -271,7 +272,7 @@ def calibrate(out_dir: Path) -> None:
     """Roth eq. 4–5 per event kind over the calibration seeds (σ_ODP = 0): one
     ``dv-accuracy`` CSV per kind in ``out_dir`` and the fitted numbers on stdout."""
     out_dir.mkdir(parents=True, exist_ok=True)
-    config = dv.load_propulsion_config()
+    config = load_propulsion_config()
     rows: dict[str, list[list[Any]]] = {}
     frac: dict[str, list[float]] = {}
     for s in run_set(CALIBRATION_SEEDS, config):
@@ -283,8 +284,8 @@ def calibrate(out_dir: Path) -> None:
             nav = s.truth.components["burn"]
         else:
             nav = s.truth.dv_icrf
-        tm, (tra, tdec) = float(np.linalg.norm(t)), dv.frames.ra_dec_deg(t)
-        nm, (nra, ndec) = float(np.linalg.norm(nav)), dv.frames.ra_dec_deg(nav)
+        tm, (tra, tdec) = float(np.linalg.norm(t)), frames.ra_dec_deg(t)
+        nm, (nra, ndec) = float(np.linalg.norm(nav)), frames.ra_dec_deg(nav)
         name = f"{s.scenario}/{s.seed}/{s.event.event_id}"
         rows.setdefault(k, []).append(
             [name, tm * 1e3, tra, tdec, nm * 1e3, nra, ndec, 0.0, 0.0, 0.0]

@@ -19,19 +19,20 @@ from rclpy.parameter import Parameter
 
 from gnc_replay.core import dv, frames
 from gnc_replay.core import telemetry as tm
+from gnc_replay.io.propulsion_config import load_propulsion_config
 from gnc_replay.nodes import conversions as cv
 from gnc_replay.nodes.delta_v import EVENT_QOS, DeltaVNode
 from gnc_replay.testing import PROBE_QOS, RosHarness
 
 _spec = importlib.util.spec_from_file_location(
-    "dv_scenarios", Path(__file__).resolve().parents[1] / "core" / "test_dv.py"
+    "dv_scenarios", Path(__file__).resolve().parents[1] / "core" / "dv" / "dv_scenarios.py"
 )
 assert _spec is not None and _spec.loader is not None
 scen = importlib.util.module_from_spec(_spec)
 sys.modules["dv_scenarios"] = scen
 _spec.loader.exec_module(scen)
 
-CFG = dv.load_propulsion_config()
+CFG = load_propulsion_config()
 
 
 def make_node(ros: RosHarness, **overrides: Any) -> DeltaVNode:
@@ -90,7 +91,7 @@ def attitude_msgs(att: dv.AttitudeHistory, step: int) -> list[QuaternionStamped]
 
 def taken(node: DeltaVNode) -> int:
     """Input messages the node has buffered (nothing is pruned in these short tests)."""
-    return len(node._pulses) + len(node._accel) + len(node._modes) + len(node._att)
+    return node.pipeline.buffered()
 
 
 def n_published(node: DeltaVNode) -> int:
