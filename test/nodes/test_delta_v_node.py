@@ -17,6 +17,7 @@ from gnc_msgs.msg import AacsMode, AccelCounts, DeltaVEvent, ThrusterPulses
 from numpy.testing import assert_allclose
 from rclpy.parameter import Parameter
 
+from gnc_replay import graph
 from gnc_replay.core import dv, frames
 from gnc_replay.core import telemetry as tm
 from gnc_replay.io.propulsion_config import load_propulsion_config
@@ -220,6 +221,12 @@ def test_bad_input_flags_the_event_and_reports(ros: RosHarness) -> None:
         "diagnostics with the rejection",
     )
     assert node.counts["unknown_thruster"] == 1
+    # the graph's protocol: rejections by kind, the last one described, no suspends
+    assert node.rejections() == {"unknown_thruster": 1}
+    assert "unknown_thruster" in node.last_rejection()
+    assert node.open_suspend_start_ns() is None
+    assert node.acks_player is False  # ack_every 0: no flow control
+    assert graph._rejections(node) == node.rejections()  # what the graph reads today
 
 
 def replay_in_order(

@@ -40,7 +40,15 @@ from typing import Any
 import numpy as np
 
 from gnc_replay.core import frames
-from gnc_replay.core.dv import DvEvent, iso_utc, local_frame
+from gnc_replay.core.dv import (
+    BiasEstimate,
+    DvEvent,
+    MisalignmentCorrection,
+    PointingPlaneError,
+    VirtualAccelerometerCheck,
+    iso_utc,
+    local_frame,
+)
 from gnc_replay.errors import InputError, OutputError
 
 Array = np.ndarray
@@ -89,14 +97,7 @@ def event_to_dict(e: DvEvent) -> dict[str, Any]:
     virtual_accelerometer {...} | null, pointing_plane {...} | null``.
     """
     ra, dec = e.ra_dec_deg
-
-    def vec(a: Array | None) -> list[float] | None:
-        return None if a is None else [float(x) for x in np.asarray(a).ravel()]
-
-    def num(x: float) -> float | None:
-        return float(x) if math.isfinite(x) else None
-
-    out: dict[str, Any] = {
+    return {
         "event_id": e.event_id,
         "kind": e.kind.name.lower(),
         "start_ns": int(e.start_ns),
@@ -105,21 +106,21 @@ def event_to_dict(e: DvEvent) -> dict[str, Any]:
         "start_utc": iso_utc(e.start_ns),
         "end_utc": iso_utc(e.end_ns),
         "epoch_utc": iso_utc(e.epoch_ns),
-        "dv_icrf_m_s": vec(e.dv_icrf),
+        "dv_icrf_m_s": _vec(e.dv_icrf),
         "magnitude_m_s": e.magnitude,
         "ra_deg": ra,
         "dec_deg": dec,
-        "covariance_icrf_m2_s2": vec(e.covariance_icrf),
-        "dv_telemetry_icrf_m_s": vec(e.dv_telemetry_icrf),
-        "commanded_dv_icrf_m_s": vec(e.commanded_dv_icrf),
+        "covariance_icrf_m2_s2": _vec(e.covariance_icrf),
+        "dv_telemetry_icrf_m_s": _vec(e.dv_telemetry_icrf),
+        "commanded_dv_icrf_m_s": _vec(e.commanded_dv_icrf),
         "source": e.source,
         "flagged": e.flagged,
         "flag_reason": e.flag_reason,
         "n_rejected": int(e.n_rejected),
         "sigma": {
             c.parameter.value: {
-                "telemetry_m_s": num(c.sigma_telemetry),
-                "apriori_m_s": num(c.sigma_apriori),
+                "telemetry_m_s": _num(c.sigma_telemetry),
+                "apriori_m_s": _num(c.sigma_apriori),
                 "chosen": c.chosen,
             }
             for c in e.uncertainty.choices
@@ -130,58 +131,77 @@ def event_to_dict(e: DvEvent) -> dict[str, Any]:
                 "source": c.source.name.lower(),
                 "start_ns": int(c.start_ns),
                 "end_ns": int(c.end_ns),
-                "dv_icrf_m_s": vec(c.dv_icrf),
+                "dv_icrf_m_s": _vec(c.dv_icrf),
                 "magnitude_m_s": c.magnitude,
                 "n_samples": int(c.n_samples),
             }
             for c in e.components
         ],
-        "misalignment": None,
-        "k_bias": None,
-        "virtual_accelerometer": None,
-        "pointing_plane": None,
+        "misalignment": _misalignment_record(e.misalignment),
+        "k_bias": _k_bias_record(e.k_bias),
+        "virtual_accelerometer": _virtual_accelerometer_record(e.virtual_accelerometer),
+        "pointing_plane": _pointing_plane_record(e.pointing_plane),
     }
-    if e.misalignment is not None:
-        m = e.misalignment
-        out["misalignment"] = {
-            "applied": m.applied,
-            "angle_deg": math.degrees(m.angle_rad),
-            "offset_axis_body": vec(m.offset_axis_body),
-            "axis_source": m.axis_source,
-            "measured_turn_deg": num(math.degrees(m.measured_turn_rad)),
-            "dv_biased_icrf_m_s": vec(m.dv_biased_icrf),
-            "dv_corrected_icrf_m_s": vec(m.dv_corrected_icrf),
-            "note": m.note,
-        }
-    if e.k_bias is not None:
-        b = e.k_bias
-        out["k_bias"] = {
-            "k_bias_m_s2": b.k_bias,
-            "quiescent_s": b.quiescent_s,
-            "n_samples": b.n_samples,
-            "estimated": b.estimated,
-            "sigma_m_s2": num(b.sigma),
-        }
-    if e.virtual_accelerometer is not None:
-        v = e.virtual_accelerometer
-        out["virtual_accelerometer"] = {
-            "commanded_m_s": v.commanded,
-            "burn_m_s": v.burn,
-            "difference_m_s": v.difference,
-            "tolerance_m_s": v.tolerance,
-            "terminated": v.terminated,
-        }
-    if e.pointing_plane is not None:
-        pp = e.pointing_plane
-        out["pointing_plane"] = {
-            "magnitude_error_m_s": pp.magnitude_error,
-            "magnitude_error_fraction": pp.magnitude_error_fraction,
-            "x_m_s": pp.x,
-            "y_m_s": pp.y,
-            "angle_mrad": pp.angle_rad * 1e3,
-            "covariance_xy_m2_s2": vec(pp.covariance_xy),
-        }
-    return out
+
+
+def _vec(a: Array | None) -> list[float] | None:
+    return None if a is None else [float(x) for x in np.asarray(a).ravel()]
+
+
+def _num(x: float) -> float | None:
+    return float(x) if math.isfinite(x) else None
+
+
+def _misalignment_record(m: MisalignmentCorrection | None) -> dict[str, Any] | None:
+    if m is None:
+        return None
+    return {
+        "applied": m.applied,
+        "angle_deg": math.degrees(m.angle_rad),
+        "offset_axis_body": _vec(m.offset_axis_body),
+        "axis_source": m.axis_source,
+        "measured_turn_deg": _num(math.degrees(m.measured_turn_rad)),
+        "dv_biased_icrf_m_s": _vec(m.dv_biased_icrf),
+        "dv_corrected_icrf_m_s": _vec(m.dv_corrected_icrf),
+        "note": m.note,
+    }
+
+
+def _k_bias_record(b: BiasEstimate | None) -> dict[str, Any] | None:
+    if b is None:
+        return None
+    return {
+        "k_bias_m_s2": b.k_bias,
+        "quiescent_s": b.quiescent_s,
+        "n_samples": b.n_samples,
+        "estimated": b.estimated,
+        "sigma_m_s2": _num(b.sigma),
+    }
+
+
+def _virtual_accelerometer_record(v: VirtualAccelerometerCheck | None) -> dict[str, Any] | None:
+    if v is None:
+        return None
+    return {
+        "commanded_m_s": v.commanded,
+        "burn_m_s": v.burn,
+        "difference_m_s": v.difference,
+        "tolerance_m_s": v.tolerance,
+        "terminated": v.terminated,
+    }
+
+
+def _pointing_plane_record(pp: PointingPlaneError | None) -> dict[str, Any] | None:
+    if pp is None:
+        return None
+    return {
+        "magnitude_error_m_s": pp.magnitude_error,
+        "magnitude_error_fraction": pp.magnitude_error_fraction,
+        "x_m_s": pp.x,
+        "y_m_s": pp.y,
+        "angle_mrad": pp.angle_rad * 1e3,
+        "covariance_xy_m2_s2": _vec(pp.covariance_xy),
+    }
 
 
 def _epoch_et(stamps_ns: Sequence[int]) -> list[float | None]:

@@ -240,7 +240,26 @@ def parse_propulsion_config(
     """
     w = source or "propulsion config"
     sc = _get(data, "spacecraft", w)
-    rcs_d = _get(data, "rcs", w)
+    rcs = _rcs_section(_get(data, "rcs", w), w)
+    me = _main_engine_section(_get(data, "main_engine", w), w)
+    acc = _accelerometer_section(_get(data, "accelerometer", w), w)
+    models, names = _gates_section(_get(data, "gates_model", w), w, gates_main_engine, gates_rcs)
+    telemetry = _telemetry_accuracy(data, w, telemetry_model)
+    return PropulsionConfig(
+        mass_kg=_num(sc, "mass_kg", f"{w}.spacecraft", positive=True),
+        rcs=rcs,
+        main_engine=me,
+        accelerometer=acc,
+        gates={k: models[n] for k, n in names.items()},
+        gates_names=names,
+        gates_models=models,
+        telemetry=telemetry,
+        source=source,
+    )
+
+
+def _thrusters(rcs_d: Mapping[str, Any], w: str) -> tuple[Thruster, ...]:
+    """The thruster table; a coupled thruster needs a mutual partner that cancels it."""
     thrusters: list[Thruster] = []
     ids: set[int] = set()
     for k, t in enumerate(_get(rcs_d, "thrusters", f"{w}.rcs")):
@@ -269,18 +288,25 @@ def parse_propulsion_config(
                 raise ConfigError(f"{w}: coupled thruster {t.id} has no mutual partner")
             if np.linalg.norm(t.direction + partner.direction) > 1e-6:
                 raise ConfigError(f"{w}: coupled pair {t.id}/{t.pair} does not cancel")
-    rcs = RcsConfig(
+    return tuple(thrusters)
+
+
+def _rcs_section(rcs_d: Mapping[str, Any], w: str) -> RcsConfig:
+    thrusters = _thrusters(rcs_d, w)
+    return RcsConfig(
         thrust_n=_num(rcs_d, "thrust_n", f"{w}.rcs", positive=True),
         tau_rise_s=_num(rcs_d, "tau_rise_s", f"{w}.rcs", positive=True),
         tau_fall_s=_num(rcs_d, "tau_fall_s", f"{w}.rcs", positive=True),
-        thrusters=tuple(thrusters),
+        thrusters=thrusters,
         merge_contiguous_pulses=bool(rcs_d.get("merge_contiguous_pulses", True)),
         contiguity_tolerance_s=float(rcs_d.get("contiguity_tolerance_s", 1e-4)),
         on_time_tolerance_s=float(rcs_d.get("on_time_tolerance_s", 1e-6)),
         max_on_time_s=_num(rcs_d, "max_on_time_s", f"{w}.rcs", positive=True),
     )
-    me_d = _get(data, "main_engine", w)
-    me = MainEngineConfig(
+
+
+def _main_engine_section(me_d: Mapping[str, Any], w: str) -> MainEngineConfig:
+    return MainEngineConfig(
         thrust_n=_num(me_d, "thrust_n", f"{w}.main_engine", positive=True),
         thrust_direction_body=_unit(_get(me_d, "thrust_direction_body", w), f"{w}.main_engine"),
         misalignment_rad=math.radians(_num(me_d, "misalignment_deg", f"{w}.main_engine")),
@@ -289,28 +315,42 @@ def parse_propulsion_config(
             _num(me_d, "offset_turn_angle_tolerance_deg", f"{w}.main_engine", positive=True)
         ),
     )
-    ac_d = _get(data, "accelerometer", w)
-    acc = AccelerometerConfig(
+
+
+def _accelerometer_section(ac_d: Mapping[str, Any], w: str) -> AccelerometerConfig:
+    return AccelerometerConfig(
         k_sf=_num(ac_d, "k_sf_m_s_per_dn", f"{w}.accelerometer", positive=True),
         z_pre_aim=_num(ac_d, "z_pre_aim", f"{w}.accelerometer", positive=True),
         min_quiescent_s=_num(ac_d, "min_quiescent_s", f"{w}.accelerometer"),
         k_bias_default=_num(ac_d, "k_bias_default_m_s2", f"{w}.accelerometer"),
         min_projection=_num(ac_d, "min_projection", f"{w}.accelerometer", positive=True),
     )
-    g_d = _get(data, "gates_model", w)
+
+
+def _gates_section(
+    g_d: Mapping[str, Any], w: str, main_engine: str | None, rcs: str | None
+) -> tuple[dict[str, GatesModel], dict[EventKind, str]]:
+    """Every named Gates model and the one chosen per maneuver kind (overrides win)."""
     models = {
         str(name): _gates(m, f"{w}.gates_model.models.{name}")
         for name, m in _get(g_d, "models", f"{w}.gates_model").items()
     }
     names = {
-        EventKind.MAIN_ENGINE_MANEUVER: gates_main_engine or str(_get(g_d, "main_engine", w)),
-        EventKind.RCS_MANEUVER: gates_rcs or str(_get(g_d, "rcs", w)),
+        EventKind.MAIN_ENGINE_MANEUVER: main_engine or str(_get(g_d, "main_engine", w)),
+        EventKind.RCS_MANEUVER: rcs or str(_get(g_d, "rcs", w)),
     }
     for kind, name in names.items():
         if name not in models:
             raise ConfigError(
                 f"{w}: Gates model '{name}' for {kind.name} is not one of {sorted(models)}"
             )
+    return models, names
+
+
+def _telemetry_accuracy(
+    data: Mapping[str, Any], w: str, telemetry_model: str | None
+) -> TelemetryAccuracyConfig:
+    """The telemetry-accuracy model ``telemetry_model`` (Roth Tables 2, 4, §III-C), SI."""
     ta, tw, tname, tnames = _telemetry_section(data, w, telemetry_model)
     me_t = _get(ta, "main_engine", tw)
     rm_t = _get(ta, "rcs_maneuver", tw)
@@ -349,22 +389,12 @@ def parse_propulsion_config(
         EventKind.WHEEL_BIAS: rcs_other,
         EventKind.OTHER_RCS: rcs_other,
     }
-    return PropulsionConfig(
-        mass_kg=_num(sc, "mass_kg", f"{w}.spacecraft", positive=True),
-        rcs=rcs,
-        main_engine=me,
-        accelerometer=acc,
-        gates={k: models[n] for k, n in names.items()},
-        gates_names=names,
-        gates_models=models,
-        telemetry=TelemetryAccuracyConfig(
-            by_kind,
-            bool(ta.get("apply_biases", False)),
-            _num(ta, "propulsion_model_sigma_fraction", tw, positive=True),
-            tname,
-            tnames,
-        ),
-        source=source,
+    return TelemetryAccuracyConfig(
+        by_kind,
+        bool(ta.get("apply_biases", False)),
+        _num(ta, "propulsion_model_sigma_fraction", tw, positive=True),
+        tname,
+        tnames,
     )
 
 

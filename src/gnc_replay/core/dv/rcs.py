@@ -57,6 +57,8 @@ def uncoupled_spans(pulses: PulseTable, res: RcsPulseResult) -> tuple[Array, Arr
 
 
 def thruster_lookup(rcs: RcsConfig) -> tuple[IntArray, Array, BoolArray]:
+    """Thruster id → table index (−1: unknown), and per table index the unit thrust
+    direction (body) and whether the thruster is coupled."""
     size = max(t.id for t in rcs.thrusters) + 1
     index = np.full(size, -1, dtype=np.int64)
     dirs = np.zeros((len(rcs.thrusters), 3))
