@@ -17,7 +17,6 @@ import numpy as np
 from gnc_replay.core import frames
 from gnc_replay.core.dv.config import (
     Array,
-    BoolArray,
     EventKind,
     IntArray,
     PropulsionConfig,
@@ -27,22 +26,12 @@ from gnc_replay.core.dv.inputs import (
     AccelTable,
     AttitudeHistory,
     PulseTable,
-    Rejection,
-    RejectionKind,
     check_times,
     data_span,
     guard_inputs,
 )
 from gnc_replay.core.dv.ledger import RejectionLedger
-from gnc_replay.core.dv.main_engine import (
-    BiasEstimate,
-    MisalignmentCorrection,
-    estimate_k_bias,
-    event_misalignment,
-    me_increment_dv,
-    overlaps,
-)
-from gnc_replay.core.dv.rcs import RcsPulseResult, rcs_pulse_dv, uncoupled_spans
+from gnc_replay.core.dv.rcs import uncoupled_spans
 from gnc_replay.core.dv.results import (
     DvComponent,
     DvEvent,
@@ -51,6 +40,15 @@ from gnc_replay.core.dv.results import (
     VirtualAccelerometerCheck,
 )
 from gnc_replay.core.dv.segments import PHASE_NAMES, PhaseIndex, Segment, segment
+from gnc_replay.core.dv.stages import (
+    Components,
+    MePart,
+    RcsRows,
+    accel_stage,
+    main_engine_part,
+    merge_component,
+    rcs_stage,
+)
 from gnc_replay.core.dv.uncertainty import (
     EventUncertainty,
     PointingPlaneError,
@@ -58,40 +56,7 @@ from gnc_replay.core.dv.uncertainty import (
     maneuver_uncertainty,
     pointing_plane_error,
 )
-from gnc_replay.core.telemetry import NS_PER_S, AacsModeState, ControlMode, Phase
-
-
-@dataclass(frozen=True)
-class ComponentSum:
-    """A component while its event is built: ΔV summed so far and the span of its samples.
-
-    Attributes:
-        dv_icrf: (3,) m/s ICRF.
-        n_samples: samples summed.
-        t0_s, t1_s: first and last instant of the samples, POSIX s.
-    """
-
-    dv_icrf: Array
-    n_samples: int
-    t0_s: float
-    t1_s: float
-
-    def plus(self, other: ComponentSum) -> ComponentSum:
-        """This sum with ``other``'s samples added."""
-        return ComponentSum(
-            self.dv_icrf + other.dv_icrf,
-            self.n_samples + other.n_samples,
-            min(self.t0_s, other.t0_s),
-            max(self.t1_s, other.t1_s),
-        )
-
-
-#: an event's components by (phase, source), in the order first summed
-Components = dict[tuple[Phase, Source], ComponentSum]
-
-
-def _merge(comps: Components, key: tuple[Phase, Source], add: ComponentSum) -> None:
-    comps[key] = comps[key].plus(add) if key in comps else add
+from gnc_replay.core.telemetry import NS_PER_S, AacsModeState, Phase
 
 
 class _IncrementRows:
@@ -111,206 +76,6 @@ class _IncrementRows:
         self.dv.append(dv)
         self.source.append(np.full(t0.size, int(source), dtype=np.int64))
         self.flat.append(flat)
-
-
-@dataclass(frozen=True)
-class _RcsRows:
-    """Eq. 1 of every pulse row, with the phase run of each row and the sums per run.
-
-    Attributes:
-        result: eq. 1 per row.
-        flat: (N,) flat phase-run index of each row (−1: before the first run).
-        dv_sum, n, t0, t1: per flat run (last slot: before the first run): ΔV sum, accepted
-            rows, first start and last end (POSIX s).
-    """
-
-    result: RcsPulseResult
-    flat: IntArray
-    dv_sum: Array
-    n: IntArray
-    t0: Array
-    t1: Array
-
-    def component(self, fi: int) -> ComponentSum | None:
-        """The RCS component of flat run ``fi``, or None when no pulse was accepted in it."""
-        if not self.n[fi]:
-            return None
-        return ComponentSum(
-            self.dv_sum[fi].copy(), int(self.n[fi]), float(self.t0[fi]), float(self.t1[fi])
-        )
-
-
-@dataclass(frozen=True)
-class _AccelRows:
-    """Where each accelerometer row falls: flat run, in a main-engine burn, segment."""
-
-    flat: IntArray
-    in_burn: BoolArray
-    segment: IntArray
-
-
-@dataclass(frozen=True)
-class _MePart:
-    """What eq. 2–3 gave a main-engine maneuver."""
-
-    components: Components
-    correction: MisalignmentCorrection | None
-    bias: BiasEstimate
-
-
-def _rcs_stage(
-    pulses: PulseTable,
-    config: PropulsionConfig,
-    attitude: AttitudeHistory,
-    topic: str,
-    index: PhaseIndex,
-    ledger: RejectionLedger,
-    n_in: int,
-) -> _RcsRows:
-    """Eq. 1 for every pulse row and its sums per phase run (a vectorized group-by);
-    ``n_in``: rows before :func:`guard_inputs` (counted)."""
-    res = rcs_pulse_dv(pulses, config, attitude, topic)
-    p_flat = index.at(pulses.t)
-    ledger.reject_at_times(res.rejections)
-    acc = res.accepted
-    ledger.counts["pulses"] = n_in
-    ledger.counts["pulses_accepted"] = int(np.sum(acc))
-    ledger.counts["pulses_coupled"] = int(np.sum(res.coupled))
-    n_flat = index.size
-    slot = np.where(p_flat >= 0, p_flat, n_flat)[acc]
-    dv_sum = np.zeros((n_flat + 1, 3))
-    np.add.at(dv_sum, slot, res.dv_icrf[acc])
-    t0 = np.full(n_flat + 1, np.inf)
-    t1 = np.full(n_flat + 1, -np.inf)
-    np.minimum.at(t0, slot, pulses.t[acc])
-    np.maximum.at(t1, slot, (pulses.t + np.nan_to_num(pulses.on_time))[acc])
-    n = np.bincount(slot, minlength=n_flat + 1)
-    return _RcsRows(res, p_flat, dv_sum, np.asarray(n, dtype=np.int64), t0, t1)
-
-
-def _accel_stage(
-    accel: AccelTable,
-    segs: Sequence[Segment],
-    index: PhaseIndex,
-    ledger: RejectionLedger,
-    topic: str,
-    n_in: int,
-) -> _AccelRows:
-    """Place each accelerometer row (burn, quiescent or idle); reject engine-on rows outside
-    every main-engine burn phase. ``n_in``: rows before :func:`guard_inputs` (counted)."""
-    a_flat = index.at(accel.t_end - 0.5 * accel.interval)
-    burn_flat = np.array(
-        [
-            segs[int(si)].kind == EventKind.MAIN_ENGINE_MANEUVER
-            and (
-                segs[int(si)].runs[int(ri)].phase == Phase.BURN
-                or segs[int(si)].runs[int(ri)].control == ControlMode.MAIN_ENGINE
-            )
-            for si, ri in zip(index.segment[:-1], index.run[:-1], strict=True)
-        ]
-        + [False],
-        dtype=np.bool_,
-    )
-    in_burn = burn_flat[a_flat]
-    a_seg = index.segment[a_flat]
-    for j in np.flatnonzero(accel.engine_on & ~in_burn):
-        ledger.reject(
-            Rejection(
-                RejectionKind.ACCEL_WITHOUT_BURN,
-                f"{topic} seq {int(accel.seq[j])}",
-                float(accel.t_end[j]),
-                f"accelerometer counts ({int(accel.dn[j])} DN, engine on) outside any "
-                "main-engine burn phase",
-            ),
-            int(a_seg[j]),
-        )
-    ledger.counts["accel_samples"] = n_in
-    ledger.counts["accel_idle"] = int(np.sum(~accel.engine_on & ~in_burn))
-    return _AccelRows(a_flat, in_burn, a_seg)
-
-
-def _quiescent_bias(
-    accel: AccelTable,
-    mine: BoolArray,
-    t_ign: float,
-    spans: tuple[Array, Array],
-    config: PropulsionConfig,
-) -> BiasEstimate:
-    """Eq. 2's k_bias from the engine-off samples of a maneuver before ignition (also those of
-    the burn phase's pre-aim lead) with no uncoupled RCS pulse (``spans``) during them."""
-    quiet = np.flatnonzero(mine & ~accel.engine_on & (accel.t_end <= t_ign + 1e-6))
-    quiet = quiet[np.isfinite(accel.interval[quiet]) & (accel.interval[quiet] > 0.0)]
-    if quiet.size:
-        q_t1 = accel.t_end[quiet]
-        quiet = quiet[~overlaps(q_t1 - accel.interval[quiet], q_t1, *spans)]
-    return estimate_k_bias(accel.dn[quiet], accel.interval[quiet], config.accelerometer)
-
-
-def _main_engine_part(
-    si: int,
-    sg: Segment,
-    accel: AccelTable,
-    rows: _AccelRows,
-    index: PhaseIndex,
-    spans: tuple[Array, Array],
-    attitude: AttitudeHistory,
-    config: PropulsionConfig,
-    topic: str,
-    ledger: RejectionLedger,
-) -> tuple[_MePart, IntArray, Array]:
-    """Eq. 2–3 of main-engine maneuver ``si``.
-
-    Returns:
-        ``(part, okr, dv)``: its components, correction and bias; the accepted burn rows and
-        their misalignment-corrected ΔV (m/s ICRF).
-    """
-    burn_runs = [
-        r for r in sg.runs if r.phase == Phase.BURN or r.control == ControlMode.MAIN_ENGINE
-    ]
-    if not burn_runs:
-        ledger.flag(si, "main-engine maneuver without a burn phase")
-    mine = rows.segment == si
-    fired = np.flatnonzero(mine & rows.in_burn & accel.engine_on)
-    # ignition: start of the first engine-on interval (else the burn phase start)
-    if fired.size:
-        t_ign = float(np.min(accel.t_end[fired] - accel.interval[fired]))
-        ignition_ns = round(t_ign * NS_PER_S)
-    else:
-        ignition_ns = burn_runs[0].start_ns if burn_runs else sg.start_ns
-        t_ign = ignition_ns / NS_PER_S
-    bias = _quiescent_bias(accel, mine, t_ign, spans, config)
-    ledger.counts["accel_quiescent"] += bias.n_samples
-    if not bias.estimated:
-        ledger.flag(si, "no quiescent accelerometer period before the burn: configured k_bias used")
-    burn_rows = np.flatnonzero(mine & rows.in_burn & (accel.t_end > t_ign + 1e-6))
-    if burn_rows.size == 0:
-        if burn_runs:
-            ledger.flag(si, "burn phase without accelerometer counts")
-        return _MePart({}, None, bias), np.zeros(0, dtype=np.int64), np.zeros((0, 3))
-    dv_i, _, ok, rej = me_increment_dv(accel, burn_rows, bias.k_bias, config, attitude, topic)
-    for r in rej:
-        ledger.reject(r, si)
-    ledger.counts["accel_burn_accepted"] += int(np.sum(ok))
-    correction = event_misalignment(sg, dv_i[ok].sum(axis=0), ignition_ns, attitude, config)
-    if not correction.applied:
-        ledger.flag(si, f"misalignment correction not applied: {correction.note}")
-    dv_corr = dv_i @ correction.rotation_icrf.T
-    okr = burn_rows[ok]
-    comps: Components = {}
-    for fi in np.unique(rows.flat[okr]):
-        sel = ok & (rows.flat[burn_rows] == fi)
-        rws = burn_rows[sel]
-        _merge(
-            comps,
-            (sg.runs[int(index.run[fi])].phase, Source.MAIN_ENGINE),
-            ComponentSum(
-                dv_corr[sel].sum(axis=0),
-                int(rws.size),
-                float(np.min(accel.t_end[rws] - accel.interval[rws])),
-                float(np.max(accel.t_end[rws])),
-            ),
-        )
-    return _MePart(comps, correction, bias), okr, dv_corr[ok]
 
 
 @dataclass(frozen=True)
@@ -358,7 +123,7 @@ def _components(comps: Components) -> tuple[DvComponent, ...]:
 
 
 def _virtual_accelerometer(
-    sg: Segment, first: int, cmd: Array, pulses: PulseTable, rcs: _RcsRows
+    sg: Segment, first: int, cmd: Array, pulses: PulseTable, rcs: RcsRows
 ) -> VirtualAccelerometerCheck | None:
     """Roth §III-B check of an RCS maneuver's burn against its commanded magnitude."""
     flats = range(first, first + len(sg.runs))
@@ -391,10 +156,10 @@ def _event(
     si: int,
     sg: Segment,
     comps: Components,
-    me: _MePart | None,
+    me: MePart | None,
     epoch_ns: int,
     pulses: PulseTable,
-    rcs: _RcsRows,
+    rcs: RcsRows,
     index: PhaseIndex,
     attitude: AttitudeHistory,
     config: PropulsionConfig,
@@ -489,8 +254,8 @@ def compute_events(
     index = PhaseIndex.of(segs)
     ledger = RejectionLedger(segs, index)
     ledger.reject_at_times(entry_rej)
-    rcs = _rcs_stage(pulses, config, attitude, pulse_topic, index, ledger, n_pulses_in)
-    rows = _accel_stage(accel, segs, index, ledger, accel_topic, n_accel_in)
+    rcs = rcs_stage(pulses, config, attitude, pulse_topic, index, ledger, n_pulses_in)
+    rows = accel_stage(accel, segs, index, ledger, accel_topic, n_accel_in)
     inc = _IncrementRows()
     acc = rcs.result.accepted
     iv = np.where(np.isfinite(pulses.interval), pulses.interval, pulses.on_time)
@@ -498,10 +263,10 @@ def compute_events(
         pulses.t[acc], pulses.t[acc] + iv[acc], rcs.result.dv_icrf[acc], Source.RCS, rcs.flat[acc]
     )
     spans = uncoupled_spans(pulses, rcs.result)
-    me_parts: dict[int, _MePart] = {}
+    me_parts: dict[int, MePart] = {}
     for si, sg in enumerate(segs):
         if sg.kind == EventKind.MAIN_ENGINE_MANEUVER:
-            me_parts[si], okr, dv = _main_engine_part(
+            me_parts[si], okr, dv = main_engine_part(
                 si, sg, accel, rows, index, spans, attitude, config, accel_topic, ledger
             )
             if okr.size:
@@ -514,9 +279,9 @@ def _assemble(
     segs: Sequence[Segment],
     index: PhaseIndex,
     inc: _IncrementRows,
-    me_parts: Mapping[int, _MePart],
+    me_parts: Mapping[int, MePart],
     pulses: PulseTable,
-    rcs: _RcsRows,
+    rcs: RcsRows,
     attitude: AttitudeHistory,
     config: PropulsionConfig,
     ledger: RejectionLedger,
@@ -536,7 +301,7 @@ def _assemble(
         for fi in range(first, first + len(sg.runs)):
             c = rcs.component(fi)
             if c is not None:
-                _merge(comps, (sg.runs[fi - first].phase, Source.RCS), c)
+                merge_component(comps, (sg.runs[fi - first].phase, Source.RCS), c)
         maneuver = sg.kind in (EventKind.MAIN_ENGINE_MANEUVER, EventKind.RCS_MANEUVER)
         if not comps and not (sg.named and maneuver):
             continue
