@@ -17,21 +17,23 @@ from gnc_msgs.msg import AacsMode, AccelCounts, DeltaVEvent, ThrusterPulses
 from numpy.testing import assert_allclose
 from rclpy.parameter import Parameter
 
+from gnc_replay import graph
 from gnc_replay.core import dv, frames
 from gnc_replay.core import telemetry as tm
+from gnc_replay.io.propulsion_config import load_propulsion_config
 from gnc_replay.nodes import msgs as cv
 from gnc_replay.nodes.delta_v import EVENT_QOS, DeltaVNode
 from gnc_replay.testing import PROBE_QOS, RosHarness
 
 _spec = importlib.util.spec_from_file_location(
-    "dv_scenarios", Path(__file__).resolve().parents[1] / "core" / "test_dv.py"
+    "dv_scenarios", Path(__file__).resolve().parents[1] / "core" / "dv" / "dv_scenarios.py"
 )
 assert _spec is not None and _spec.loader is not None
 scen = importlib.util.module_from_spec(_spec)
 sys.modules["dv_scenarios"] = scen
 _spec.loader.exec_module(scen)
 
-CFG = dv.load_propulsion_config()
+CFG = load_propulsion_config()
 
 
 def make_node(ros: RosHarness, **overrides: Any) -> DeltaVNode:
@@ -90,7 +92,7 @@ def attitude_msgs(att: dv.AttitudeHistory, step: int) -> list[QuaternionStamped]
 
 def taken(node: DeltaVNode) -> int:
     """Input messages the node has buffered (nothing is pruned in these short tests)."""
-    return len(node._pulses) + len(node._accel) + len(node._modes) + len(node._att)
+    return node.pipeline.buffered()
 
 
 def n_published(node: DeltaVNode) -> int:
@@ -219,6 +221,12 @@ def test_bad_input_flags_the_event_and_reports(ros: RosHarness) -> None:
         "diagnostics with the rejection",
     )
     assert node.counts["unknown_thruster"] == 1
+    # the graph's protocol: rejections by kind, the last one described, no suspends
+    assert node.rejections() == {"unknown_thruster": 1}
+    assert "unknown_thruster" in node.last_rejection()
+    assert node.open_suspend_start_ns() is None
+    assert node.acks_player is False  # ack_every 0: no flow control
+    assert graph._rejections(node) == node.rejections()  # what the graph reads today
 
 
 def replay_in_order(
