@@ -152,23 +152,17 @@ def test_run_without_a_bag_says_so_in_one_line(site: Path, outside: Path) -> Non
 
 #: Source-tree lookups that other branches of issue 19 remove; each is tolerated here only
 #: by its own symptom, so the test turns strict by itself once they are merged.
-_GAP_DV = "config/cassini_propulsion.yaml: [Errno 2]"  # core/dv.py's default_config_path
-_GAP_MANIFEST = "graph.py lists REPO / 'config' in the manifest (config.config_files() at merge)"
 
 
 @pytest.mark.ros
 @pytest.mark.slow
 def test_run_a_shipped_bag_from_the_wheel(site: Path, outside: Path) -> None:
     done = _gnc_replay(site, outside, "run", str(BAG), "-o", "out")
-    if done.returncode != 0 and _GAP_DV in done.stderr:
-        pytest.xfail("core/dv.py reads the propulsion config from a source-tree path")
     assert done.returncode == 0, done.stderr
     out = outside / "out" / BAG.name
     assert (out / "dv" / "dv_events.json").is_file()
     assert json.loads((outside / "out" / "summary.json").read_text())
     inputs = json.loads((out / "manifest.json").read_text())["inputs"]
     configs = [Path(p) for p in inputs if p.endswith(".yaml")]
-    if not configs:
-        pytest.xfail(_GAP_MANIFEST)
     assert {p.name for p in configs} >= {"ekf.yaml", "delta_v.yaml", "cassini_propulsion.yaml"}
     assert all(p.is_relative_to(site) for p in configs), configs
