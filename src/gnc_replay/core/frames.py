@@ -250,6 +250,55 @@ def integrate(q0: ArrayLike, delta_angles_body: ArrayLike) -> Array:
     return out
 
 
+# Single quaternions on Python floats: the same expressions as the vectorized functions,
+# without the generality that costs tens of µs per call on one quaternion (the EKF calls
+# them per fix). Inputs are assumed finite; nothing is checked.
+
+
+def multiply_one(a: Array, b: Array) -> Array:
+    """Hamilton product ``a ⊗ b`` of two single quaternions (x, y, z, w), as :func:`multiply`."""
+    ax, ay, az, aw = float(a[0]), float(a[1]), float(a[2]), float(a[3])
+    bx, by, bz, bw = float(b[0]), float(b[1]), float(b[2]), float(b[3])
+    return np.array(
+        (
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+            aw * bw - ax * bx - ay * by - az * bz,
+        )
+    )
+
+
+def normalize_one(q: Array) -> Array:
+    """Unit single quaternion with w ≥ 0 (norm from ``q @ q``; a zero norm is not caught)."""
+    n = math.sqrt(float(q @ q))
+    if q[3] < 0.0:
+        n = -n
+    out: Array = q / n
+    return out
+
+
+def from_rotvec_one(v: Array) -> Array:
+    """``q(θ)`` of one rotation vector θ (rad), as :func:`from_rotvec` with :mod:`math`."""
+    x, y, z = float(v[0]), float(v[1]), float(v[2])
+    angle = math.sqrt(x * x + y * y + z * z)
+    s = 0.5 - angle * angle / 48.0 if angle < _SMALL else math.sin(0.5 * angle) / angle
+    return np.array((x * s, y * s, z * s, math.cos(0.5 * angle)))
+
+
+def attitude_error_one(q_ref: Array, q_est: Array) -> Array:
+    """θ (body, rad) with ``q_ref = q(θ) ⊗ q_est`` for one pair, as :func:`attitude_error`."""
+    conj = np.array((-q_est[0], -q_est[1], -q_est[2], q_est[3]))
+    d = multiply_one(q_ref, conj)
+    if d[3] < 0.0:
+        d = -d
+    s = math.sqrt(float(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]))
+    w = float(d[3])
+    scale = 2.0 / w * (1.0 - s * s / (3.0 * w * w)) if s < _SMALL else 2.0 * math.atan2(s, w) / s
+    out: Array = d[:3] * scale
+    return out
+
+
 def slerp(q0: ArrayLike, q1: ArrayLike, fraction: ArrayLike) -> Array:
     """Spherical interpolation from ``q0`` (fraction 0) to ``q1`` (fraction 1)."""
     a = normalize(q0)
