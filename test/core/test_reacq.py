@@ -588,7 +588,7 @@ def test_posterior_is_psd_and_band_is_sane(
     model = rq.build_model(
         rq.SuspendHistory("h", truth.stamp_ns, truth.q_gyro), 9, cfg.scale_factor_mean
     )
-    _prior_mean, root = rq._prior(cfg, model)
+    _prior_mean, root = rq.fit.prior(cfg, model)
     prior_var = np.diag(root @ root.T)
     assert fit.method is rq.Method.LINEAR_INTERPOLATION or np.all(
         np.diag(fit.state_covariance) <= prior_var * (1 + 1e-9) + 1e-30
@@ -871,7 +871,7 @@ def test_propagation_bias_skips_holes_in_the_iru_stream() -> None:
 def test_series_holds_what_a_list_model_holds(steps: list[tuple[str, int]]) -> None:
     """The pipeline's sample buffer against lists: appends, bulk appends past a grow, front
     drops; arrays handed out earlier never change under their holder."""
-    series = rq._Series((3, np.float64), (0, np.bool_))
+    series = rq.buffers.Series((3, np.float64), (0, np.bool_))
     model: list[tuple[int, tuple[float, float, float], bool]] = []
     handed: list[tuple[np.ndarray, np.ndarray, list[int]]] = []
     stamp = 0

@@ -16,7 +16,6 @@ from gnc_replay.core import telemetry as tm
 from gnc_replay.errors import ConfigError
 
 Array = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 NS = tm.NS_PER_S
 

@@ -1,0 +1,153 @@
+"""Settings of the reacquisition back-correction: priors from the sensor specification
+(``config/reacquisition.yaml``) and which correction method ran.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from enum import IntEnum
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from gnc_replay.errors import ConfigError
+
+Array = NDArray[np.float64]
+
+
+NS_PER_S = 1_000_000_000
+
+#: Order of the misalignment parameters (Burk eq. 2, row i column j: δω_i = θ_ij ω_j),
+#: as in ``gnc_msgs/AttitudeEstimate.misalignment``.
+MISALIGNMENT_AXES: tuple[tuple[int, int], ...] = ((0, 1), (0, 2), (1, 0), (1, 2), (2, 0), (2, 1))
+
+
+class Method(IntEnum):
+    """Which correction ran (values as ``gnc_msgs/ReacquisitionFit.METHOD_*``)."""
+
+    SCALE_FACTOR_DRIFT = 0
+    """MAP fit of the scale factors (and misalignments) plus a J2000 drift rate."""
+    LINEAR_INTERPOLATION = 1
+    """Quiescent suspend: correction linear in time (Burk §V, Group C)."""
+    JOINT = 2
+    """MAP fit over several suspends sharing one set of gyro parameters."""
+
+
+@dataclass(frozen=True)
+class ReacqConfig:
+    """Priors and settings of the fit (defaults are ``config/reacquisition.yaml``'s).
+
+    Attributes:
+        scale_factor_mean: (3,) prior mean of ε, fractions, body X Y Z. Burk Tables 2, 4,
+            5: Y 0.026 %, Z −0.03 % in nearly every fit; X −0.003 % in 7 of 10 fits.
+        scale_factor_sigma: (3,) prior 1σ of ε, fractions. X covers Burk's spread
+            −0.0356 … −0.003 % (0.02 %: −0.0356 % is 1.6σ from the mean).
+        drift_sigma: (3,) prior 1σ of each J2000 drift-rate component, rad/s, mean 0.
+            §V: quiescent drift magnitudes 4.7e-8–6.9e-8 rad/s; 4e-8 = 6.9e-8/√3 puts the
+            top of that range at the prior's RMS magnitude (Tables 2, 4, 5: components
+            RMS 3.9e-8, up to 1.0e-7 = 2.5σ).
+        misalignment_sigma: prior 1σ of each misalignment (rad); 0 leaves them out of the
+            model, as Burk eq. 6 does. Default 1.3e-5: the RMS of a magnitude uniform in the
+            5–20 µrad left by the yearly calibrations (``config/cassini_sensors.yaml``).
+        angle_random_walk: gyro angle random walk σ_arw, rad/√s (HRG class, 2.4e-7).
+        rate_random_walk: gyro rate random walk σ_rrw, rad/s^1.5 (HRG class, 1e-11): the
+            bias wanders from the estimate frozen at the suspend start.
+        bias_error_sigma: prior 1σ per body axis of the frozen rate-bias estimate's error,
+            rad/s.
+        start_attitude_sigma: (3,) prior 1σ per body axis (X Y Z) of the history's own
+            attitude error at the suspend start, rad; 0 pins the correction to identity
+            there (Burk eq. 3).
+        quiescent_threshold: total rotation ∫|ω|dt (rad) below which the suspend is
+            interpolated linearly in time.
+        reacq_window: s of fixes after reacquisition used to estimate θ_reacq.
+        reacq_max_fixes: at most this many fixes (the earliest) enter the estimate.
+        field_magnitude_nt: background field for the magnetometer-equivalent error, nT
+            (§II: ~20,000 nT at Saturn; 0.5 mrad then gives 10 nT).
+        joint_scale_factor_spread: (3,) 1σ of each suspend's scale factors about the
+            shared ones in :func:`fit_joint` (fractions); 0 = one shared set (Burk §III:
+            stable for years), > 0 = hierarchical: ε_m = ε̄ + δ_m, δ_m ~ N(0, spread²).
+    """
+
+    scale_factor_mean: Array = field(
+        default_factory=lambda: np.array([-0.003e-2, 0.026e-2, -0.03e-2])
+    )
+    scale_factor_sigma: Array = field(
+        default_factory=lambda: np.array([0.02e-2, 0.005e-2, 0.005e-2])
+    )
+    drift_sigma: Array = field(default_factory=lambda: np.full(3, 4.0e-8))
+    misalignment_sigma: float = 1.3e-5
+    angle_random_walk: float = 2.4e-7
+    rate_random_walk: float = 1.0e-11
+    bias_error_sigma: float = 5.0e-10
+    start_attitude_sigma: Array = field(default_factory=lambda: np.array([6.7e-6, 2.1e-6, 2.1e-6]))
+    quiescent_threshold: float = 0.05
+    reacq_window: float = 300.0
+    reacq_max_fixes: int = 600
+    field_magnitude_nt: float = 20_000.0
+    joint_scale_factor_spread: Array = field(default_factory=lambda: np.zeros(3))
+
+    def __post_init__(self) -> None:
+        for name in (
+            "scale_factor_mean",
+            "scale_factor_sigma",
+            "drift_sigma",
+            "joint_scale_factor_spread",
+            "start_attitude_sigma",
+        ):
+            value = np.asarray(getattr(self, name), dtype=np.float64).reshape(-1)
+            if value.shape != (3,) or not np.all(np.isfinite(value)):
+                raise ConfigError(f"reacquisition: {name} must be 3 finite numbers")
+            object.__setattr__(self, name, value)
+        if (
+            np.any(self.scale_factor_sigma < 0)
+            or np.any(self.drift_sigma < 0)
+            or np.any(self.joint_scale_factor_spread < 0)
+            or np.any(self.start_attitude_sigma < 0)
+        ):
+            raise ConfigError("reacquisition: prior sigmas must be >= 0")
+        if not (
+            self.misalignment_sigma >= 0
+            and self.angle_random_walk >= 0
+            and self.rate_random_walk >= 0
+            and self.bias_error_sigma >= 0
+            and self.quiescent_threshold >= 0
+            and self.reacq_window > 0
+            and self.reacq_max_fixes >= 1
+            and self.field_magnitude_nt > 0
+        ):
+            raise ConfigError("reacquisition: a setting is out of range (see ReacqConfig)")
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any]) -> ReacqConfig:
+        """Build from a parameter mapping (``config/reacquisition.yaml`` names).
+
+        Unknown keys are ignored (the node has more parameters than the core).
+        """
+        names = {f for f in cls.__dataclass_fields__}
+        kwargs: dict[str, Any] = {k: v for k, v in values.items() if k in names}
+        for key in (
+            "scale_factor_mean",
+            "scale_factor_sigma",
+            "drift_sigma",
+            "joint_scale_factor_spread",
+            "start_attitude_sigma",
+        ):
+            if key in kwargs:
+                kwargs[key] = np.asarray(kwargs[key], dtype=np.float64)
+        for key in (
+            "misalignment_sigma",
+            "angle_random_walk",
+            "rate_random_walk",
+            "bias_error_sigma",
+            "quiescent_threshold",
+        ):
+            if key in kwargs:
+                kwargs[key] = float(kwargs[key])
+        return cls(**kwargs)
+
+    @property
+    def n_gyro(self) -> int:
+        """Number of gyro error parameters p: 3 scale factors (+ 6 misalignments)."""
+        return 9 if self.misalignment_sigma > 0 else 3

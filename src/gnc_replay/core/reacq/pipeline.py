@@ -1,0 +1,399 @@
+"""Streaming back-correction of every suspend: the reacquisition node's whole logic."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from gnc_replay.core import frames
+from gnc_replay.core.reacq.buffers import Series
+from gnc_replay.core.reacq.config import NS_PER_S, ReacqConfig
+from gnc_replay.core.reacq.correction import correct
+from gnc_replay.core.reacq.fit import fit_suspend
+from gnc_replay.core.reacq.gyro import gyro_rotation, propagation_bias
+from gnc_replay.core.reacq.history import ReacqMeasurement, SuspendHistory
+from gnc_replay.core.reacq.joint import fit_joint
+from gnc_replay.core.reacq.measurement import estimate_reacquisition
+from gnc_replay.core.reacq.model import SuspendModel, build_model
+from gnc_replay.core.reacq.report import SuspendReport, summarize
+from gnc_replay.core.reacq.results import CorrectedHistory, SuspendFit
+from gnc_replay.errors import ConfigError, SampleRejected
+
+Array = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+
+#: Data time between two prunes of the held data, ns (a prune is a walk of the front).
+_PRUNE_EVERY_NS = 10 * NS_PER_S
+
+
+@dataclass(frozen=True)
+class SuspendProduct:
+    """What the pipeline hands out for one suspend: fit, corrected history and report."""
+
+    fit: SuspendFit
+    corrected: CorrectedHistory
+    report: SuspendReport
+    model: SuspendModel
+
+
+@dataclass
+class _Pending:
+    suspend_id: str
+    start_ns: int
+    end_ns: int
+    fix_attitude: Array
+
+
+class ReacqPipeline:
+    """Streaming back-correction of every suspend: the reacquisition node's whole logic.
+
+    Feed it the gyro-only history being corrected (:meth:`add_history`), IRU delta angles
+    (:meth:`add_iru`), SRU fixes (:meth:`add_fix`) and reacquisition events
+    (:meth:`add_event`); :meth:`advance` finishes the suspends whose post-reacquisition
+    window of fixes has passed, :meth:`flush` finishes everything (a suspend still in
+    progress is corrected from the prior and marked as not ended). Message-free.
+
+    Args:
+        config: priors and settings. :meth:`joint_products` fits the finished suspends
+            jointly on request.
+    """
+
+    def __init__(self, config: ReacqConfig) -> None:
+        self.config = config
+        #: the history being corrected: q J2000 → body, gyro-only flag
+        self._hist = Series((4, np.float64), (0, np.bool_))
+        # The last gyro-only run of the history, kept as it grows so that _prune needs no
+        # walk over it: stamps of its first and last samples (None: no gyro-only sample yet).
+        self._run_first_ns: int | None = None
+        self._run_last_ns: int | None = None
+        #: IRU delta angles, rad body
+        self._deltas = Series((3, np.float64))
+        #: valid SRU fixes: q J2000 → body, 1σ rad body
+        self._fixes = Series((4, np.float64), (3, np.float64))
+        self._pending: list[_Pending] = []
+        self._last_end_ns = -(2**62)
+        self._unended_count = 0
+        self.finished: list[SuspendProduct] = []
+        self.latest_ns = -(2**62)
+        self._pruned_ns = -(2**62)  # latest_ns at the last prune
+        #: newest stamp seen per input stream: history, IRU, SRU
+        self._stream_ns = [-(2**62)] * 3
+        #: IRU samples left out as damaged (NaN, inf, more than 1 rad in one sample).
+        self.dropped_iru = 0
+
+    # ------------------------------------------------------------------ inputs
+    def add_history(self, stamp_ns: int, attitude: ArrayLike, gyro_only: bool) -> None:
+        """One sample of the history being corrected (onboard or EKF), in stamp order."""
+        stamp_ns = int(stamp_ns)
+        last = self._hist.last_ns
+        if last is not None and stamp_ns <= last:
+            return
+        gyro = bool(gyro_only)
+        if gyro:
+            if not (last is not None and self._hist.col(1)[-1]):
+                self._run_first_ns = stamp_ns  # a new gyro-only run starts here
+            self._run_last_ns = stamp_ns
+        self._hist.append(stamp_ns, frames.normalize(attitude), gyro)
+        self.latest_ns = max(self.latest_ns, stamp_ns)
+        self._stream_ns[0] = max(self._stream_ns[0], stamp_ns)
+
+    def add_iru(self, stamp_ns: ArrayLike, delta_angle: ArrayLike) -> None:
+        """IRU samples (end of interval stamps, body delta angles), in stamp order."""
+        t = np.asarray(stamp_ns, dtype=np.int64).reshape(-1)
+        d = np.asarray(delta_angle, dtype=np.float64).reshape(-1, 3)
+        if d.shape[0] != t.shape[0]:
+            raise SampleRejected(f"{t.shape[0]} IRU stamps but {d.shape[0]} delta angles")
+        if not t.size:
+            return
+        last = self._deltas.last_ns
+        after = last is None or int(t[0]) > last
+        rising = t.size < 2 or bool((t[1:] > t[:-1]).all())
+        if after and rising and bool(np.abs(d).max() <= 1.0):
+            self._deltas.extend(t, d)  # the usual packet: in order and sound
+            newest = int(t[-1])
+            self.latest_ns = max(self.latest_ns, newest)
+            self._stream_ns[1] = max(self._stream_ns[1], newest)
+            return
+        sound: NDArray[np.bool_] = np.asarray((np.abs(d) <= 1.0).all(axis=1))  # NaN/inf/huge
+        if rising and after:
+            self.dropped_iru += int(t.size - sound.sum())  # in order: only damage drops
+            self._deltas.extend(t[sound], d[sound])
+        else:
+            for ti, di, ok in zip(t.tolist(), d, sound, strict=True):
+                last = self._deltas.last_ns
+                if last is not None and ti <= last:
+                    continue
+                if not ok:
+                    self.dropped_iru += 1
+                    continue
+                self._deltas.append(int(ti), di)
+        if t.size:
+            self.latest_ns = max(self.latest_ns, int(t[-1]))
+            self._stream_ns[1] = max(self._stream_ns[1], int(t[-1]))
+
+    def add_fix(self, stamp_ns: int, valid: bool, attitude: ArrayLike, sigma: ArrayLike) -> None:
+        """An SRU output; only valid fixes are kept (sigma: (3,) 1σ body, rad)."""
+        self.latest_ns = max(self.latest_ns, int(stamp_ns))
+        self._stream_ns[2] = max(self._stream_ns[2], int(stamp_ns))
+        s = np.asarray(sigma, dtype=np.float64).reshape(-1)
+        if not valid or not (s.shape == (3,) and (s > 0.0).all() and (s <= 1.0).all()):
+            return  # a status message, or a fix whose sigma is damaged (0, NaN, huge)
+        self._fixes.append(int(stamp_ns), frames.normalize(attitude), s)
+
+    def add_event(
+        self, suspend_id: str, start_ns: int, end_ns: int, fix_attitude: ArrayLike
+    ) -> None:
+        """A reacquisition: the suspend [start, end] ended with the fix at ``end``."""
+        if any(p.suspend_id == suspend_id and p.end_ns == end_ns for p in self._pending):
+            return
+        self._pending.append(
+            _Pending(str(suspend_id), int(start_ns), int(end_ns), frames.normalize(fix_attitude))
+        )
+
+    # ------------------------------------------------------------------ outputs
+    def advance(self, now_ns: int | None = None) -> list[SuspendProduct]:
+        """Finish suspends whose fix window has passed.
+
+        Args:
+            now_ns: data time; by default the time every input stream (history, IRU, SRU)
+                has reached, so the result never depends on which stream arrived first.
+        """
+        if not self._pending and self.latest_ns - self._pruned_ns < _PRUNE_EVERY_NS:
+            return []  # nothing to finish, and the data held grew by less than a prune step
+        now = min(self._stream_ns) if now_ns is None else int(now_ns)
+        window = int(self.config.reacq_window * NS_PER_S)
+        done = [p for p in self._pending if now >= p.end_ns + window]
+        out = [self._finish(p) for p in sorted(done, key=lambda p: p.end_ns)]
+        self._pending = [p for p in self._pending if p not in done]
+        if done or self.latest_ns - self._pruned_ns >= _PRUNE_EVERY_NS:
+            self._prune()
+            self._pruned_ns = self.latest_ns
+        return [o for o in out if o is not None]
+
+    def flush(self) -> list[SuspendProduct]:
+        """Finish everything: pending suspends with the fixes so far, and an unended one."""
+        out = [self._finish(p) for p in sorted(self._pending, key=lambda p: p.end_ns)]
+        self._pending = []
+        products = [o for o in out if o is not None]
+        unended = self._unended()
+        if unended is not None:
+            products.append(unended)
+        return products
+
+    def joint_products(self) -> list[SuspendProduct]:
+        """Joint fit of every finished, ended suspend (shared gyro parameters)."""
+        ended = [p for p in self.finished if p.fit.reacq is not None and p.fit.suspend_ended]
+        if len(ended) < 2:
+            return []
+        reacqs = [p.fit.reacq for p in ended if p.fit.reacq is not None]
+        fits = fit_joint([p.model for p in ended], reacqs, self.config)
+        out = []
+        for p, f in zip(ended, fits, strict=True):
+            cor = correct(p.model, f, self.config)
+            out.append(SuspendProduct(f, cor, summarize(f, cor, self.config), p.model))
+        return out
+
+    # ------------------------------------------------------------------ checkpoint
+    def export_state(
+        self, after_ns: Sequence[int] | None = None
+    ) -> tuple[dict[str, Any], dict[str, NDArray[Any]]]:
+        """The pipeline's state for a checkpoint (finished products are not part of it).
+
+        Args:
+            after_ns: newest stamps (history, IRU, SRU) of a previous export: only samples
+                stamped after them are returned (an increment to append to it).
+
+        Returns:
+            JSON-able scalars (pending suspends, the held span's first stamps, counters;
+            stamps UTC POSIX ns) and arrays (history q J2000→body, IRU delta angles rad
+            body, fixes with 1σ rad).
+        """
+        lo = [-(2**63)] * 3 if after_ns is None else [int(v) for v in after_ns]
+        arrays: dict[str, NDArray[Any]] = {}
+        for (name, series, keys), low in zip(self._streams(), lo, strict=True):
+            k = series.search(low, "right") if after_ns is not None else 0
+            arrays[name] = series.t[k:].copy()
+            for c, key in enumerate(keys):
+                arrays[key] = series.col(c)[k:].astype(np.float64)
+        meta: dict[str, Any] = {
+            "pending": [
+                [p.suspend_id, p.start_ns, p.end_ns, [float(x) for x in p.fix_attitude]]
+                for p in self._pending
+            ],
+            "front_ns": [series.first_ns for _, series, _ in self._streams()],
+            "newest_ns": [
+                low if series.last_ns is None else series.last_ns
+                for (_, series, _), low in zip(self._streams(), lo, strict=True)
+            ],
+            "run_first_ns": self._run_first_ns,
+            "run_last_ns": self._run_last_ns,
+            "last_end_ns": self._last_end_ns,
+            "unended_count": self._unended_count,
+            "latest_ns": self.latest_ns,
+            "stream_ns": list(self._stream_ns),
+            "dropped_iru": self.dropped_iru,
+        }
+        return meta, arrays
+
+    def import_state(self, meta: dict[str, Any], arrays: dict[str, NDArray[Any]]) -> None:
+        """Restore from :meth:`export_state` output (a full export, or a full one followed
+        by increments, concatenated); samples older than the held span are dropped.
+
+        Raises:
+            ConfigError: when the state is incomplete or its arrays disagree in length.
+        """
+        try:
+            front = meta["front_ns"]
+            for (tname, series, keys), first in zip(self._streams(), front, strict=True):
+                t = np.asarray(arrays[tname], dtype=np.int64).reshape(-1)
+                sel = t >= (first if first is not None else np.iinfo(np.int64).max)
+                cols = []
+                for key in keys:
+                    v = np.asarray(arrays[key])
+                    if v.shape[0] != t.shape[0]:
+                        raise ConfigError(f"reacquisition state: {key} has {v.shape[0]} rows")
+                    cols.append(v[sel])
+                series.replace(t[sel], *cols)
+            self._pending = [
+                _Pending(str(i), int(a), int(b), np.asarray(q, dtype=np.float64))
+                for i, a, b, q in meta["pending"]
+            ]
+            self._run_first_ns = meta["run_first_ns"]
+            self._run_last_ns = meta["run_last_ns"]
+            self._last_end_ns = int(meta["last_end_ns"])
+            self._unended_count = int(meta["unended_count"])
+            self.latest_ns = int(meta["latest_ns"])
+            self._stream_ns = [int(v) for v in meta["stream_ns"]]
+            self.dropped_iru = int(meta["dropped_iru"])
+        except (KeyError, TypeError, ValueError, IndexError) as exc:
+            raise ConfigError(f"reacquisition state does not fit: {exc!r}") from exc
+
+    # ------------------------------------------------------------------ internals
+    def _streams(self) -> tuple[tuple[str, Series, tuple[str, ...]], ...]:
+        """Each input held, with the checkpoint's names of its stamps and columns."""
+        return (
+            ("hist_t", self._hist, ("hist_q", "hist_gyro")),
+            ("iru_t", self._deltas, ("iru_d",)),
+            ("fix_t", self._fixes, ("fix_q", "fix_s")),
+        )
+
+    def _history(self, start_ns: int, end_ns: int) -> tuple[IntArray, Array]:
+        t = self._hist.t
+        if t.size == 0:
+            return t.copy(), np.zeros((0, 4))
+        q = self._hist.col(0)
+        g = self._hist.col(1)
+        sel = (t >= start_ns) & (t <= end_ns) & g
+        # The last sample at or before the start anchors the correction's identity.
+        before = np.flatnonzero(t <= start_ns)
+        if before.size and not sel[before[-1]]:
+            sel[before[-1]] = True
+        return t[sel], q[sel]
+
+    def _iru(self) -> tuple[IntArray, Array]:
+        return self._deltas.t.copy(), self._deltas.col(0).copy()
+
+    def _extend_to(self, t: IntArray, q: Array, end_ns: int) -> tuple[IntArray, Array]:
+        """Propagate the history's last sample to ``end_ns`` with the gyro if it stops short."""
+        if t.size == 0 or t[-1] >= end_ns:
+            return t, q
+        it, idl = self._iru()
+        if it.size < 2 or it[0] > t[-1] or it[-1] < end_ns:
+            return t, q
+        d = gyro_rotation(it, idl, int(t[-1]), np.array([end_ns]))[0]
+        q_end = frames.normalize(frames.multiply(d, q[-1]))
+        return np.append(t, end_ns), np.vstack((q, q_end))
+
+    def _finish(self, p: _Pending) -> SuspendProduct | None:
+        t, q = self._history(p.start_ns, p.end_ns)
+        t, q = self._extend_to(t, q, p.end_ns)
+        if t.size < 2:
+            return None
+        hist = SuspendHistory(p.suspend_id, t, q, ended=True)
+        ft = self._fixes.t
+        window = int(self.config.reacq_window * NS_PER_S)
+        sel = (ft >= p.end_ns) & (ft <= p.end_ns + window)
+        it, idl = self._iru()
+        ref = int(t[-1])
+        if np.any(sel):
+            meas = estimate_reacquisition(
+                ref,
+                q[-1],
+                ft[sel],
+                self._fixes.col(0)[sel],
+                self._fixes.col(1)[sel],
+                it,
+                idl,
+                self.config,
+                bias=propagation_bias(t, q, it, idl),
+            )
+        else:  # no fix kept: the event's own fix, with a nominal SRU-class noise
+            theta = frames.attitude_error(p.fix_attitude, q[-1])
+            meas = ReacqMeasurement(ref, theta, np.diag([72e-6, 18e-6, 18e-6]) ** 2)
+        model = build_model(hist, self.config.n_gyro, self.config.scale_factor_mean)
+        fit = fit_suspend(model, meas, self.config)
+        cor = correct(model, fit, self.config)
+        product = SuspendProduct(fit, cor, summarize(fit, cor, self.config), model)
+        self.finished.append(product)
+        self._last_end_ns = max(self._last_end_ns, p.end_ns)
+        return product
+
+    def _unended(self) -> SuspendProduct | None:
+        """The gyro-only run after the last reacquisition, if any: prior-only correction."""
+        t = self._hist.t
+        if t.size == 0:
+            return None
+        g = self._hist.col(1)
+        after = t > self._last_end_ns
+        if not (g[-1] and after[-1]):
+            return None
+        # Start of the last contiguous gyro-only run.
+        star = np.flatnonzero(~g)
+        first = int(star[-1]) if star.size else 0
+        q = self._hist.col(0)[first:].copy()
+        t = t[first:].copy()
+        if t.size < 2:
+            return None
+        self._unended_count += 1
+        hist = SuspendHistory(f"unended-{self._unended_count}", t, q, ended=False)
+        model = build_model(hist, self.config.n_gyro, self.config.scale_factor_mean)
+        fit = fit_suspend(model, None, self.config)
+        cor = correct(model, fit, self.config)
+        return SuspendProduct(fit, cor, summarize(fit, cor, self.config), model)
+
+    def _prune(self) -> None:
+        """Forget data no pending or future suspend needs (keeps memory bounded)."""
+        if self._pending:
+            keep_from = min(p.start_ns for p in self._pending)
+        else:
+            h = self._hist
+            retain = int(3600 * NS_PER_S)
+            # Keep the last gyro-only run (and the sample before it) while it is running or
+            # ended less than an hour of data ago: its reacquisition event comes from
+            # another node and may arrive after later history samples. Pruning drops from
+            # the front, so the run's last sample is still held iff t[0] <= its stamp, and
+            # the run's first held sample is the first stamp >= the run's first stamp.
+            last = self._run_last_ns
+            first = h.first_ns
+            recent = (
+                last is not None
+                and first is not None
+                and first <= last
+                and self.latest_ns - last < retain
+            )
+            if recent:
+                assert self._run_first_ns is not None and first is not None
+                k = h.search(self._run_first_ns)
+                keep_from = int(h.t[k - 1]) if k > 0 else first
+            else:
+                keep_from = self.latest_ns
+            keep_from = min(keep_from, self.latest_ns - retain)
+        margin = int(10 * NS_PER_S)
+        cut = keep_from - margin
+        for _, series, _ in self._streams():
+            series.drop_before(cut)
