@@ -133,3 +133,19 @@ def test_slerp_halfway() -> None:
     a = frames.identity()
     b = frames.frame_rotation([0, 0, 1], 1.0)
     assert_allclose(frames.slerp(a, b, 0.5), frames.frame_rotation([0, 0, 1], 0.5), atol=1e-15)
+
+
+@settings(max_examples=200, deadline=None)
+@given(a=quat, b=quat, v=st.tuples(*[st.floats(-3.0, 3.0)] * 3).map(np.array))
+def test_single_quaternion_helpers_are_the_vectorized_ones(
+    a: np.ndarray, b: np.ndarray, v: np.ndarray
+) -> None:
+    """The EKF's one-quaternion forms: the product bit for bit, the rest to an ulp or two
+    (``math`` against numpy's sin/cos/arctan2 and dot)."""
+    np.testing.assert_array_equal(frames.multiply_one(a, b), frames.multiply(a, b))
+    np.testing.assert_array_max_ulp(frames.normalize_one(3.0 * b), frames.normalize(3.0 * b), 2)
+    assert_allclose(frames.from_rotvec_one(v), frames.from_rotvec(v), rtol=1e-15, atol=1e-15)
+    assert_allclose(frames.from_rotvec_one(1e-10 * v), frames.from_rotvec(1e-10 * v), atol=1e-24)
+    assert_allclose(frames.attitude_error_one(a, b), frames.attitude_error(a, b), atol=1e-14)
+    near = frames.multiply(frames.from_rotvec(1e-10 * v), b)
+    assert_allclose(frames.attitude_error_one(near, b), frames.attitude_error(near, b), atol=1e-22)
