@@ -9,7 +9,7 @@ reacquisition (eq. 8) and compared with the reacquisition error θ_reacq; the pa
 were iterated until both matched, and the correction quaternion grown from identity at
 the start to θ_reacq at the end was applied to the telemetry (eq. 3).
 
-This module does the same automatically, as a linear-Gaussian MAP problem.
+This package does the same automatically, as a linear-Gaussian MAP problem.
 
 Model (all rad; body frame at sample k is ``R_k = R(q_k)``, J2000 → body):
 

@@ -12,6 +12,7 @@ from gnc_replay.core.reacq.history import ReacqMeasurement
 from gnc_replay.errors import InputError
 
 Array = NDArray[np.float64]
+IntArray = NDArray[np.int64]
 
 
 def estimate_reacquisition(
@@ -75,22 +76,9 @@ def estimate_reacquisition(
     t_fix, q_fix, c_fix = t_fix[usable], q_fix[usable], c_fix[usable]
     need = bool(covered and t_fix[-1] > ref_stamp_ns)
     if need:
-        if bias is not None:
-            interval = np.diff(t_iru, prepend=t_iru[0]).astype(np.float64) / NS_PER_S
-            dphi = dphi - np.asarray(bias, dtype=np.float64)[None, :] * interval[:, None]
-        # Attitude of a frame carried by the gyro from identity at the first IRU stamp.
-        cum = frames.integrate(frames.identity(), dphi[1:])
-        abs_rot = np.vstack((np.zeros(3), np.cumsum(np.abs(dphi[1:]), axis=0)))
-        q_at_fix = interp_quat(t_iru, cum, t_fix)
-        q_at_ref = interp_quat(t_iru, cum, np.array([ref_stamp_ns]))[0]
-        rot_fix = interp_rows(t_iru, abs_rot, t_fix)
-        rot_ref = interp_rows(t_iru, abs_rot, np.array([ref_stamp_ns]))[0]
-        d = frames.multiply(q_at_fix, frames.conjugate(q_at_ref))  # ref → t_k
-        back = frames.multiply(frames.conjugate(d), q_fix)  # fix propagated to ref
-        dmat = frames.to_matrix(d)
-        # Fix noise mapped to the reference body frame: Dᵀ C D.
-        c_ref = np.einsum("nji,njk,nkl->nil", dmat, c_fix, dmat)
-        swept = np.abs(rot_fix - rot_ref)
+        back, c_ref, swept = _back_to_reference(
+            ref_stamp_ns, t_fix, q_fix, c_fix, t_iru, dphi, bias
+        )
     else:
         back = q_fix
         c_ref = c_fix
@@ -105,6 +93,47 @@ def estimate_reacquisition(
         n_fixes=int(t_fix.size),
         window=float(dt[-1] - dt[0]),
     )
+
+
+def _back_to_reference(
+    ref_stamp_ns: int,
+    t_fix: IntArray,
+    q_fix: Array,
+    c_fix: Array,
+    t_iru: IntArray,
+    dphi: Array,
+    bias: ArrayLike | None,
+) -> tuple[Array, Array, Array]:
+    """The fixes propagated back to the reference time with the gyro.
+
+    Args:
+        ref_stamp_ns: the reference time, UTC POSIX ns.
+        t_fix: (M,) fix times, ns; q_fix: (M, 4) fixes; c_fix: (M, 3, 3) their noise, rad².
+        t_iru: (K,) IRU interval ends, ns, covering the reference to the last fix.
+        dphi: (K, 3) body delta angles, rad.
+        bias: (3,) body rate bias to remove, rad/s (None: none).
+
+    Returns:
+        (M, 4) the fixes at the reference, (M, 3, 3) their noise in the reference body frame,
+        and (M, 3) the rotation per body axis swept between the reference and each fix, rad.
+    """
+    if bias is not None:
+        interval = np.diff(t_iru, prepend=t_iru[0]).astype(np.float64) / NS_PER_S
+        dphi = dphi - np.asarray(bias, dtype=np.float64)[None, :] * interval[:, None]
+    # Attitude of a frame carried by the gyro from identity at the first IRU stamp.
+    cum = frames.integrate(frames.identity(), dphi[1:])
+    abs_rot = np.vstack((np.zeros(3), np.cumsum(np.abs(dphi[1:]), axis=0)))
+    q_at_fix = interp_quat(t_iru, cum, t_fix)
+    q_at_ref = interp_quat(t_iru, cum, np.array([ref_stamp_ns]))[0]
+    rot_fix = interp_rows(t_iru, abs_rot, t_fix)
+    rot_ref = interp_rows(t_iru, abs_rot, np.array([ref_stamp_ns]))[0]
+    d = frames.multiply(q_at_fix, frames.conjugate(q_at_ref))  # ref → t_k
+    back = frames.multiply(frames.conjugate(d), q_fix)  # fix propagated to ref
+    dmat = frames.to_matrix(d)
+    # Fix noise mapped to the reference body frame: Dᵀ C D.
+    c_ref = np.einsum("nji,njk,nkl->nil", dmat, c_fix, dmat)
+    swept = np.abs(rot_fix - rot_ref)
+    return back, c_ref, swept
 
 
 def _backward_smooth(
