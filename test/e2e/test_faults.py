@@ -304,14 +304,14 @@ def test_mekf_state_round_trip_continues_identically() -> None:
     half = int(np.searchsorted(iru.stamp_ns, 10**18 + 500 * NS))
     cut = int(iru.stamp_ns[half - 1])
     a = mekf.Mekf(mekf.MekfConfig())
-    a.run(mekf._slice(iru, 0, half), [f for f in fixes if f.stamp_ns <= cut])
+    a.run(mekf.slice_samples(iru, 0, half), [f for f in fixes if f.stamp_ns <= cut])
     assert a.mode == mekf.FilterMode.GYRO_ONLY and a.pending == 0
     meta, arrays = a.export_state()
     b = mekf.Mekf(mekf.MekfConfig())
     b.import_state(json.loads(json.dumps(meta)), arrays)  # through JSON, as on disk
     rest = [f for f in fixes if f.stamp_ns > cut]
-    ra = a.run(mekf._slice(iru, half, len(iru)), rest)
-    rb = b.run(mekf._slice(iru, half, len(iru)), rest)
+    ra = a.run(mekf.slice_samples(iru, half, len(iru)), rest)
+    rb = b.run(mekf.slice_samples(iru, half, len(iru)), rest)
     assert len(ra.reacquisitions) == len(rb.reacquisitions) == 1
     np.testing.assert_array_equal(ra.reacquisitions[0].error_body, rb.reacquisitions[0].error_body)
     np.testing.assert_array_equal(ra.estimates[-1].covariance, rb.estimates[-1].covariance)

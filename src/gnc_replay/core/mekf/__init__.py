@@ -61,9 +61,6 @@ from gnc_replay.core.mekf.results import (
     StepResult,
 )
 
-#: :func:`slice_samples` under the name test/e2e/test_faults.py uses.
-_slice = slice_samples
-
 __all__ = [
     "MISALIGNMENT_ORDER",
     "BadInput",
