@@ -10,7 +10,8 @@ which product files it changed (a change of behaviour then updates the digest on
   tools/products_digest.py digest OUTDIR    print the digest of a finished run
 
 JSON products are compared with their volatile fields (timings, versions, the command,
-domain ids, absolute paths) blanked; every other file byte for byte.
+domain ids, absolute paths, the configuration files' hashes) blanked; every other file
+byte for byte.
 """
 
 from __future__ import annotations
@@ -28,6 +29,8 @@ TOP = Path(__file__).resolve().parents[1]
 DIGEST = TOP / "tools" / "shipped_products.digest"
 _VOLATILE = re.compile(r"(time|wall|wait|_s$|elapsed|started|finished|date|host|pid|rss|cpu|domain)", re.I)
 _DROPPED = ("timings_s", "environment", "versions", "command")
+#: Configuration files: the manifest records their hashes, which change with a comment.
+_CONFIG = (".yaml", ".xml")
 
 
 def _path(text: str, root: str) -> str:
@@ -41,7 +44,7 @@ def _scrub(obj: object, root: str) -> object:
     if isinstance(obj, dict):
         return {
             _path(k, root): "*"
-            if _VOLATILE.search(k) and not isinstance(v, (dict, list))
+            if (_VOLATILE.search(k) or k.endswith(_CONFIG)) and not isinstance(v, (dict, list))
             else _scrub(v, root)
             for k, v in obj.items()
             if k not in _DROPPED
