@@ -1,6 +1,6 @@
 """Burst: the player at ``-r 100`` with every topic, through the whole in-process graph.
 
-Issue 10 (load). ``gnc-replay run -r 100`` 's composed graph (player → EKF → reacquisition
+A load test. ``gnc-replay run -r 100`` 's composed graph (player → EKF → reacquisition
 → ΔV, one EventsExecutor, no ``--max`` flow control), with the player publishing every
 topic of the bag (truth included, ``--truth`` off: as ``run`` does, truth excluded).
 Figures, per node and per topic it subscribes to:

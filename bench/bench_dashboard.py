@@ -1,4 +1,4 @@
-"""Benchmark: what the ops dashboard costs the whole-graph replay (issue 9: ≤ 10 %).
+"""Benchmark: what the ops dashboard costs the whole-graph replay (goal: ≤ 10 %).
 
 ``gnc-replay run BAG --no-plots`` (the composed graph, all nodes on one executor, the
 player under ``--max``) with and without ``--dashboard``, interleaved, medians of

@@ -6,8 +6,8 @@ Three figures from the same run, interleaved (medians of repeats):
   the way the node feeds it (estimates at 1 Hz);
 * node: the same stream published from a probe node to the ``ekf`` node in-process
   (EventsExecutor), one packet and one fix per step, waiting until each is processed;
-* bare: one filterpy ``KalmanFilter`` 6-state predict + update per IRU sample — the limit
-  the issue names. Goal: core within 2 × of bare.
+* bare: one filterpy ``KalmanFilter`` 6-state predict + update per IRU sample — the
+  reference cost of a textbook Kalman filter in Python. Goal: core within 2 × of bare.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Whole-graph replay (player → EKF → reacquisition → ΔV) beside the player alone.
 
-Issue 8's benchmark. For each Grand Finale suite bag (``bags/rev27*``, ``bags/rev28*``),
+For each Grand Finale suite bag (``bags/rev27*``, ``bags/rev28*``),
 in the same run, interleaved, medians of ``--repeats`` rounds:
 
 * ``player``: the player alone under ``--max`` with the graph's own settings (truth
@@ -342,7 +342,7 @@ def show(name: str, figs: dict[str, Figure]) -> None:
 
 
 def summary(results: dict[str, dict[str, Figure]]) -> None:
-    print("\nratios against the goals (issue 8):")
+    print("\nratios against the goals:")
     for name, figs in results.items():
         alone = figs["player"]
         for case in ("skeleton", "in-process", "processes"):

@@ -1,6 +1,6 @@
 """What a long-lived process keeps per cycle: contexts and nodes, executor spins, replays.
 
-Issue 10 (load). The soak replays bag after bag in one process; whatever one cycle leaves
+A load test. The soak replays bag after bag in one process; whatever one cycle leaves
 allocated grows without bound. This measures, each after warm-up cycles and with the heap
 handed back (``heap.release``) before every reading:
 

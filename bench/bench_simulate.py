@@ -1,7 +1,7 @@
 """Benchmark: simulate a 5-hour SID suspend (Rev 273, Group B, 8 Hz IRU) and write its bag.
 
 Prints the median wall time of the simulation alone, of bag writing (mcap and sqlite3),
-and the bag sizes. Goal (issue 3): "simulate of a 5-hour suspend takes seconds".
+and the bag sizes. Goal: simulating a 5-hour suspend takes seconds.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Soak: the Grand Finale suite replayed again and again in ONE long-lived process.
 
-Issue 10 (load). Each pass replays every suite bag (``bags/rev27*``, ``bags/rev28*``)
+A load test. Each pass replays every suite bag (``bags/rev27*``, ``bags/rev28*``)
 exactly as ``gnc-replay run`` does in-process: a fresh rclpy context, the player under
 ``--max`` with the graph's flow control, EKF → reacquisition → ΔV on one EventsExecutor,
 the products (C-kernels, ΔV files) written, then ``report.summarize`` (with the plots unless

@@ -1,4 +1,4 @@
-"""Accuracy of the reacquisition back-correction against simulator truth (issue 6).
+"""Accuracy of the reacquisition back-correction against simulator truth.
 
 Every Grand Finale scenario (``config/scenarios/rev2*.yaml``, Burk Table 1) is simulated
 in-process, its telemetry fed to :class:`gnc_replay.core.reacq.ReacqPipeline` as the
@@ -118,7 +118,7 @@ class Row:
 
     @property
     def meets(self) -> bool:
-        """Both goals of issue 6 for this suspend."""
+        """Both goals for this suspend: the RMS ratio of its group and 40 µrad corrected RMS."""
         return self.ratio <= GOAL_RATIO[self.group] and self.corrected_rms <= GOAL_ABS_RAD
 
 

@@ -234,7 +234,7 @@ telemetry_accuracy_models:
     # simulator truth as the navigation solution) over seeds 1000-1015 of
     # me_maneuver_otm480, rcs_tcm_otm482 and wheel_bias, with the true RCS thrust, mass and
     # accelerometer scale drawn from their stated uncertainties
-    # (`python test/e2e/test_dv_montecarlo.py --calibrate DIR`; README: ΔV). The
+    # (`python test/e2e/test_dv_montecarlo.py --calibrate DIR`; docs/dv.md). The
     # simulator lacks the error sources behind Roth's numbers (the flawed ME magnitude
     # record, thruster misalignments, plume effects), so against its truth Roth's model is
     # inflated; this one is what the Monte-Carlo NEES test uses. Not a Cassini model.

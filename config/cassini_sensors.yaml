@@ -5,7 +5,7 @@
 #             Flight Telemetry", 2017 (shared/seeds/000_*): eq. 1-8, Tables 1-5, sec. III-V.
 #   [Roth08]  D. C. Roth et al., "Navigational Use of Cassini dV Telemetry", AIAA 2008
 #             (shared/seeds/001_*).
-#   [Issue3]  the project's issue 3 (simulator requirements), where it fixes a default.
+#   [Req]     a requirement of the project for the simulator, where it fixes a default.
 #   ASSUMPTION  not in the seeds; the value is ours and says why.
 #
 # SI units unless the key says otherwise. Body frame: +X SRU boresight, +Y magnetometer
@@ -13,7 +13,7 @@
 # `sru`, `onboard`, `timing` and `dynamics` under the same names.
 
 timing:
-  # [Issue3]: IRU sampled at the AACS control interval, default 8 Hz (125 ms).
+  # [Req]: IRU sampled at the AACS control interval, default 8 Hz (125 ms).
   iru_rate_hz: 8.0
   # Samples per /iru/rates packet (8 -> one packet per second). ASSUMPTION (downlink-style
   # packets keep the graph fast; any N >= 1 is valid).
@@ -25,7 +25,7 @@ timing:
   attitude_period_s: 2.0
   # /truth/rate decimation: one truth rate (the mean over the IRU interval ending at the
   # stamp) per this many IRU samples. 8 -> 1 Hz: the rate is also the difference of
-  # consecutive /truth/attitude samples, which are at every IRU sample [Issue3]; every
+  # consecutive /truth/attitude samples, which are at every IRU sample [Req]; every
   # message costs 16 uncompressed index bytes in MCAP, so this halves the truth's size.
   truth_rate_decimation: 8
 
@@ -49,7 +49,7 @@ iru:
   # estimate during a suspend. ASSUMPTION: 1e-11 rad/s^1.5 (HRG class), giving ~10 urad per
   # axis over 5 h; not in Burk's fit model, on purpose.
   rate_random_walk_rad_s15: 1.0e-11
-  # Angle random walk (rad/sqrt(s)). [Issue3] default ~2.4e-7 rad/sqrt(s), HRG class
+  # Angle random walk (rad/sqrt(s)). [Req] default ~2.4e-7 rad/sqrt(s), HRG class
   # (ASSUMPTION: no Cassini figure in the seeds): ~32 urad per axis over 5 h.
   angle_random_walk_rad_rts: 2.4e-7
   # Quantization of the ACCUMULATED angle (rad). [Burk17 sec. III]: "~0.25 urad
@@ -59,16 +59,16 @@ iru:
   # quantization error never accumulates.
   quantum_rad: 2.384185791015625e-07
   # Inertially fixed drift rate (rad/s, J2000), Burk's "random walk" term [Burk17 eq. 6-7],
-  # acting only inside SID suspends [Issue3]. Scenarios set it from Tables 2, 4, 5 (Group C:
+  # acting only inside SID suspends [Req]. Scenarios set it from Tables 2, 4, 5 (Group C:
   # 4.7e-8 - 6.9e-8 rad/s magnitude, sec. V). Default none.
   drift_j2000_rad_s: [0.0, 0.0, 0.0]
   unit_id: 1
 
 sru:
-  # [Issue3]: Cassini SRU ~53 urad 3-sigma cross-boresight -> 18 urad 1-sigma.
+  # [Req]: Cassini SRU ~53 urad 3-sigma cross-boresight -> 18 urad 1-sigma.
   cross_boresight_sigma_rad: 1.8e-5
   # Roll about the +X boresight. ASSUMPTION: 4x cross-boresight (72 urad 1-sigma), the
-  # usual ratio for a ~15 deg field-of-view tracker ("several times larger" [Issue3]).
+  # usual ratio for a ~15 deg field-of-view tracker ("several times larger" [Req]).
   roll_sigma_rad: 7.2e-5
   # Stars identified per valid fix, uniform in [min, max]. ASSUMPTION.
   stars_min: 4

@@ -1,4 +1,4 @@
-# Ops dashboard (nodes/dashboard.py) and Foxglove bridge (nodes/foxglove_bridge.py).
+# Ops dashboard (nodes/dashboard/) and Foxglove bridge (nodes/foxglove_bridge.py).
 # Both serve on 127.0.0.1 only unless `host` is changed on purpose.
 dashboard:
   ros__parameters:

@@ -3,13 +3,13 @@
 # ROS 2 params-file layout: also usable as `--ros-args --params-file config/delta_v.yaml`.
 # The propulsion values, thruster geometry and error models themselves live in
 # config/cassini_propulsion.yaml (each with its source); these are the node's own knobs.
-#   [Issue7]    the project's issue 7 (this node's requirements).
+#   [Req]       a requirement of the project for this node (a behaviour or a default).
 #   [Roth08]    Roth et al. 2008 (shared/seeds/001_*).
 #   ASSUMPTION  ours, with the reason.
 
 delta_v:
   ros__parameters:
-    # [Issue7] runs on /clock from the player (bag time). Set false for wall time.
+    # Runs on /clock from the player (bag time). Set false for wall time.
     use_sim_time: true
     # Attitude that rotates body ΔV into ICRF: /attitude/estimate (the ground EKF,
     # gnc_msgs/AttitudeEstimate), /aacs/attitude (the onboard estimate, what the flight
@@ -41,14 +41,14 @@ delta_v:
     gates_rcs: ""
     # Telemetry-accuracy model (config/cassini_propulsion.yaml): "" = roth08, Roth's Cassini
     # Tables 2/4 and §III-C (the default); "simulator" = calibrated on simulated runs of
-    # gnc_replay.sim (telemetry_accuracy_models.simulator, README: ΔV).
+    # gnc_replay.sim (telemetry_accuracy_models.simulator, docs/dv.md).
     telemetry_accuracy_model: ""
     # Propulsion config file; "" = config/cassini_propulsion.yaml.
     propulsion_config: ""
-    # Directory for dv_events.json and small_forces.csv ("" = none). [Issue7]
+    # Directory for dv_events.json and small_forces.csv ("" = none). [Req]
     output_dir: ""
     # /diagnostics period, s (wall time).
     diagnostics_period_s: 1.0
     # --max flow control: acknowledge every N messages of each player topic to the player
-    # (gnc_msgs/Ack on /player/ack, README: The player); 0 = no acks (plain replay). [Issue4]
+    # (gnc_msgs/Ack on /player/ack, docs/player.md); 0 = no acks (plain replay).
     ack_every: 0

@@ -5,13 +5,13 @@
 #   [Burk17]   T. A. Burk, "High Fidelity Reconstructed Attitude Estimation Using Cassini
 #              Flight Telemetry", 2017 (shared/seeds/000_*), section / equation / table.
 #   [Sensors]  config/cassini_sensors.yaml, the simulator's sensor model (itself sourced).
-#   [Issue5]   the project's issue 5 (this node's requirements).
+#   [Req]      a requirement of the project for this node (a behaviour or a default).
 #   ASSUMPTION not in the seeds; the value is ours and says why.
 # SI units: rad, s, rad/s. Body frame +X SRU boresight, +Y magnetometer boom, -Z HGA.
 
 ekf:
   ros__parameters:
-    # [Issue5] runs on /clock from the player (bag time). Set false to run on wall time.
+    # Runs on /clock from the player (bag time). Set false to run on wall time.
     use_sim_time: true
 
     # --- gyro noise model (Burk17 eq. 1-2) ---------------------------------------------
@@ -49,7 +49,7 @@ ekf:
     initial_bias_sigma: 1.0e-6
 
     # --- SRU updates ----------------------------------------------------------------------
-    # Chi-square gate (3 dof) probability; fixes beyond are rejected and counted [Issue5].
+    # Chi-square gate (3 dof) probability; fixes beyond are rejected and counted [Req].
     # ASSUMPTION 0.99999 (d^2 = 25.9): one false rejection per 1e5 good fixes.
     gate_probability: 0.99999
     # After this many gated fixes in a row the attitude is re-initialized from the fix
@@ -63,7 +63,7 @@ ekf:
     fix_timeout_s: 10.0
 
     # --- merge buffer and bad input -------------------------------------------------------
-    # IRU samples wait this long (s, bag time) for fixes stamped before them [Issue5:
+    # IRU samples wait this long (s, bag time) for fixes stamped before them [Req:
     # stamp-ordered merge]. It must cover the largest skew between the IRU and SRU streams
     # as they reach this node: under --max the player keeps up to max_in_flight (32 in
     # `gnc-replay run`) unacknowledged messages per topic, i.e. 32 s of 1 Hz packets and
@@ -81,14 +81,14 @@ ekf:
     # implausible and bridged. ASSUMPTION: 0.5 rad/s, far above Cassini's fastest turns
     # (3.9 mrad/s in RWA [Burk17 Table 1]; RCS a few times that).
     max_rate: 0.5
-    # IRU gaps longer than this many samples are reported [Issue5: "longer than N"]; N =
+    # IRU gaps longer than this many samples are reported [Req: "longer than N"]; N =
     # [Sensors] timing.samples_per_packet.
     max_gap_samples: 8
     # IRU gaps longer than this are not bridged: the attitude is lost until the next fix,
     # s. ASSUMPTION: 60 s.
     max_bridge_s: 60.0
     # Stamps (or /clock) this far behind the newest are a time jump (bag loop, seek): the
-    # filter resets and says so [Issue5], s. ASSUMPTION: 1 s.
+    # filter resets and says so [Req], s. ASSUMPTION: 1 s.
     time_jump_s: 1.0
 
     # --- output ---------------------------------------------------------------------------
@@ -97,10 +97,10 @@ ekf:
     # /diagnostics period, s (node clock). ASSUMPTION: 1 s (ROS diagnostics convention).
     diagnostics_period_s: 1.0
     # --max flow control: acknowledge every N messages of each player topic to the player
-    # (gnc_msgs/Ack on /player/ack, README: The player); 0 = no acks (plain replay). [Issue4]
+    # (gnc_msgs/Ack on /player/ack, docs/player.md); 0 = no acks (plain replay).
     ack_every: 0
 
-    # --- checkpoint (README: Failure behaviour) ---------------------------------------------
+    # --- checkpoint (docs/failures.md) ----------------------------------------------------
     # Directory of this node's checkpoint; "" = none. `gnc-replay run --processes` sets
     # OUTDIR/<bag>/checkpoints/ekf; a node started with a checkpoint there resumes from it.
     checkpoint_path: ""

@@ -6,28 +6,28 @@
 #   [Burk17]   T. A. Burk, "High Fidelity Reconstructed Attitude Estimation Using Cassini
 #              Flight Telemetry", 2017 (shared/seeds/000_*), section / equation / table.
 #   [Sensors]  config/cassini_sensors.yaml, the simulator's sensor model (itself sourced).
-#   [Issue6]   the project's issue 6 (this node's requirements).
+#   [Req]      a requirement of the project for this node (a behaviour or a default).
 #   ASSUMPTION not in the seeds; the value is ours and says why.
 # SI units: rad, s, rad/s; scale factors as FRACTIONS (1e-4 = 0.01 %), measured =
 # (1 + eps) * true [Burk17 eq. 2]. Body frame +X SRU boresight, +Y boom, -Z HGA.
 
 reacquisition:
   ros__parameters:
-    # [Issue6] runs on /clock from the player (bag time).
+    # Runs on /clock from the player (bag time).
     use_sim_time: true
 
     # --- which history is corrected -----------------------------------------------------
     # "onboard": /aacs/attitude, the telemetered gyro-only attitude Burk corrected
-    # [Burk17 sec. IV]; "ekf": the ground EKF's gyro-only /attitude/estimate. [Issue6]
+    # [Burk17 sec. IV]; "ekf": the ground EKF's gyro-only /attitude/estimate. [Req]
     source: onboard
 
     # --- priors of the MAP fit (Burk17 eq. 4-8) -------------------------------------------
     # Scale-factor prior mean, body X Y Z = [-0.003, 0.026, -0.03] % [Burk17 Tables 2, 4, 5]:
     # Y 0.026 % and Z -0.03 % in nearly every fit; X -0.003 % in 7 of the 10 fits.
-    # Sign: these are the FIT values' signs (decoded as in issue 3). The 2016 calibration
-    # [Burk17 sec. III, Z +0.0215 %] is NOT used here: the seed does not say how its sign
-    # relates to the fits' (Group B's +19.8 mrad on a roll of either sign), so it is not
-    # mixed in silently.
+    # Sign: these are the FIT values' signs (decoded as in gnc_replay.sim.grand_finale). The
+    # 2016 calibration [Burk17 sec. III, Z +0.0215 %] is NOT used here: the seed does not say
+    # how its sign relates to the fits' (Group B's +19.8 mrad on a roll of either sign), so
+    # it is not mixed in silently.
     scale_factor_mean: [-3.0e-5, 2.6e-4, -3.0e-4]
     # Scale-factor prior 1-sigma. X: 0.02 % covers Burk's spread -0.0356 ... -0.003 %
     # (-0.0356 % is 1.6 sigma from the mean) [Burk17 Tables 2, 4, 5]. Y, Z: 0.005 %
@@ -47,7 +47,7 @@ reacquisition:
     # circling in J2000 (~18 urad RMS over Rev 273) that no end vector can see.
     misalignment_sigma: 1.3e-5
     # Angle random walk, rad/sqrt(s): the ARW bridge sigma^2 t (T - t) / T of the band.
-    # [Sensors] iru.angle_random_walk_rad_rts (HRG class, [Issue3] ~2.4e-7).
+    # [Sensors] iru.angle_random_walk_rad_rts (HRG class, [Req] ~2.4e-7).
     angle_random_walk: 2.4e-7
     # Rate random walk, rad/s^1.5: the bias wanders off the estimate frozen at the suspend
     # start (~14 urad per axis over 5 h). [Sensors] iru.rate_random_walk_rad_s15 (HRG class).
@@ -68,20 +68,20 @@ reacquisition:
 
     # --- methods -----------------------------------------------------------------------
     # Total rotation (integral of |omega| dt, rad) below which a suspend is "quiescent" and
-    # interpolated linearly in time [Burk17 sec. V, Group C]. [Issue6] default 0.05 rad.
+    # interpolated linearly in time [Burk17 sec. V, Group C]. [Req] default 0.05 rad.
     quiescent_threshold: 0.05
     # Joint fit over all suspends of the run sharing one set of scale factors, with a drift
     # per suspend [Burk17 sec. III: factors stable for years]. Per-suspend fits are always
     # made as they end; with joint_fit the products are rewritten from the joint fit when the
-    # node shuts down or on the last suspend. [Issue6]
+    # node shuts down or on the last suspend. [Req]
     joint_fit: false
     # Hierarchical joint fit: 1-sigma of each suspend's scale factors about the shared set
     # (fractions, body X Y Z); 0 = one shared set (Burk17 sec. III). ASSUMPTION: 0. On the
     # simulated suite (whose truth is Burk's per-rev fitted values, X -0.0356 ... -0.003 %)
-    # no spread beats the per-suspend fits overall (README: Reacquisition).
+    # no spread beats the per-suspend fits overall (docs/reacquisition.md).
     joint_scale_factor_spread: [0.0, 0.0, 0.0]
 
-    # --- theta_reacq from several fixes ([Issue6], beyond Burk) -----------------------------
+    # --- theta_reacq from several fixes ([Req], beyond Burk) -----------------------------
     # Seconds of SRU fixes after reacquisition propagated back to the first fix with the gyro.
     # ASSUMPTION: 300 s ("the first several minutes"); ARW over 300 s is ~4 urad, below the
     # 18 urad fix noise [Sensors].
@@ -96,7 +96,7 @@ reacquisition:
     field_magnitude_nt: 20000.0
 
     # --- products --------------------------------------------------------------------------
-    # Directory for <suspend>.bc/.tsc/.tf/.csv/.json; "" = no files, topics only. [Issue6]
+    # Directory for <suspend>.bc/.tsc/.tf/.csv/.json; "" = no files, topics only. [Req]
     output_dir: ""
     # Step (s) longer than this starts a new CK interpolation interval; 0 = 4x the median
     # step. ASSUMPTION: /aacs/attitude comes every 2 s [Sensors], so gaps > 8 s.
@@ -105,10 +105,10 @@ reacquisition:
     # 9 chunks; at 8 Hz 144).
     chunk_size: 1000
     # --max flow control: acknowledge every N messages of each player topic to the player
-    # (gnc_msgs/Ack on /player/ack, see README: The player); 0 = no acks (plain replay). [Issue4]
+    # (gnc_msgs/Ack on /player/ack, see docs/player.md); 0 = no acks (plain replay).
     ack_every: 0
 
-    # --- checkpoint (README: Failure behaviour) ---------------------------------------------
+    # --- checkpoint (docs/failures.md) ----------------------------------------------------
     # Directory of this node's checkpoint; "" = none. `gnc-replay run --processes` sets
     # OUTDIR/<bag>/checkpoints/reacquisition; a node started with one there resumes from it.
     checkpoint_path: ""

@@ -1,4 +1,4 @@
-"""Property tests (issue 10): random field values at every conversion and core entry point.
+"""Property tests: random field values at every conversion and core entry point.
 
 Nothing may raise outside the project's own errors (:mod:`gnc_replay.errors`): a hostile
 value is rejected with a :class:`~gnc_replay.errors.GncReplayError` naming where, or

@@ -150,10 +150,6 @@ def test_run_without_a_bag_says_so_in_one_line(site: Path, outside: Path) -> Non
     assert len(lines) == 1 and lines[0].startswith("gnc-replay run: "), done.stderr
 
 
-#: Source-tree lookups that other branches of issue 19 remove; each is tolerated here only
-#: by its own symptom, so the test turns strict by itself once they are merged.
-
-
 @pytest.mark.ros
 @pytest.mark.slow
 def test_run_a_shipped_bag_from_the_wheel(site: Path, outside: Path) -> None:

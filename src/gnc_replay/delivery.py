@@ -1,8 +1,8 @@
 """Delivery accounting of a replay: what each acking node did not process.
 
 The player counts what it sent per topic; every acking node reports, cumulatively, how
-many messages of each topic it processed (``gnc_msgs/Ack``, see the README's ``--max``
-protocol). Under the default reliable QoS with ``--max`` flow control the two agree; a
+many messages of each topic it processed (``gnc_msgs/Ack``, see the ``--max`` protocol in
+docs/player.md). Under the default reliable QoS with ``--max`` flow control the two agree; a
 best-effort topic (a QoS override) can lose messages, and a subscription whose QoS cannot
 match the player's publisher receives none. Either way the difference is a loss of the
 run, named per topic and node, never silent.

@@ -105,5 +105,5 @@ def configure(network: bool | None = None, domain_id: int | None = None) -> RosE
     if profiles.is_file():  # the user's own file wins
         os.environ.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", str(profiles))
     # Not exported as GNC_REPLAY_DOMAIN_ID: only the node processes of one multi-process
-    # run share a domain (graph.py passes it to them); every other run reserves its own.
+    # run share a domain (graph/processes.py passes it to them); every other run reserves its own.
     return RosEnvironment(domain_id=domain_id, discovery_range=rng, network=network)

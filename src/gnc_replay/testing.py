@@ -322,7 +322,7 @@ class StandInPlayer(Node):
 class SlowSubscriber(Node):
     """A downstream node that takes ``delay_s`` over every message, then acknowledges it.
 
-    A stand-in for a slow consumer (issue 10, load): each callback blocks for ``delay_s``
+    A stand-in for a slow consumer (the load tests): each callback blocks for ``delay_s``
     of wall time (the artificial delay under test), records the message's ``seq`` and
     acks through the ``--max`` protocol (:class:`gnc_replay.nodes.flow.Acknowledger`).
 

@@ -1,4 +1,4 @@
-"""Monte-Carlo NEES of the ΔV events against simulator truth (issue 7, "Tests and goals").
+"""Monte-Carlo NEES of the ΔV events against simulator truth.
 
 The simulator (``gnc_replay.sim``) runs in-process and feeds the core
 (:func:`gnc_replay.core.dv.compute_events`) directly, no ROS: ``/aacs/mode``,

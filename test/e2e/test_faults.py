@@ -1,4 +1,4 @@
-"""Faults across the whole graph (issue 10): nodes killed and restarted from their
+"""Faults across the whole graph: nodes killed and restarted from their
 checkpoints, the player dying mid-bag, a disk that refuses to take a product.
 
 Launch-free: ``gnc-replay run`` in a process of its own (real node processes, real
@@ -145,7 +145,7 @@ def test_ekf_then_reacquisition_killed_mid_suspend_resume_from_checkpoints(tmp_p
     # The suspend is still back-corrected: the EKF bridged its gap through the suspend
     # and reported the reacquisition; the reacquisition node kept its history so far, and
     # its own lost IRU interval is left out of the bias it removes (reacq.propagation_bias):
-    # 0.12 mrad RMS, as without a kill (uncorrected 1.0 mrad; README: Failure behaviour).
+    # 0.12 mrad RMS, as without a kill (uncorrected 1.0 mrad; docs/failures.md).
     (suspend,) = summary["suspends"]
     assert suspend["suspend_ended"] is True
     assert suspend["rev"] == "rev283"

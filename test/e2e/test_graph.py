@@ -17,9 +17,9 @@ from gnc_replay import cli
 from gnc_replay.graph.run import default_bags
 
 REPO = Path(__file__).resolve().parents[2]
-#: Corrected RMS / uncorrected RMS goals per Burk group (issue 6).
+#: Corrected RMS / uncorrected RMS goals per Burk group.
 RATIO_GOAL = {"a": 0.05, "b": 0.05, "c": 0.15, "d": 0.05}
-#: Absolute corrected RMS goal, rad (issue 6, HRG-class noise).
+#: Absolute corrected RMS goal, rad (HRG-class gyro noise).
 ABS_GOAL = 4e-5
 
 
@@ -77,7 +77,7 @@ def test_suspend_products_against_truth(default_run: tuple[int, Path], bag: str)
     assert suspend["method"] == ("linear_interpolation" if group == "c" else "scale_factor_drift")
     ratio = suspend["corrected_rms_rad"] / suspend["uncorrected_rms_rad"]
     # Burk's Rev 283 (Group D) cannot reach 5 %: one 3-vector does not separate its
-    # -0.0356 % X scale factor from drift (README: Reacquisition); guard today's level.
+    # -0.0356 % X scale factor from drift (docs/reacquisition.md); guard today's level.
     goal = 0.25 if rev == "rev283" else RATIO_GOAL[group]
     assert ratio <= goal, (rev, ratio)
     if group in ("b", "c"):

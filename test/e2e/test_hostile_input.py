@@ -1,7 +1,7 @@
-"""Hostile input (issue 10): every item of ``test/data/bad/`` through the CLI.
+"""Hostile input: every item of ``test/data/bad/`` through the CLI.
 
 Each replay is a ``gnc-replay run`` subprocess (own ROS domain, loopback); they run two at a
-time in one module fixture. For every item: the exit code of the README's table, a last
+time in one module fixture. For every item: the exit code of docs/failures.md's table, a last
 stderr line naming the file and the position, and the good messages still processed (the
 products of the clean bag are still written, counts add up).
 """

@@ -1,4 +1,4 @@
-"""Load (issue 10): a slow subscriber under ``--max``, and best-effort losses, counted.
+"""Load: a slow subscriber under ``--max``, and best-effort losses, counted.
 
 In process, on the small clean bag of the hostile-input corpus (448 IRU packets, 447 SRU
 fixes). The slow subscriber is :class:`gnc_replay.testing.SlowSubscriber`: every callback

@@ -1,10 +1,11 @@
-"""Accuracy of the reacquisition back-correction against simulator truth (issue 6).
+"""Accuracy of the reacquisition back-correction against simulator truth.
 
 The four Grand Finale scenarios shipped as bags (one per Burk group) are simulated
 in-process at the full IRU rate and fed to the pipeline as the node would
 (``bench/reacq_accuracy.py`` has the harness and prints the table for all 14 revs).
-Thresholds are issue 6's goals where the method reaches them, and otherwise the
-documented reachable level (README: Reacquisition) with a margin, so a regression fails.
+Thresholds are the goals (corrected / uncorrected RMS ≤ 5 %, 15 % for the quiescent Group C,
+and corrected RMS ≤ 40 µrad) where the method reaches them, and otherwise the documented
+reachable level (docs/reacquisition.md) with a margin, so a regression fails.
 """
 
 from __future__ import annotations
@@ -72,7 +73,7 @@ def test_theta_reacq_matches_truth_within_its_sigma(suite: dict) -> None:
 
 
 def test_slewing_and_quiescent_groups_reach_the_goals(suite: dict) -> None:
-    """Group B (5 h Z roll) and C (quiescent) meet issue 6's goals near the noise floor."""
+    """Group B (5 h Z roll) and C (quiescent) meet the goals near the noise floor."""
     for rev in ("273", "274"):
         row = suite[rev][2]
         assert row.corrected_rms <= ra.GOAL_ABS_RAD
@@ -84,7 +85,7 @@ def test_slewing_and_quiescent_groups_reach_the_goals(suite: dict) -> None:
 
 
 def test_group_a_and_d_reachable_levels(suite: dict) -> None:
-    """Groups A and D: one 3-vector cannot separate ε from the drift (README: Reacquisition).
+    """Groups A and D: one 3-vector cannot separate ε from the drift (docs/reacquisition.md).
 
     Rev 272 meets the 5 % ratio but not 0.04 mrad; Rev 283 (ε_x −0.0356 %, 1.6σ from
     the prior) meets neither. The thresholds guard the documented levels.

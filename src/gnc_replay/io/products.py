@@ -1,4 +1,4 @@
-"""Run products: the manifest, summary.json, truth read back from bags, and plots.
+"""Run products: the manifest, summary.json and plots (truth read back: :mod:`gnc_replay.io.truth`).
 
 Everything here is deterministic for the same inputs (sorted keys, fixed float format, no
 wall-clock time except in the manifest's ``timings`` and ``created`` fields), so products

@@ -1,6 +1,6 @@
 """Write a simulation result as a rosbag2 bag (rosbags), deterministically.
 
-Topics (README "Topics"): ``/iru/rates``, ``/sru/attitude``, ``/aacs/attitude``,
+Topics (README "Topics", docs/topics.md): ``/iru/rates``, ``/sru/attitude``, ``/aacs/attitude``,
 ``/aacs/mode``, ``/thrusters/pulses``, ``/accel/counts`` and the truth:
 
 * ``/truth/attitude`` geometry_msgs/QuaternionStamped, J2000 → body (project convention),

@@ -158,7 +158,9 @@ def info_run(args: argparse.Namespace) -> int:
 
 def import_add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``import``."""
-    parser.add_argument("table", type=Path, help="telemetry CSV (layout: README, CSV layout)")
+    parser.add_argument(
+        "table", type=Path, help="telemetry CSV (layout: docs/simulator.md, CSV layout)"
+    )
     parser.add_argument("-o", "--output", type=Path, required=True, help="bag directory to create")
     parser.add_argument("--storage", choices=("sqlite3", "mcap"), default="mcap")
     parser.add_argument("--samples-per-packet", type=int, default=8)

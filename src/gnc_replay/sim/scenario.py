@@ -1,8 +1,9 @@
 """Scenario files: a timeline of motion segments, SID-suspend windows and ΔV events.
 
-A scenario YAML (``config/scenarios/*.yaml``, format in the README, "Scenario format") is parsed
-into a :class:`Scenario`: basic :class:`Segment` s (hold, slew, spin, burn, firing) that
-each carry their AACS control mode, phase and event id, plus :class:`Suspend` windows.
+A scenario YAML (``config/scenarios/*.yaml``, format in docs/simulator.md, "Scenario
+format") is parsed into a :class:`Scenario`: basic :class:`Segment` s (hold, slew, spin,
+burn, firing) that each carry their AACS control mode, phase and event id, plus
+:class:`Suspend` windows.
 Maneuver macros (``rcs_maneuver``, ``me_maneuver``, ``wheel_bias``) expand into the phase
 sequences of Roth et al. 2008 Fig. 1 and 5 and Goodson et al. (see :func:`expand`).
 

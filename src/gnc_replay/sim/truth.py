@@ -152,7 +152,7 @@ def suspend_tracking(
         tl: timeline.
         gyro_error_increments: (N, 3) modelled gyro error per interval along the commanded
             motion (measured − true, body, rad), from
-            :meth:`gnc_replay.sim.sensors.IruModel.error_increments`.
+            :func:`gnc_replay.sim.sensors.error_increments`.
 
     Returns:
         δ_track and, per suspend, the accumulated error at its end (body, rad).

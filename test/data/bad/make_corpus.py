@@ -1,4 +1,4 @@
-"""Generate the hostile-input corpus of ``test/data/bad/`` (issue 10), deterministically.
+"""Generate the hostile-input corpus of ``test/data/bad/``, deterministically.
 
 Usage::
 

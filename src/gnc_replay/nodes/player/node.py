@@ -1,6 +1,6 @@
 """The player node: the project's ``ros2 bag play``, with lossless ``--max`` and a progress line.
 
-Design (see the README: The player):
+Design (see docs/player.md):
 
 * The bag's serialized CDR bytes are published as they are (``Publisher.publish(bytes)``);
   only a message's header stamp is peeked at, to report stamps running backwards.
@@ -137,7 +137,7 @@ def _stamp(ns: int) -> Time:
 
 
 class PlayerNode(Node):
-    """Replay bags like ``ros2 bag play`` (see the module docstring and the README: The player).
+    """Replay bags like ``ros2 bag play`` (see the module docstring and docs/player.md).
 
     Args:
         bags: bag paths (override the ``bags`` parameter when given).

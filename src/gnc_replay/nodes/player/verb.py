@@ -56,7 +56,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     a("--read-ahead-queue-size", type=int, help="read-ahead queue, batches")
     a("--no-progress", action="store_true", help="no progress line")
     a("--executor", choices=("events", "single"), default="events", help="rclpy executor")
-    a("--network", action="store_true", help="use the real network (see README)")
+    a("--network", action="store_true", help="use the real network (see README, Network)")
     a("--ros-args", nargs=argparse.REMAINDER, dest="ros_args_tail", help="ROS arguments")
 
 
