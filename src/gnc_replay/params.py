@@ -9,6 +9,7 @@ them when the parameter is declared.
 from __future__ import annotations
 
 from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -23,9 +24,33 @@ from rclpy.node import Node
 
 from gnc_replay import config
 from gnc_replay.core import spec
+from gnc_replay.core.spec import setting
 from gnc_replay.errors import ConfigError
 
 _C = TypeVar("_C")
+
+
+@dataclass(frozen=True, kw_only=True)
+class ResumableSettings:
+    """The parameters of a node the player feeds with acks and that keeps a checkpoint.
+
+    Base of a node's own settings class (those not in its core config): subclass it with
+    ``@dataclass(frozen=True, kw_only=True)`` and fields made with
+    :func:`~gnc_replay.core.spec.setting` without defaults, as here: the values come
+    from ``config/<node>.yaml`` through :func:`declare_settings`.
+    """
+
+    ack_every: int = setting(
+        description="acknowledge every N player messages for --max flow control (0: off)",
+        low=0,
+        high=4096,
+    )
+    checkpoint_path: str = setting(
+        description="directory of this node's checkpoint ('' = none); resumed on start"
+    )
+    checkpoint_period_s: float = setting(
+        description="bag time between checkpoints", unit="s", low=0.1, high=86400.0
+    )
 
 
 def config_directory() -> Path:

@@ -82,3 +82,24 @@ def test_from_mapping_coerces_and_ignores_other_keys() -> None:
 def test_a_value_is_accepted_exactly_when_it_is_in_range(value: float) -> None:
     inside = 0.0 <= value <= 1.0
     assert (spec.specs(Example)["gain"].violation(value) == "") == inside
+
+
+@dataclass(frozen=True)
+class Vectors:
+    vector: np.ndarray = setting(
+        default_factory=lambda: np.zeros(3), description="a vector", length=3, low=0.0
+    )
+    scale: float = setting(1.0, "a scalar", low=0.0)
+
+    def __post_init__(self) -> None:
+        spec.as_arrays(self)
+        spec.check(self, "vectors")
+
+
+def test_as_arrays_stores_vectors_as_float_arrays() -> None:
+    built = Vectors(vector=[1, 2, 3])  # type: ignore[arg-type]
+    assert isinstance(built.vector, np.ndarray) and built.vector.dtype == np.float64
+    assert_allclose(built.vector, [1.0, 2.0, 3.0])
+    assert built.scale == 1.0
+    with pytest.raises(ConfigError, match="vectors: vector must be 3 numbers, got 2"):
+        Vectors(vector=(1.0, 2.0))  # type: ignore[arg-type]

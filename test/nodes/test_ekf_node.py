@@ -9,9 +9,11 @@ from gnc_msgs.msg import AacsMode, AttitudeEstimate, IruPacket, ReacquisitionEve
 from rcl_interfaces.srv import DescribeParameters
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
+from test_params import assert_declared_as_in_yaml
 
 from gnc_replay.core import frames
 from gnc_replay.core import telemetry as tm
+from gnc_replay.errors import ConfigError
 from gnc_replay.nodes import msgs as cv
 from gnc_replay.nodes.ekf import EkfNode
 from gnc_replay.testing import PROBE_QOS, RosHarness
@@ -109,6 +111,43 @@ def test_parameters_come_from_config_with_descriptors(ros: RosHarness) -> None:
         assert d.description
     assert reply.descriptors[1].floating_point_range[0].to_value < 1.0
     assert reply.descriptors[3].integer_range[0].from_value == 1
+
+
+def test_every_parameter_is_a_described_setting_with_a_value_in_the_yaml(
+    ros: RosHarness,
+) -> None:
+    node = ros.add(EkfNode(context=ros.context))
+    assert_declared_as_in_yaml(ros, node, "ekf")
+    assert node.describe_parameter("arw").description == "angle random walk, rad/sqrt(s)"
+    assert node.settings.calibration == "auto" and node.config.calibration is False
+    assert node.config.output_interval_s == 1.0
+
+
+def test_node_settings_decide_the_derived_filter_settings(ros: RosHarness) -> None:
+    overrides = [Parameter("calibration", value="ON"), Parameter("publish_rate_hz", value=4.0)]
+    node = ros.add(EkfNode(context=ros.context, parameter_overrides=overrides))
+    assert node.settings.calibration == "on" and node.config.calibration is True
+    assert node.config.output_interval_s == 0.25 and node.filter.n_states == 15
+    every_sample = [Parameter("publish_rate_hz", value=0.0)]
+    every = ros.add(EkfNode("ekf_every", context=ros.context, parameter_overrides=every_sample))
+    assert every.config.output_interval_s == 0.0
+
+
+@pytest.mark.parametrize(
+    ("name", "value"),
+    [
+        ("gate_probability", 1.0),
+        ("max_gap_samples", 0),
+        ("initial_bias_sigma", 0.0),
+        ("publish_rate_hz", 2e3),
+        ("calibration", "sometimes"),
+    ],
+)
+def test_an_out_of_range_value_names_the_parameter(
+    ros: RosHarness, name: str, value: object
+) -> None:
+    with pytest.raises(ConfigError, match=name):
+        EkfNode(context=ros.context, parameter_overrides=[Parameter(name, value=value)])
 
 
 def test_estimates_track_truth_and_reacquisition_is_published(ros: RosHarness) -> None:

@@ -81,3 +81,50 @@ def test_a_missing_default_names_its_file(ros: RosHarness) -> None:
     with pytest.raises(ConfigError, match=r"config/x\.yaml has no value for count"):
         params.declare_settings(node, Settings, {"gain": 0.5}, source="config/x.yaml")
     assert spec.parameters(Settings).keys() == {"gain", "count", "mode", "vector"}
+
+
+@dataclass(frozen=True, kw_only=True)
+class NodeOnly(params.ResumableSettings):
+    period_s: float = setting(description="a period", unit="s", low=0.1, high=10.0)
+
+
+def test_a_node_settings_class_has_no_defaults_but_the_yaml(ros: RosHarness) -> None:
+    node = ros.add(Node("settings_f", context=ros.context))
+    values = {"period_s": 2.0, "ack_every": 4, "checkpoint_path": "", "checkpoint_period_s": 20.0}
+    built = params.declare_settings(node, NodeOnly, values, source="test")
+    assert (built.period_s, built.ack_every, built.checkpoint_period_s) == (2.0, 4, 20.0)
+    assert node.describe_parameter("ack_every").integer_range[0].to_value == 4096
+    assert node.describe_parameter("period_s").description == "a period, s"
+    with pytest.raises(ConfigError, match="has no value for checkpoint_path"):
+        params.declare_settings(
+            ros.add(Node("settings_g", context=ros.context)),
+            NodeOnly,
+            {"period_s": 2.0, "ack_every": 4},
+            source="test",
+        )
+
+
+def assert_declared_as_in_yaml(ros: RosHarness, node: Node, config: str) -> None:
+    """``node``'s parameters are the ``ros__parameters`` of ``config/<config>.yaml``.
+
+    A setting without a value in the file, or a value in the file without a setting, fails;
+    so does a parameter without a description, or a numeric one without a range (an
+    integer or floating-point range; for a vector, its length in the constraints).
+    """
+    bare = ros.add(Node(f"{config}_bare", context=ros.context))
+    rclpy_own = set(bare.list_parameters([], 0).names) - {"use_sim_time"}
+    names = set(node.list_parameters([], 0).names) - rclpy_own
+    assert names == set(params.node_defaults(config))
+    assert "use_sim_time" in names
+    described = sorted(names - {"use_sim_time"})
+    for name, d in zip(described, node.describe_parameters(described), strict=True):
+        assert d.description, name
+        value = node.get_parameter(name).value
+        if isinstance(value, bool | str):
+            continue
+        if isinstance(value, int):
+            assert len(d.integer_range) == 1, name
+        elif isinstance(value, float):
+            assert len(d.floating_point_range) == 1, name
+        else:
+            assert "values" in d.additional_constraints, name

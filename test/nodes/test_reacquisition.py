@@ -16,9 +16,11 @@ from gnc_msgs.msg import (
 )
 from numpy.testing import assert_allclose
 from rclpy.parameter import Parameter
+from test_params import assert_declared_as_in_yaml
 
 from gnc_replay.core import frames
 from gnc_replay.core import telemetry as tm
+from gnc_replay.errors import ConfigError
 from gnc_replay.io import ck
 from gnc_replay.nodes import msgs as cv
 from gnc_replay.nodes.reacquisition import EVENT_QOS, ReacquisitionNode
@@ -144,6 +146,37 @@ def _play(ros: RosHarness, stop: int | None = None, event: bool = True):
         if k % 80 == 0:
             ros.spin_for(0.01)
     return stamp, q_true, q_gyro, k0, k1
+
+
+def test_every_parameter_is_a_described_setting_with_a_value_in_the_yaml(
+    ros: RosHarness,
+) -> None:
+    node = ros.add(ReacquisitionNode(context=ros.context))
+    assert_declared_as_in_yaml(ros, node, "reacquisition")
+    assert node.source == "onboard" and node.output_dir is None and node.gap_threshold is None
+    assert_allclose(node.config.drift_sigma, [4.0e-8] * 3)
+    assert node.config.reacq_max_fixes == 600 and not node.joint
+
+
+@pytest.mark.parametrize(
+    ("name", "value"),
+    [
+        ("reacq_window", 0.0),
+        ("drift_sigma", [-1e-8, 0.0, 0.0]),
+        ("scale_factor_mean", [0.0, 0.0]),
+        ("chunk_size", 0),
+        ("source", "telemetry"),
+    ],
+)
+def test_an_out_of_range_value_names_the_parameter(
+    ros: RosHarness, tmp_path: Path, name: str, value: object
+) -> None:
+    with pytest.raises(ConfigError, match=name):
+        _node(ros, tmp_path, **{name: value})
+
+
+def test_source_is_case_insensitive(ros: RosHarness, tmp_path: Path) -> None:
+    assert _node(ros, tmp_path, source="EKF").source == "ekf"
 
 
 def test_node_corrects_a_suspend_and_writes_the_ck(ros: RosHarness, tmp_path: Path) -> None:

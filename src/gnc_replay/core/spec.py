@@ -150,6 +150,18 @@ def coerce(cls: type[Any], name: str, value: Any) -> Any:
     return k(value)
 
 
+def as_arrays(obj: Any) -> None:
+    """Store each vector setting of the frozen instance ``obj`` as a flat float64 array.
+
+    For ``__post_init__``, before :func:`check`: a list or tuple given for an array field
+    becomes an array, so that the instance compares and computes the same either way.
+    """
+    for name in specs(obj):
+        if kind(type(obj), name) is list:
+            value = np.asarray(getattr(obj, name), dtype=np.float64).reshape(-1)
+            object.__setattr__(obj, name, value)
+
+
 def check(obj: Any, where: str) -> None:
     """Validate every setting of ``obj``.
 

@@ -16,6 +16,7 @@ import dataclasses
 import math
 import sys
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -28,7 +29,8 @@ from rclpy.node import Node
 from gnc_replay import params
 from gnc_replay.core import mekf
 from gnc_replay.core import telemetry as tm
-from gnc_replay.errors import ConfigError, SampleRejected
+from gnc_replay.core.spec import setting
+from gnc_replay.errors import SampleRejected
 from gnc_replay.io import checkpoint as ckpt
 from gnc_replay.nodes import cdr, checkpointing, common, flow, protocol
 from gnc_replay.nodes import msgs as cv
@@ -38,48 +40,38 @@ SENSOR_QOS = common.sensor_qos(200)
 #: Reacquisition events are rare and matter: late joiners get the last few.
 EVENT_QOS = common.event_qos(50)
 
-_CALIBRATION_CHOICES = ("off", "on", "auto")
-_INT_PARAMETERS = ("max_consecutive_rejections", "max_gap_samples", "ack_every")
 
-# name, description, low, high (None: no range)
-_PARAMETERS: tuple[tuple[str, str, float | None, float | None], ...] = (
-    ("arw", "angle random walk, rad/sqrt(s)", 0.0, 1.0),
-    ("rrw", "rate (bias) random walk, rad/s^1.5", 0.0, 1.0),
-    ("scale_factor_sigma", "unmodelled scale-factor error 1-sigma (6 states)", 0.0, 1.0),
-    ("misalignment_sigma", "unmodelled misalignment 1-sigma (6 states), rad", 0.0, 1.0),
-    ("drift_sigma", "unmodelled constant rate error 1-sigma, rad/s", 0.0, 1.0),
-    ("calibration", "15-state gyro calibration: off, on, or auto (/aacs/mode)", None, None),
-    ("initial_scale_factor_sigma", "prior 1-sigma of scale-factor states", 1e-12, 1.0),
-    ("initial_misalignment_sigma", "prior 1-sigma of misalignment states, rad", 0.0, 1.0),
-    ("calibration_process_noise", "random walk of calibration states, 1/sqrt(s)", 0.0, 1.0),
-    ("initial_bias_sigma", "initial rate-bias 1-sigma, rad/s", 1e-15, 1.0),
-    ("gate_probability", "chi-square (3 dof) gate probability for SRU fixes", 0.5, 0.999999999),
-    ("max_consecutive_rejections", "gated fixes in a row before re-initializing", 1, 100000),
-    ("suspend_gap_s", "gap in valid fixes treated as a suspend, s", 1.0, 1e7),
-    ("fix_timeout_s", "no accepted fix for this long means gyro-only, s", 0.0, 1e7),
-    ("merge_latency_s", "IRU samples wait this long for earlier fixes, s (bag time)", 0.0, 3600.0),
-    (
-        "batch_s",
-        "without a fix due, propagate once this much is pending, s (bag time)",
-        0.0,
-        3600.0,
-    ),
-    ("max_fix_lead_s", "fixes further ahead of the newest IRU sample are rejected, s", 0.0, 3600.0),
-    ("max_rate", "IRU rates above this are implausible and dropped, rad/s", 1e-6, 1e3),
-    ("max_gap_samples", "IRU gaps longer than this many samples are reported", 1, 1000000),
-    ("max_bridge_s", "IRU gaps longer than this are not bridged, s", 0.0, 1e7),
-    ("time_jump_s", "backwards time jump that resets the filter, s", 0.0, 1e7),
-    ("publish_rate_hz", "/attitude/estimate rate in bag time, Hz (<= 0: every sample)", -1.0, 1e3),
-    ("diagnostics_period_s", "/diagnostics period, s (node clock)", 0.01, 3600.0),
-    ("ack_every", "acknowledge every N player messages for --max flow control (0: off)", 0, 4096),
-    (
-        "checkpoint_path",
-        "directory of this node's checkpoint ('' = none); resumed on start",
-        None,
-        None,
-    ),
-    ("checkpoint_period_s", "bag time between checkpoints, s", 0.1, 86400.0),
-)
+@dataclass(frozen=True, kw_only=True)
+class EkfNodeSettings(params.ResumableSettings):
+    """The ``ekf`` parameters that are not :class:`~gnc_replay.core.mekf.MekfConfig` fields.
+
+    ``calibration`` is matched case-insensitively (stored in lower case).
+    """
+
+    publish_rate_hz: float = setting(
+        description="/attitude/estimate rate in bag time (<= 0: every sample)",
+        unit="Hz",
+        low=-1.0,
+        high=1e3,
+    )
+    calibration: str = setting(
+        description="15-state gyro calibration: off, on, or auto (/aacs/mode)",
+        choices=("off", "on", "auto"),
+    )
+    diagnostics_period_s: float = setting(
+        description="/diagnostics period (node clock)", unit="s", low=0.01, high=3600.0
+    )
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "calibration", str(self.calibration).lower())
+
+    def derived(self) -> dict[str, Any]:
+        """The :class:`~gnc_replay.core.mekf.MekfConfig` fields these settings decide."""
+        rate = self.publish_rate_hz
+        return {
+            "calibration": self.calibration == "on",
+            "output_interval_s": 1.0 / rate if rate > 0.0 else 0.0,
+        }
 
 
 class EkfNode(Node):
@@ -89,46 +81,10 @@ class EkfNode(Node):
         super().__init__(node_name, **kwargs)
         defaults = params.node_defaults("ekf")
         common.use_sim_time_from_config(self, defaults, kwargs)
-        values: dict[str, Any] = {}
-        for name, description, low, high in _PARAMETERS:
-            if name not in defaults:
-                raise ConfigError(f"config/ekf.yaml has no value for {name}")
-            default = defaults[name]
-            if name in _INT_PARAMETERS:
-                default = int(default)
-            elif name in ("calibration", "checkpoint_path"):
-                default = str(default)
-            else:
-                default = float(default)
-            values[name] = params.declare(self, name, default, description, low=low, high=high)
-        calibration = str(values["calibration"]).lower()
-        if calibration not in _CALIBRATION_CHOICES:
-            raise ConfigError(f"ekf: calibration must be one of {_CALIBRATION_CHOICES}")
-        self._calibration = calibration
-        rate = float(values["publish_rate_hz"])
-        self.config = mekf.MekfConfig(
-            arw=float(values["arw"]),
-            rrw=float(values["rrw"]),
-            scale_factor_sigma=float(values["scale_factor_sigma"]),
-            misalignment_sigma=float(values["misalignment_sigma"]),
-            drift_sigma=float(values["drift_sigma"]),
-            calibration=calibration == "on",
-            calibration_process_noise=float(values["calibration_process_noise"]),
-            gate_probability=float(values["gate_probability"]),
-            initial_bias_sigma=float(values["initial_bias_sigma"]),
-            initial_scale_factor_sigma=float(values["initial_scale_factor_sigma"]),
-            initial_misalignment_sigma=float(values["initial_misalignment_sigma"]),
-            output_interval_s=1.0 / rate if rate > 0.0 else 0.0,
-            fix_timeout_s=float(values["fix_timeout_s"]),
-            suspend_gap_s=float(values["suspend_gap_s"]),
-            merge_latency_s=float(values["merge_latency_s"]),
-            batch_s=float(values["batch_s"]),
-            max_fix_lead_s=float(values["max_fix_lead_s"]),
-            max_rate=float(values["max_rate"]),
-            max_gap_samples=int(values["max_gap_samples"]),
-            max_bridge_s=float(values["max_bridge_s"]),
-            time_jump_s=float(values["time_jump_s"]),
-            max_consecutive_rejections=int(values["max_consecutive_rejections"]),
+        source = "config/ekf.yaml"
+        self.settings = params.declare_settings(self, EkfNodeSettings, defaults, source=source)
+        self.config = params.declare_settings(
+            self, mekf.MekfConfig, defaults, source=source, derived=self.settings.derived()
         )
         self.filter = mekf.Mekf(self.config)
 
@@ -156,7 +112,7 @@ class EkfNode(Node):
             (SruFix, "/sru/attitude", self._on_sru),
             (AacsMode, "/aacs/mode", self._on_mode),
         )
-        self._ack = flow.acknowledger(self, [t for _, t, _ in topics], int(values["ack_every"]))
+        self._ack = flow.acknowledger(self, [t for _, t, _ in topics], self.settings.ack_every)
         for msg_type, topic, callback in topics:
             self.create_subscription(  # the two 1 Hz streams come as bytes (conversions)
                 msg_type,
@@ -166,7 +122,7 @@ class EkfNode(Node):
                 raw=topic != "/aacs/mode",
             )
         self._diag_timer = self.create_timer(
-            float(values["diagnostics_period_s"]), self.publish_diagnostics
+            self.settings.diagnostics_period_s, self.publish_diagnostics
         )
         threshold = JumpThreshold(
             min_forward=None,
@@ -177,14 +133,15 @@ class EkfNode(Node):
             threshold, post_callback=self._on_clock_jump
         )
         self.get_logger().info(
-            f"ekf: {self.filter.n_states} states, calibration {calibration}, gate "
-            f"p={self.config.gate_probability}, estimates at {rate:g} Hz"
+            f"ekf: {self.filter.n_states} states, calibration {self.settings.calibration}, "
+            f"gate p={self.config.gate_probability}, estimates at "
+            f"{self.settings.publish_rate_hz:g} Hz"
         )
         self._ckpt = checkpointing.NodeCheckpoint(
             self,
             "ekf",
-            str(values["checkpoint_path"]),
-            float(values["checkpoint_period_s"]),
+            self.settings.checkpoint_path,
+            self.settings.checkpoint_period_s,
             self._ack,
             lambda kind, stamp_ns, detail: self._bad(mekf.BadInput(stamp_ns, kind, detail)),
         )
@@ -260,7 +217,7 @@ class EkfNode(Node):
             return
         if mode.phase == tm.Phase.SID_SUSPEND and mode.event_id:
             self._suspend_names.append((mode.stamp_ns, mode.event_id))
-        if self._calibration != "auto" or mode.gyro_calibration == self.filter.calibration:
+        if self.settings.calibration != "auto" or mode.gyro_calibration == self.filter.calibration:
             return
         self.get_logger().info(
             f"ekf: gyro calibration {'on' if mode.gyro_calibration else 'off'} by /aacs/mode "

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import sys
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -37,7 +38,8 @@ from gnc_replay import params
 from gnc_replay.core import mekf  # imported at start-up: it takes ~0.7 s (filterpy)
 from gnc_replay.core import reacq as rq
 from gnc_replay.core import telemetry as tm
-from gnc_replay.errors import ConfigError, GncReplayError, SampleRejected
+from gnc_replay.core.spec import setting
+from gnc_replay.errors import GncReplayError, SampleRejected
 from gnc_replay.io import checkpoint as ckpt
 from gnc_replay.io import ck
 from gnc_replay.nodes import cdr, checkpointing, common, flow, protocol
@@ -48,62 +50,37 @@ SENSOR_QOS = common.sensor_qos(500)
 EVENT_QOS = common.event_qos(50)
 CORRECTED_QOS = common.event_qos(1000)
 
-_SOURCES = ("onboard", "ekf")
-_VECTOR_PARAMETERS = (
-    "scale_factor_mean",
-    "scale_factor_sigma",
-    "drift_sigma",
-    "joint_scale_factor_spread",
-    "start_attitude_sigma",
-)
-_INT_PARAMETERS = ("reacq_max_fixes", "chunk_size", "ack_every")
-_STRING_PARAMETERS = ("source", "output_dir", "checkpoint_path")
-_BOOL_PARAMETERS = ("joint_fit",)
 
-# name, description, low, high (None: no range)
-_PARAMETERS: tuple[tuple[str, str, float | None, float | None], ...] = (
-    (
-        "source",
-        "history corrected: onboard (/aacs/attitude) or ekf (/attitude/estimate)",
-        None,
-        None,
-    ),
-    ("scale_factor_mean", "prior mean of the scale factors, fractions, body X Y Z", None, None),
-    ("scale_factor_sigma", "prior 1-sigma of the scale factors, fractions", None, None),
-    ("drift_sigma", "prior 1-sigma of the J2000 drift rate per component, rad/s", None, None),
-    ("misalignment_sigma", "prior 1-sigma of misalignments, rad (0: not modelled)", 0.0, 1.0),
-    ("angle_random_walk", "gyro angle random walk, rad/sqrt(s)", 0.0, 1e-3),
-    ("rate_random_walk", "gyro rate random walk, rad/s^1.5", 0.0, 1e-3),
-    ("bias_error_sigma", "prior 1-sigma of the frozen rate-bias estimate's error, rad/s", 0.0, 1.0),
-    (
-        "start_attitude_sigma",
-        "prior 1-sigma of the history's attitude error at the suspend start, rad, body X Y Z",
-        None,
-        None,
-    ),
-    ("quiescent_threshold", "total rotation below which to interpolate linearly, rad", 0.0, 1e3),
-    ("joint_fit", "also fit all suspends jointly at shutdown (shared scale factors)", None, None),
-    (
-        "joint_scale_factor_spread",
-        "joint fit: 1-sigma of per-suspend scale factors about the shared (0: shared)",
-        None,
-        None,
-    ),
-    ("reacq_window", "s of fixes after reacquisition used for theta_reacq", 1e-3, 86400.0),
-    ("reacq_max_fixes", "at most this many fixes for theta_reacq", 1, 1000000),
-    ("field_magnitude_nt", "field for the magnetometer-equivalent error, nT", 1e-3, 1e7),
-    ("output_dir", "directory for CK/SCLK/FK/CSV/JSON per suspend ('' = none)", None, None),
-    ("gap_threshold", "step starting a new CK interval, s (0: 4x median step)", 0.0, 1e6),
-    ("chunk_size", "samples per /attitude/corrected message", 1, 1000000),
-    ("ack_every", "acknowledge every N player messages for --max flow control (0: off)", 0, 4096),
-    (
-        "checkpoint_path",
-        "directory of this node's checkpoint ('' = none); resumed on start",
-        None,
-        None,
-    ),
-    ("checkpoint_period_s", "bag time between checkpoints, s", 0.1, 86400.0),
-)
+@dataclass(frozen=True, kw_only=True)
+class ReacqNodeSettings(params.ResumableSettings):
+    """The ``reacquisition`` parameters that are not :class:`~gnc_replay.core.reacq.ReacqConfig`
+    fields.
+
+    ``source`` is matched case-insensitively (stored in lower case).
+    """
+
+    source: str = setting(
+        description="history corrected: onboard (/aacs/attitude) or ekf (/attitude/estimate)",
+        choices=("onboard", "ekf"),
+    )
+    joint_fit: bool = setting(
+        description="also fit all suspends jointly at shutdown (shared scale factors)"
+    )
+    output_dir: str = setting(
+        description="directory for CK/SCLK/FK/CSV/JSON per suspend ('' = none)"
+    )
+    gap_threshold: float = setting(
+        description="step starting a new CK interval (0: 4x median step)",
+        unit="s",
+        low=0.0,
+        high=1e6,
+    )
+    chunk_size: int = setting(
+        description="samples per /attitude/corrected message", low=1, high=1000000
+    )
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "source", str(self.source).lower())
 
 
 class ReacquisitionNode(Node):
@@ -113,31 +90,14 @@ class ReacquisitionNode(Node):
         super().__init__(node_name, **kwargs)
         defaults = params.node_defaults("reacquisition")
         common.use_sim_time_from_config(self, defaults, kwargs)
-        values: dict[str, Any] = {}
-        for name, description, low, high in _PARAMETERS:
-            if name not in defaults:
-                raise ConfigError(f"config/reacquisition.yaml has no value for {name}")
-            default = defaults[name]
-            if name in _VECTOR_PARAMETERS:
-                default = [float(v) for v in default]
-            elif name in _INT_PARAMETERS:
-                default = int(default)
-            elif name in _STRING_PARAMETERS:
-                default = str(default)
-            elif name in _BOOL_PARAMETERS:
-                default = bool(default)
-            else:
-                default = float(default)
-            values[name] = params.declare(self, name, default, description, low=low, high=high)
-        self.source = str(values["source"]).lower()
-        if self.source not in _SOURCES:
-            raise ConfigError(f"reacquisition: source must be one of {_SOURCES}")
-        self.config = rq.ReacqConfig.from_mapping(values)
-        self.joint = bool(values["joint_fit"])
-        out = str(values["output_dir"])
-        self.output_dir = Path(out) if out else None
-        self.gap_threshold = float(values["gap_threshold"]) or None
-        self.chunk_size = int(values["chunk_size"])
+        source = "config/reacquisition.yaml"
+        self.settings = params.declare_settings(self, ReacqNodeSettings, defaults, source=source)
+        self.config = params.declare_settings(self, rq.ReacqConfig, defaults, source=source)
+        self.source = self.settings.source
+        self.joint = self.settings.joint_fit
+        self.output_dir = Path(self.settings.output_dir) if self.settings.output_dir else None
+        self.gap_threshold = self.settings.gap_threshold or None
+        self.chunk_size = self.settings.chunk_size
         self.pipeline = rq.ReacqPipeline(self.config)
         self.products: list[rq.SuspendProduct] = []
         self.written: list[ck.CkProducts] = []
@@ -158,7 +118,7 @@ class ReacquisitionNode(Node):
         )
         # Player topics only (the estimate comes from the EKF, not the player).
         acked = ["/iru/rates", "/sru/attitude"] + (["/aacs/attitude"] * (self.source == "onboard"))
-        self._ack = flow.acknowledger(self, acked, int(values["ack_every"]))
+        self._ack = flow.acknowledger(self, acked, self.settings.ack_every)
         if self.source == "onboard":
             self.create_subscription(
                 OnboardAttitude,
@@ -189,8 +149,8 @@ class ReacquisitionNode(Node):
         self._ckpt = checkpointing.NodeCheckpoint(
             self,
             "reacquisition",
-            str(values["checkpoint_path"]),
-            float(values["checkpoint_period_s"]),
+            self.settings.checkpoint_path,
+            self.settings.checkpoint_period_s,
             self._ack,
             lambda kind, _stamp_ns, detail: self._fail(kind, detail),
         )

@@ -8,7 +8,7 @@ from numpy.testing import assert_allclose
 from reacq_cases import T0_NS
 
 from gnc_replay.core import reacq as rq
-from gnc_replay.errors import InputError
+from gnc_replay.errors import ConfigError, InputError
 
 
 def test_core_defaults_are_the_config_file_values() -> None:
@@ -37,3 +37,17 @@ def test_bad_inputs_are_rejected() -> None:
         rq.reconstruct(hist, far, rq.ReacqConfig())
     with pytest.raises(InputError):
         rq.ReacqMeasurement(T0_NS, np.zeros(3), -np.eye(3))
+
+
+def test_out_of_range_names_the_setting() -> None:
+    with pytest.raises(ConfigError, match="reacquisition: drift_sigma must be >= 0"):
+        rq.ReacqConfig(drift_sigma=np.array([-1e-8, 0.0, 0.0]))
+    with pytest.raises(ConfigError, match="scale_factor_mean must be finite"):
+        rq.ReacqConfig(scale_factor_mean=np.array([np.nan, 0.0, 0.0]))
+    with pytest.raises(ConfigError, match=r"reacquisition: reacq_window must be >= 0\.001"):
+        rq.ReacqConfig(reacq_window=0.0)
+    with pytest.raises(ConfigError, match="reacq_max_fixes must be an integer"):
+        rq.ReacqConfig.from_mapping({"reacq_max_fixes": 2.5})
+    built = rq.ReacqConfig.from_mapping({"drift_sigma": [1e-8, 2e-8, 3e-8], "source": "ekf"})
+    assert isinstance(built.drift_sigma, np.ndarray)
+    assert_allclose(built.drift_sigma, [1e-8, 2e-8, 3e-8])

@@ -5,15 +5,15 @@ All SI: rad, rad/s, s; body frame as in :mod:`gnc_replay.core.frames`.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from enum import IntEnum
 
 import numpy as np
 from numpy.typing import NDArray
 
+from gnc_replay.core import spec
 from gnc_replay.core import telemetry as tm
-from gnc_replay.errors import ConfigError
+from gnc_replay.core.spec import setting
 
 Array = NDArray[np.float64]
 
@@ -34,94 +34,106 @@ class FilterMode(IntEnum):
 
 @dataclass(frozen=True)
 class MekfConfig:
-    """Filter settings (SI units). The node fills it from ``config/ekf.yaml``.
+    """Filter settings (SI units, body frame). The node fills it from ``config/ekf.yaml``.
 
-    Attributes:
-        arw: angle random walk, rad/√s (gyro white rate noise density).
-        rrw: rate random walk, rad/s^1.5 (bias drift density).
-        scale_factor_sigma: 1σ unmodelled scale-factor error in the 6-state filter.
-        misalignment_sigma: 1σ unmodelled misalignment in the 6-state filter, rad.
-        drift_sigma: 1σ unmodelled constant rate error (Burk eq. 6–7 "random walk" term),
-            rad/s: attitude variance grows as (σ t)² with t since the last fix.
-        calibration: start in calibration (15-state) mode.
-        calibration_process_noise: random walk of the calibration states, 1/√s.
-        gate_probability: chi-square gate; fixes beyond this quantile (3 dof) are rejected.
-        initial_bias: (3,) initial rate-bias estimate, rad/s, body.
-        initial_bias_sigma: 1σ initial bias uncertainty, rad/s.
-        initial_scale_factor_sigma: 1σ prior of the scale-factor states.
-        initial_misalignment_sigma: 1σ prior of the misalignment states, rad.
-        output_interval_s: estimates are emitted on this data-time grid; ≤ 0 every sample.
-        fix_timeout_s: with no accepted fix for this long the mode is gyro-only.
-        suspend_gap_s: a gap in valid fixes this long is treated as a suspend.
-        merge_latency_s: how long IRU samples wait for fixes stamped before them.
-        batch_s: without a fix to apply, samples are propagated once this much data time
-            is pending (a suspend's hours go through in vectorized batches); 0 = at once.
-        max_fix_lead_s: a fix stamped this far beyond the newest IRU sample is "future".
-        max_rate: rates (or delta angle / interval) above this, rad/s, are implausible:
-            the sample is dropped and bridged.
-        max_gap_samples: IRU gaps longer than this many samples are reported.
-        max_bridge_s: IRU gaps longer than this are not bridged: attitude is lost.
-        time_jump_s: stamps this far behind the newest are a time jump: reset.
-        max_consecutive_rejections: after this many gated fixes in a row, re-initialize.
+    Each field is a :func:`~gnc_replay.core.spec.setting`: its description, unit and
+    range are the ``ekf`` node's parameter descriptor and :meth:`validate`'s rules.
+    ``drift_sigma`` is Burk's eq. 6–7 "random walk" term: the attitude variance grows as
+    (σ t)² with t since the last fix. ``batch_s`` lets a suspend's hours go through in
+    vectorized batches (0 = at once). ``max_rate`` applies to rates or delta angle /
+    interval; a dropped sample is bridged, unless the gap exceeds ``max_bridge_s`` (then
+    the attitude is lost). A fix more than ``max_fix_lead_s`` beyond the newest IRU sample
+    is "future". Not node parameters: ``calibration`` (the node derives it from its
+    "off/on/auto" choice), ``output_interval_s`` (from ``publish_rate_hz``) and
+    ``initial_bias``.
     """
 
-    arw: float = 2.4e-7
-    rrw: float = 1.0e-10
-    scale_factor_sigma: float = 6.0e-4
-    misalignment_sigma: float = 5.0e-5
-    drift_sigma: float = 7.0e-8
-    calibration: bool = False
-    calibration_process_noise: float = 0.0
-    gate_probability: float = 0.99999
-    initial_bias: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    initial_bias_sigma: float = 1.0e-6
-    initial_scale_factor_sigma: float = 1.0e-3
-    initial_misalignment_sigma: float = 1.0e-3
-    output_interval_s: float = 1.0
-    fix_timeout_s: float = 10.0
-    suspend_gap_s: float = 300.0
-    merge_latency_s: float = 2.0
-    batch_s: float = 0.0
-    max_fix_lead_s: float = 2.0
-    max_rate: float = 0.5
-    max_gap_samples: int = 8
-    max_bridge_s: float = 60.0
-    time_jump_s: float = 1.0
-    max_consecutive_rejections: int = 20
+    arw: float = setting(2.4e-7, "angle random walk", unit="rad/sqrt(s)", low=0.0, high=1.0)
+    rrw: float = setting(1.0e-10, "rate (bias) random walk", unit="rad/s^1.5", low=0.0, high=1.0)
+    scale_factor_sigma: float = setting(
+        6.0e-4, "unmodelled scale-factor error 1-sigma (6 states)", low=0.0, high=1.0
+    )
+    misalignment_sigma: float = setting(
+        5.0e-5, "unmodelled misalignment 1-sigma (6 states)", unit="rad", low=0.0, high=1.0
+    )
+    drift_sigma: float = setting(
+        7.0e-8, "unmodelled constant rate error 1-sigma", unit="rad/s", low=0.0, high=1.0
+    )
+    calibration: bool = setting(False, "start in calibration (15-state) mode", parameter=False)
+    calibration_process_noise: float = setting(
+        0.0, "random walk of calibration states", unit="1/sqrt(s)", low=0.0, high=1.0
+    )
+    gate_probability: float = setting(
+        0.99999,
+        "chi-square (3 dof) gate probability for SRU fixes",
+        low=0.5,
+        high=0.999999999,
+    )
+    initial_bias: tuple[float, float, float] = setting(
+        (0.0, 0.0, 0.0), "initial rate-bias estimate, body", unit="rad/s", length=3, parameter=False
+    )
+    initial_bias_sigma: float = setting(
+        1.0e-6, "initial rate-bias 1-sigma", unit="rad/s", low=1e-15, high=1.0
+    )
+    initial_scale_factor_sigma: float = setting(
+        1.0e-3, "prior 1-sigma of scale-factor states", low=1e-12, high=1.0
+    )
+    initial_misalignment_sigma: float = setting(
+        1.0e-3, "prior 1-sigma of misalignment states", unit="rad", low=0.0, high=1.0
+    )
+    output_interval_s: float = setting(
+        1.0, "estimates on this data-time grid (<= 0: every sample)", unit="s", parameter=False
+    )
+    fix_timeout_s: float = setting(
+        10.0, "no accepted fix for this long means gyro-only", unit="s", low=0.0, high=1e7
+    )
+    suspend_gap_s: float = setting(
+        300.0, "gap in valid fixes treated as a suspend", unit="s", low=1.0, high=1e7
+    )
+    merge_latency_s: float = setting(
+        2.0,
+        "IRU samples wait this long for earlier fixes (bag time)",
+        unit="s",
+        low=0.0,
+        high=3600.0,
+    )
+    batch_s: float = setting(
+        0.0,
+        "without a fix due, propagate once this much is pending (bag time)",
+        unit="s",
+        low=0.0,
+        high=3600.0,
+    )
+    max_fix_lead_s: float = setting(
+        2.0,
+        "fixes further ahead of the newest IRU sample are rejected",
+        unit="s",
+        low=0.0,
+        high=3600.0,
+    )
+    max_rate: float = setting(
+        0.5, "IRU rates above this are implausible and dropped", unit="rad/s", low=1e-6, high=1e3
+    )
+    max_gap_samples: int = setting(
+        8, "IRU gaps longer than this many samples are reported", low=1, high=1000000
+    )
+    max_bridge_s: float = setting(
+        60.0, "IRU gaps longer than this are not bridged", unit="s", low=0.0, high=1e7
+    )
+    time_jump_s: float = setting(
+        1.0, "backwards time jump that resets the filter", unit="s", low=0.0, high=1e7
+    )
+    max_consecutive_rejections: int = setting(
+        20, "gated fixes in a row before re-initializing", low=1, high=100000
+    )
 
     def validate(self) -> None:
-        """Check ranges.
+        """Check every setting against its range.
 
         Raises:
-            ConfigError: on a negative noise, a gate outside (0, 1) or similar.
+            ConfigError: naming the first setting out of range.
         """
-        positive = ("initial_bias_sigma", "initial_scale_factor_sigma")
-        non_negative = (
-            "arw",
-            "rrw",
-            "scale_factor_sigma",
-            "misalignment_sigma",
-            "drift_sigma",
-            "calibration_process_noise",
-            "merge_latency_s",
-            "batch_s",
-            "max_fix_lead_s",
-            "time_jump_s",
-            "initial_misalignment_sigma",
-        )
-        for name in positive:
-            if not getattr(self, name) > 0.0:
-                raise ConfigError(f"mekf: {name} must be > 0, got {getattr(self, name)}")
-        for name in non_negative:
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0.0):
-                raise ConfigError(f"mekf: {name} must be finite and >= 0, got {value}")
-        if not self.max_rate > 0.0:
-            raise ConfigError(f"mekf: max_rate must be > 0, got {self.max_rate}")
-        if not 0.0 < self.gate_probability < 1.0:
-            raise ConfigError(f"mekf: gate_probability {self.gate_probability} not in (0, 1)")
-        if self.max_gap_samples < 1 or self.max_consecutive_rejections < 1:
-            raise ConfigError("mekf: max_gap_samples and max_consecutive_rejections must be >= 1")
+        spec.check(self, "mekf")
 
 
 def calibration_matrix(scale_factor: Array, misalignment: Array) -> Array:

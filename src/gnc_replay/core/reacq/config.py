@@ -5,14 +5,15 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from enum import IntEnum
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from gnc_replay.errors import ConfigError
+from gnc_replay.core import spec
+from gnc_replay.core.spec import setting
 
 Array = NDArray[np.float64]
 
@@ -38,6 +39,9 @@ class Method(IntEnum):
 @dataclass(frozen=True)
 class ReacqConfig:
     """Priors and settings of the fit (defaults are ``config/reacquisition.yaml``'s).
+
+    Each field is a :func:`~gnc_replay.core.spec.setting`: its description, unit and range
+    are the ``reacquisition`` node's parameter descriptor and the rules checked here.
 
     Attributes:
         scale_factor_mean: (3,) prior mean of ε, fractions, body X Y Z. Burk Tables 2, 4,
@@ -70,82 +74,80 @@ class ReacqConfig:
             stable for years), > 0 = hierarchical: ε_m = ε̄ + δ_m, δ_m ~ N(0, spread²).
     """
 
-    scale_factor_mean: Array = field(
-        default_factory=lambda: np.array([-0.003e-2, 0.026e-2, -0.03e-2])
+    scale_factor_mean: Array = setting(
+        default_factory=lambda: np.array([-0.003e-2, 0.026e-2, -0.03e-2]),
+        description="prior mean of the scale factors, fractions, body X Y Z",
+        length=3,
     )
-    scale_factor_sigma: Array = field(
-        default_factory=lambda: np.array([0.02e-2, 0.005e-2, 0.005e-2])
+    scale_factor_sigma: Array = setting(
+        default_factory=lambda: np.array([0.02e-2, 0.005e-2, 0.005e-2]),
+        description="prior 1-sigma of the scale factors, fractions",
+        length=3,
+        low=0.0,
     )
-    drift_sigma: Array = field(default_factory=lambda: np.full(3, 4.0e-8))
-    misalignment_sigma: float = 1.3e-5
-    angle_random_walk: float = 2.4e-7
-    rate_random_walk: float = 1.0e-11
-    bias_error_sigma: float = 5.0e-10
-    start_attitude_sigma: Array = field(default_factory=lambda: np.array([6.7e-6, 2.1e-6, 2.1e-6]))
-    quiescent_threshold: float = 0.05
-    reacq_window: float = 300.0
-    reacq_max_fixes: int = 600
-    field_magnitude_nt: float = 20_000.0
-    joint_scale_factor_spread: Array = field(default_factory=lambda: np.zeros(3))
+    drift_sigma: Array = setting(
+        default_factory=lambda: np.full(3, 4.0e-8),
+        description="prior 1-sigma of the J2000 drift rate per component",
+        unit="rad/s",
+        length=3,
+        low=0.0,
+    )
+    misalignment_sigma: float = setting(
+        1.3e-5, "prior 1-sigma of misalignments (0: not modelled)", unit="rad", low=0.0, high=1.0
+    )
+    angle_random_walk: float = setting(
+        2.4e-7, "gyro angle random walk", unit="rad/sqrt(s)", low=0.0, high=1e-3
+    )
+    rate_random_walk: float = setting(
+        1.0e-11, "gyro rate random walk", unit="rad/s^1.5", low=0.0, high=1e-3
+    )
+    bias_error_sigma: float = setting(
+        5.0e-10,
+        "prior 1-sigma of the frozen rate-bias estimate's error",
+        unit="rad/s",
+        low=0.0,
+        high=1.0,
+    )
+    start_attitude_sigma: Array = setting(
+        default_factory=lambda: np.array([6.7e-6, 2.1e-6, 2.1e-6]),
+        description="prior 1-sigma of the history's attitude error at the suspend start, "
+        "rad, body X Y Z",
+        length=3,
+        low=0.0,
+    )
+    quiescent_threshold: float = setting(
+        0.05, "total rotation below which to interpolate linearly", unit="rad", low=0.0, high=1e3
+    )
+    reacq_window: float = setting(
+        300.0, "s of fixes after reacquisition used for theta_reacq", low=1e-3, high=86400.0
+    )
+    reacq_max_fixes: int = setting(
+        600, "at most this many fixes for theta_reacq", low=1, high=1000000
+    )
+    field_magnitude_nt: float = setting(
+        20_000.0, "field for the magnetometer-equivalent error", unit="nT", low=1e-3, high=1e7
+    )
+    joint_scale_factor_spread: Array = setting(
+        default_factory=lambda: np.zeros(3),
+        description="joint fit: 1-sigma of per-suspend scale factors about the shared (0: shared)",
+        length=3,
+        low=0.0,
+    )
 
     def __post_init__(self) -> None:
-        for name in (
-            "scale_factor_mean",
-            "scale_factor_sigma",
-            "drift_sigma",
-            "joint_scale_factor_spread",
-            "start_attitude_sigma",
-        ):
-            value = np.asarray(getattr(self, name), dtype=np.float64).reshape(-1)
-            if value.shape != (3,) or not np.all(np.isfinite(value)):
-                raise ConfigError(f"reacquisition: {name} must be 3 finite numbers")
-            object.__setattr__(self, name, value)
-        if (
-            np.any(self.scale_factor_sigma < 0)
-            or np.any(self.drift_sigma < 0)
-            or np.any(self.joint_scale_factor_spread < 0)
-            or np.any(self.start_attitude_sigma < 0)
-        ):
-            raise ConfigError("reacquisition: prior sigmas must be >= 0")
-        if not (
-            self.misalignment_sigma >= 0
-            and self.angle_random_walk >= 0
-            and self.rate_random_walk >= 0
-            and self.bias_error_sigma >= 0
-            and self.quiescent_threshold >= 0
-            and self.reacq_window > 0
-            and self.reacq_max_fixes >= 1
-            and self.field_magnitude_nt > 0
-        ):
-            raise ConfigError("reacquisition: a setting is out of range (see ReacqConfig)")
+        spec.as_arrays(self)
+        spec.check(self, "reacquisition")
 
     @classmethod
     def from_mapping(cls, values: Mapping[str, Any]) -> ReacqConfig:
         """Build from a parameter mapping (``config/reacquisition.yaml`` names).
 
         Unknown keys are ignored (the node has more parameters than the core).
+
+        Raises:
+            ConfigError: when a value has the wrong type or is out of range.
         """
-        names = {f for f in cls.__dataclass_fields__}
-        kwargs: dict[str, Any] = {k: v for k, v in values.items() if k in names}
-        for key in (
-            "scale_factor_mean",
-            "scale_factor_sigma",
-            "drift_sigma",
-            "joint_scale_factor_spread",
-            "start_attitude_sigma",
-        ):
-            if key in kwargs:
-                kwargs[key] = np.asarray(kwargs[key], dtype=np.float64)
-        for key in (
-            "misalignment_sigma",
-            "angle_random_walk",
-            "rate_random_walk",
-            "bias_error_sigma",
-            "quiescent_threshold",
-        ):
-            if key in kwargs:
-                kwargs[key] = float(kwargs[key])
-        return cls(**kwargs)
+        return spec.from_mapping(cls, values, "reacquisition")
 
     @property
     def n_gyro(self) -> int:
