@@ -31,8 +31,12 @@ from gnc_msgs.msg import (
 from rclpy.parameter import Parameter
 
 from gnc_replay.core import frames
+from gnc_replay.errors import ConfigError
 from gnc_replay.nodes import msgs as conv
+from gnc_replay.nodes import settings
 from gnc_replay.nodes.dashboard import STATIC_DIR, DashboardNode
+from gnc_replay.nodes.dashboard.node import DashboardSettings
+from gnc_replay.params import node_defaults
 from gnc_replay.testing import RosHarness, StandInPlayer
 
 T0 = 1_500_000_000 * 1_000_000_000  # UTC POSIX ns of the first sample
@@ -131,6 +135,22 @@ def read_sse(node: DashboardNode, n_events: int, timeout: float = 10.0) -> list[
                 if len(events) >= n_events:
                     break
     return events
+
+
+def test_every_parameter_is_described_and_has_its_yaml_value(
+    dash: tuple[DashboardNode, StandInPlayer],
+) -> None:
+    node, _ = dash
+    assert settings.undescribed(node, DashboardSettings) == {}
+    assert set(settings.parameter_names(DashboardSettings)) == set(node_defaults("dashboard"))
+    assert node.config.truth_source == "topic" and node.config.update_period_s == 0.05
+    assert node.describe_parameter("knowledge_limit_rad").description.endswith(", rad")
+
+
+@pytest.mark.parametrize(("name", "value"), [("truth_source", "sometimes"), ("port", 70000)])
+def test_a_bad_value_names_its_parameter(ros: RosHarness, name: str, value: Any) -> None:
+    with pytest.raises(ConfigError, match=name):
+        DashboardNode(context=ros.context, parameter_overrides=[Parameter(name, value=value)])
 
 
 def test_page_and_assets_are_served_offline(dash: tuple[DashboardNode, StandInPlayer]) -> None:

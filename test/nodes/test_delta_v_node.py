@@ -20,9 +20,12 @@ from rclpy.parameter import Parameter
 from gnc_replay import graph
 from gnc_replay.core import dv, frames
 from gnc_replay.core import telemetry as tm
+from gnc_replay.errors import ConfigError
 from gnc_replay.io.propulsion_config import load_propulsion_config
 from gnc_replay.nodes import msgs as cv
-from gnc_replay.nodes.delta_v import EVENT_QOS, DeltaVNode
+from gnc_replay.nodes import settings
+from gnc_replay.nodes.delta_v import EVENT_QOS, DeltaVNode, DeltaVSettings
+from gnc_replay.params import node_defaults
 from gnc_replay.testing import PROBE_QOS, RosHarness
 
 _spec = importlib.util.spec_from_file_location(
@@ -146,6 +149,24 @@ def test_parameters_have_descriptors(ros: RosHarness) -> None:
     assert d.description and d.floating_point_range
     assert node.get_parameter("history_s").value == pytest.approx(21600.0)
     assert node.describe_parameter("attitude_topic").description
+
+
+def test_every_parameter_is_described_and_has_its_yaml_value(ros: RosHarness) -> None:
+    node = make_node(ros)
+    assert settings.undescribed(node, DeltaVSettings) == {}
+    yaml_keys = set(node_defaults("delta_v"))
+    assert set(settings.parameter_names(DeltaVSettings)) | {"use_sim_time"} == yaml_keys
+    assert node.settings.settle_s == 1.0  # the override
+    assert node.describe_parameter("attitude_topic").additional_constraints.startswith("one of")
+
+
+@pytest.mark.parametrize(
+    ("name", "value"),
+    [("settle_s", -1.0), ("ack_every", 5000), ("attitude_topic", "/nowhere")],
+)
+def test_a_bad_value_names_its_parameter(ros: RosHarness, name: str, value: Any) -> None:
+    with pytest.raises(ConfigError, match=name):
+        make_node(ros, **{name: value})
 
 
 def test_me_maneuver_event_matches_the_core(ros: RosHarness, tmp_path: Path) -> None:

@@ -18,7 +18,10 @@ from gnc_msgs.msg import AttitudeEstimate
 from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
 
-from gnc_replay.nodes.foxglove_bridge import FoxgloveBridgeNode, ros2msg_schema
+from gnc_replay.errors import ConfigError
+from gnc_replay.nodes import settings
+from gnc_replay.nodes.foxglove_bridge import BridgeSettings, FoxgloveBridgeNode, ros2msg_schema
+from gnc_replay.params import node_defaults
 from gnc_replay.testing import Frames, RosHarness, StandInPlayer, WsClient
 
 T0 = 1_500_000_000 * 1_000_000_000
@@ -36,6 +39,24 @@ def bridge(ros: RosHarness) -> Iterator[FoxgloveBridgeNode]:
     )
     ros.add(node)
     yield node
+
+
+def test_every_parameter_is_described_and_has_its_yaml_value(bridge: FoxgloveBridgeNode) -> None:
+    assert settings.undescribed(bridge, BridgeSettings) == {}
+    yaml_keys = set(node_defaults("foxglove_bridge", "dashboard.yaml"))
+    assert set(settings.parameter_names(BridgeSettings)) == yaml_keys
+    assert "/attitude/estimate" in bridge.config.topics and bridge.config.discover_period_s == 0.1
+
+
+def test_a_bad_value_names_its_parameter(ros: RosHarness) -> None:
+    with pytest.raises(ConfigError, match="discover_period_s"):
+        FoxgloveBridgeNode(
+            context=ros.context,
+            parameter_overrides=[
+                Parameter("port", value=0),
+                Parameter("discover_period_s", value=0.0),
+            ],
+        )
 
 
 def test_schema_is_the_full_ros2msg_definition() -> None:

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import sys
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -43,7 +44,8 @@ from rclpy.node import Node
 
 from gnc_replay import params
 from gnc_replay.core import dv
-from gnc_replay.errors import ConfigError, GncReplayError, SampleRejected
+from gnc_replay.core.spec import setting
+from gnc_replay.errors import GncReplayError, SampleRejected
 from gnc_replay.io.dv_products import write_event_products
 from gnc_replay.io.propulsion_config import load_propulsion_config
 from gnc_replay.nodes import cdr, common, flow
@@ -53,36 +55,68 @@ SENSOR_QOS = common.sensor_qos(2000)
 EVENT_QOS = common.event_qos(100)
 ATTITUDE_TOPICS = ("/attitude/estimate", "/aacs/attitude", "/truth/attitude")
 
-# name, description, low, high
-_FLOATS = (
-    ("attitude_max_gap_s", "attitude samples farther apart do not bracket a pulse, s", 0.01, 1e5),
-    (
-        "settle_s",
-        "attitude must reach this far past an event's end before it is computed, s",
-        0.0,
-        1e5,
-    ),
-    ("history_s", "buffer retention before the oldest pending event, s", 1.0, 1e8),
-    (
-        "other_rcs_max_span_s",
-        "longest 'other RCS' event: unnamed RCS activity between named events is one event, "
-        "cut at this span, s (Roth III-C: small forces over arcs)",
-        1.0,
-        1e8,
-    ),
-    ("diagnostics_period_s", "/diagnostics period, s (wall time)", 0.01, 3600.0),
-)
-_STRINGS = (
-    ("attitude_topic", f"attitude source: one of {', '.join(ATTITUDE_TOPICS)}"),
-    ("gates_main_engine", "a-priori Gates model of ME maneuvers ('' = config default)"),
-    ("gates_rcs", "a-priori Gates model of RCS maneuvers ('' = config default)"),
-    (
-        "telemetry_accuracy_model",
-        "telemetry-accuracy model ('' = roth08, Roth's Cassini tables; simulator: calibrated)",
-    ),
-    ("propulsion_config", "propulsion config file ('' = config/cassini_propulsion.yaml)"),
-    ("output_dir", "directory for dv_events.json and small_forces.csv ('' = none)"),
-)
+
+@dataclass(frozen=True, kw_only=True)
+class DeltaVSettings:
+    """The ``delta_v`` node's parameters (values, with their sources, in config/delta_v.yaml).
+
+    The propulsion values themselves are file-based config
+    (:func:`gnc_replay.io.propulsion_config.load_propulsion_config`).
+    """
+
+    attitude_topic: str = setting(
+        description=f"attitude source: one of {', '.join(ATTITUDE_TOPICS)}",
+        choices=ATTITUDE_TOPICS,
+    )
+    attitude_max_gap_s: float = setting(
+        description="attitude samples farther apart do not bracket a pulse",
+        unit="s",
+        low=0.01,
+        high=1e5,
+    )
+    settle_s: float = setting(
+        description="attitude must reach this far past an event's end before it is computed",
+        unit="s",
+        low=0.0,
+        high=1e5,
+    )
+    history_s: float = setting(
+        description="buffer retention before the oldest pending event",
+        unit="s",
+        low=1.0,
+        high=1e8,
+    )
+    other_rcs_max_span_s: float = setting(
+        description="longest 'other RCS' event: unnamed RCS activity between named events is "
+        "one event, cut at this span (Roth III-C: small forces over arcs)",
+        unit="s",
+        low=1.0,
+        high=1e8,
+    )
+    gates_main_engine: str = setting(
+        description="a-priori Gates model of ME maneuvers ('' = config default)"
+    )
+    gates_rcs: str = setting(
+        description="a-priori Gates model of RCS maneuvers ('' = config default)"
+    )
+    telemetry_accuracy_model: str = setting(
+        description="telemetry-accuracy model ('' = roth08, Roth's Cassini tables; "
+        "simulator: calibrated)"
+    )
+    propulsion_config: str = setting(
+        description="propulsion config file ('' = config/cassini_propulsion.yaml)"
+    )
+    output_dir: str = setting(
+        description="directory for dv_events.json and small_forces.csv ('' = none)"
+    )
+    diagnostics_period_s: float = setting(
+        description="/diagnostics period (wall time)", unit="s", low=0.01, high=3600.0
+    )
+    ack_every: int = setting(
+        description="acknowledge every N player messages for --max flow control (0: off)",
+        low=0,
+        high=4096,
+    )
 
 
 class DeltaVNode(Node):
@@ -92,43 +126,22 @@ class DeltaVNode(Node):
         super().__init__(node_name, **kwargs)
         defaults = params.node_defaults("delta_v")
         common.use_sim_time_from_config(self, defaults, kwargs)
-        v: dict[str, Any] = {}
-        for name, description, low, high in _FLOATS:
-            if name not in defaults:
-                raise ConfigError(f"config/delta_v.yaml has no value for {name}")
-            v[name] = params.declare(
-                self, name, float(defaults[name]), description, low=low, high=high
-            )
-        v["ack_every"] = int(
-            params.declare(
-                self,
-                "ack_every",
-                int(defaults.get("ack_every", 0)),
-                "acknowledge every N player messages for --max flow control (0: off)",
-                low=0,
-                high=4096,
-            )
-        )
-        for name, description in _STRINGS:
-            if name not in defaults:
-                raise ConfigError(f"config/delta_v.yaml has no value for {name}")
-            v[name] = str(params.declare(self, name, str(defaults[name]), description))
-        if v["attitude_topic"] not in ATTITUDE_TOPICS:
-            raise ConfigError(f"delta_v: attitude_topic must be one of {ATTITUDE_TOPICS}")
+        v = params.declare_settings(self, DeltaVSettings, defaults, source="config/delta_v.yaml")
+        self.settings = v
         self.config = load_propulsion_config(
-            v["propulsion_config"] or None,
-            gates_main_engine=v["gates_main_engine"] or None,
-            gates_rcs=v["gates_rcs"] or None,
-            telemetry_model=v["telemetry_accuracy_model"] or None,
+            v.propulsion_config or None,
+            gates_main_engine=v.gates_main_engine or None,
+            gates_rcs=v.gates_rcs or None,
+            telemetry_model=v.telemetry_accuracy_model or None,
         )
-        self.output_dir = Path(v["output_dir"]) if v["output_dir"] else None
+        self.output_dir = Path(v.output_dir) if v.output_dir else None
         self.pipeline = dv.DvPipeline(
             self.config,
             dv.WindowSettings(
-                attitude_max_gap_s=float(v["attitude_max_gap_s"]),
-                settle_s=float(v["settle_s"]),
-                history_s=float(v["history_s"]),
-                other_rcs_max_span_s=float(v["other_rcs_max_span_s"]),
+                attitude_max_gap_s=v.attitude_max_gap_s,
+                settle_s=v.settle_s,
+                history_s=v.history_s,
+                other_rcs_max_span_s=v.other_rcs_max_span_s,
             ),
         )
         self._event_seq = 0
@@ -136,11 +149,11 @@ class DeltaVNode(Node):
         self.pub_event = self.create_publisher(DeltaVEvent, "/dv/event", EVENT_QOS)
         self.pub_increment = self.create_publisher(Vector3Stamped, "/dv/increment", 1000)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        topic = v["attitude_topic"]
+        topic = v.attitude_topic
         player_topics = ["/thrusters/pulses", "/accel/counts", "/aacs/mode"]
         if topic != "/attitude/estimate":  # the others come from the player too
             player_topics.append(topic)
-        self._ack = flow.acknowledger(self, player_topics, v["ack_every"])
+        self._ack = flow.acknowledger(self, player_topics, v.ack_every)
         for msg_type, name, on_msg in (
             (ThrusterPulses, "/thrusters/pulses", self._on_pulses),
             (AccelCounts, "/accel/counts", self._on_accel),
@@ -158,7 +171,7 @@ class DeltaVNode(Node):
             callback = flow.acking(self._ack, name, on_msg) if name in player_topics else on_msg
             raw = name == "/attitude/estimate"  # only stamp and attitude are read of it
             self.create_subscription(msg_type, name, callback, SENSOR_QOS, raw=raw)
-        self.create_timer(float(v["diagnostics_period_s"]), self.publish_diagnostics)
+        self.create_timer(v.diagnostics_period_s, self.publish_diagnostics)
         for kind, xs in dv.configured_crossovers(self.config).items():
             text = "; ".join(c.describe() for c in xs)
             self.get_logger().info(

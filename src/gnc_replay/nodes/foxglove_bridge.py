@@ -20,7 +20,8 @@ import contextlib
 import sys
 import threading
 import time
-from typing import Any, ClassVar
+from dataclasses import dataclass
+from typing import Any
 
 import foxglove
 from foxglove import Channel, Schema
@@ -42,10 +43,12 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
+from gnc_replay.core.spec import setting
 from gnc_replay.io.bags import typestore
 from gnc_replay.nodes import msgs as conv
+from gnc_replay.nodes import settings
 from gnc_replay.nodes.dashboard import CLOCK_QOS, LATCHED_QOS
-from gnc_replay.params import declare, node_defaults
+from gnc_replay.params import node_defaults
 
 _STATUS = {
     PlaybackState.STATE_PLAYING: PlaybackStatus.Playing,
@@ -80,31 +83,48 @@ class _Listener(ServerListener):
         return self.bridge.playback_request(playback_control_request)
 
 
+@dataclass(frozen=True, kw_only=True)
+class BridgeSettings:
+    """The bridge's parameters (values in ``config/dashboard.yaml``, ``foxglove_bridge``)."""
+
+    host: str = setting(description="interface to serve on; 127.0.0.1 keeps it on this machine")
+    port: int = setting(
+        description="WebSocket port; 0 = pick a free one (logged)", low=0, high=65535
+    )
+    player_node: str = setting(description="fully qualified name of the player node (its services)")
+    playback_state_topic: str = setting(
+        description="the player's latched gnc_msgs/PlaybackState topic"
+    )
+    topics: tuple[str, ...] = settings.strings(
+        "topics to bridge (each once a publisher shows its type)"
+    )
+    discover_period_s: float = setting(
+        description="wall-clock time between looks for new publishers",
+        unit="s",
+        low=0.05,
+        high=60.0,
+    )
+    queue_depth: int = setting(
+        description="subscription queue depth (KEEP_LAST, reliable)", low=1, high=100_000
+    )
+
+
 class FoxgloveBridgeNode(Node):
     """Serve the topics to the Foxglove app and map its playback controls onto the player.
 
-    Parameters (defaults in ``config/dashboard.yaml``, section ``foxglove_bridge``):
-    ``host``, ``port`` (0 = a free port, logged), ``player_node``,
-    ``playback_state_topic``, ``topics`` (bridged when published), ``discover_period_s``,
-    ``queue_depth``.
+    Parameters: the fields of :class:`BridgeSettings` (defaults in ``config/dashboard.yaml``,
+    section ``foxglove_bridge``); ``port`` 0 picks a free port (logged); ``topics`` are
+    bridged once published.
     """
-
-    PARAMS: ClassVar[tuple[tuple[str, str, float | None, float | None], ...]] = (
-        ("host", "interface to serve on; 127.0.0.1 keeps it on this machine", None, None),
-        ("port", "WebSocket port; 0 = pick a free one (logged)", 0, 65535),
-        ("player_node", "fully qualified name of the player node (its services)", None, None),
-        ("playback_state_topic", "the player's latched gnc_msgs/PlaybackState topic", None, None),
-        ("topics", "topics to bridge (each once a publisher shows its type)", None, None),
-        ("discover_period_s", "s (wall clock) between looks for new publishers", 0.05, 60.0),
-        ("queue_depth", "subscription queue depth (KEEP_LAST, reliable)", 1, 100_000),
-    )
 
     def __init__(self, node_name: str = "foxglove_bridge", **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
-        defaults = node_defaults("foxglove_bridge", "dashboard.yaml")
-        cfg: dict[str, Any] = {}
-        for name, description, low, high in self.PARAMS:
-            cfg[name] = declare(self, name, defaults[name], description, low=low, high=high)
+        cfg = settings.declare(
+            self,
+            BridgeSettings,
+            node_defaults("foxglove_bridge", "dashboard.yaml"),
+            source="config/dashboard.yaml",
+        )
         self.config = cfg
         self.context_fg = foxglove.Context()
         self.channels: dict[str, Channel] = {}
@@ -115,13 +135,13 @@ class FoxgloveBridgeNode(Node):
         self._range: tuple[int, int] | None = None
         self._listener = _Listener(self)
         self._qos = QoSProfile(
-            depth=int(cfg["queue_depth"]),
+            depth=cfg.queue_depth,
             history=HistoryPolicy.KEEP_LAST,
             reliability=ReliabilityPolicy.RELIABLE,
         )
-        self.server: WebSocketServer = self._start(int(cfg["port"]))
+        self.server: WebSocketServer = self._start(cfg.port)
         self.port = int(self.server.port)
-        player = str(cfg["player_node"]).rstrip("/")
+        player = cfg.player_node.rstrip("/")
         self._player_clients = {
             "pause": self.create_client(Trigger, f"{player}/pause"),
             "resume": self.create_client(Trigger, f"{player}/resume"),
@@ -130,18 +150,18 @@ class FoxgloveBridgeNode(Node):
         }
         self.create_subscription(Clock, "/clock", self._on_clock, CLOCK_QOS)
         self.create_subscription(
-            PlaybackState, str(cfg["playback_state_topic"]), self._on_state, LATCHED_QOS
+            PlaybackState, cfg.playback_state_topic, self._on_state, LATCHED_QOS
         )
         self._steady = RosClock(clock_type=ClockType.STEADY_TIME)
-        self.create_timer(float(cfg["discover_period_s"]), self.discover, clock=self._steady)
-        self.get_logger().info(f"Foxglove bridge on ws://{cfg['host']}:{self.port}")
+        self.create_timer(cfg.discover_period_s, self.discover, clock=self._steady)
+        self.get_logger().info(f"Foxglove bridge on ws://{cfg.host}:{self.port}")
 
     # -- server ------------------------------------------------------------------------
 
     def _start(self, port: int) -> WebSocketServer:
         return foxglove.start_server(
             name="gnc_replay",
-            host=str(self.config["host"]),
+            host=self.config.host,
             port=port,
             capabilities=[Capability.Time],
             server_listener=self._listener,
@@ -168,7 +188,7 @@ class FoxgloveBridgeNode(Node):
 
     def discover(self) -> None:
         """Advertise a channel and subscribe (raw) for each configured topic now published."""
-        wanted = [str(t) for t in self.config["topics"]]
+        wanted = self.config.topics
         known = dict(self.get_topic_names_and_types())
         for topic in wanted:
             if topic in self.channels or topic not in known:

@@ -27,12 +27,14 @@ endpoints), :mod:`.node` (this node: subscriptions and replay controls).
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import math
 import threading
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
@@ -60,12 +62,13 @@ from rclpy.qos import (
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
-from gnc_replay.errors import ConfigError, SampleRejected
+from gnc_replay.core.spec import setting
+from gnc_replay.errors import SampleRejected
 from gnc_replay.nodes import cdr, msgs
 from gnc_replay.nodes.dashboard import conversions as conv
 from gnc_replay.nodes.dashboard.model import NS, DashboardModel
 from gnc_replay.nodes.dashboard.server import start_server, url_host
-from gnc_replay.params import declare, node_defaults
+from gnc_replay.params import declare_settings, node_defaults
 
 #: Latched state topic of the player (transient local, like the player publishes it).
 LATCHED_QOS = QoSProfile(
@@ -80,60 +83,109 @@ CLOCK_QOS = QoSProfile(
 )
 
 
+@dataclass(frozen=True, kw_only=True)
+class DashboardSettings:
+    """The dashboard's parameters (values in ``config/dashboard.yaml``, section ``dashboard``)."""
+
+    host: str = setting(description="interface to serve on; 127.0.0.1 keeps it on this machine")
+    port: int = setting(
+        description="TCP port of the page; 0 = pick a free one (logged)", low=0, high=65535
+    )
+    player_node: str = setting(description="fully qualified name of the player node (its services)")
+    playback_state_topic: str = setting(
+        description="the player's latched gnc_msgs/PlaybackState topic"
+    )
+    update_period_s: float = setting(
+        description="wall-clock time between batched page updates", unit="s", low=0.02, high=10.0
+    )
+    plot_period_s: float = setting(
+        description="sim time between plotted estimate points",
+        unit="s",
+        low=0.0,
+        high=3600.0,
+    )
+    max_points_per_s: float = setting(
+        description="estimates taken per s of wall clock at most; 0 = all",
+        unit="1/s",
+        low=0.0,
+        high=1e6,
+    )
+    history_points: int = setting(
+        description="points kept per plotted series and timeline", low=10, high=10_000_000
+    )
+    truth_history_limit: int = setting(
+        description="truth samples kept to compare corrected history", low=10, high=100_000_000
+    )
+    corrected_points_per_chunk: int = setting(
+        description="plotted points per corrected chunk", low=2, high=1_000_000
+    )
+    truth_source: str = setting(
+        description="auto | bag | topic | none: where truth comes from",
+        choices=("auto", "bag", "topic", "none"),
+    )
+    truth_period_s: float = setting(
+        description="sim time between truth samples kept; 0 = all",
+        unit="s",
+        low=0.0,
+        high=3600.0,
+    )
+    truth_tolerance_s: float = setting(
+        description="largest gap to interpolate truth over", unit="s", low=0.0, high=3600.0
+    )
+    truth_wait_s: float = setting(
+        description="wall time an estimate waits for truth at its stamp",
+        unit="s",
+        low=0.0,
+        high=60.0,
+    )
+    knowledge_limit_rad: float = setting(
+        description="attitude knowledge limit (limit line, alarm)", unit="rad", low=0.0, high=1.0
+    )
+    warn_fraction: float = setting(
+        description="fraction of a limit above which a value turns amber", low=0.0, high=1.0
+    )
+    time_since_fix_limit_s: float = setting(
+        description="time without an SRU fix before the alarm", unit="s", low=0.0, high=1e7
+    )
+    fit_residual_limit_rad: float = setting(
+        description="reacquisition fit residual limit", unit="rad", low=0.0, high=1.0
+    )
+    dv_sigma_limit_m_s: float = setting(
+        description="1-sigma of |dV| above which an event is marked", unit="m/s", low=0.0, high=1e3
+    )
+    field_magnitude_nT: float = setting(  # noqa: N815 (the parameter name)
+        description="field magnitude for the magnetometer equivalent", unit="nT", low=0.0, high=1e9
+    )
+    service_timeout_s: float = setting(
+        description="time to wait for a player service", unit="s", low=0.1, high=120.0
+    )
+    queue_depth: int = setting(
+        description="subscription queue depth (KEEP_LAST, reliable)", low=1, high=100_000
+    )
+
+
 class DashboardNode(Node):
     """The ops dashboard node: subscriptions, bounded history, HTTP server on loopback.
 
-    Parameters (defaults in ``config/dashboard.yaml``): ``host``, ``port`` (0 = a free
-    port, logged), ``player_node``, ``playback_state_topic``, ``update_period_s``,
-    ``plot_period_s``, ``history_points``, ``truth_history_limit``,
-    ``corrected_points_per_chunk``, ``truth_source``, ``truth_period_s``,
-    ``truth_tolerance_s``, ``truth_wait_s``,
-    ``knowledge_limit_rad``, ``warn_fraction``, ``time_since_fix_limit_s``,
-    ``fit_residual_limit_rad``, ``dv_sigma_limit_m_s``, ``field_magnitude_nT``,
-    ``service_timeout_s``, ``queue_depth``.
+    Parameters: the fields of :class:`DashboardSettings` (defaults in
+    ``config/dashboard.yaml``); ``port`` 0 picks a free port (logged).
     """
-
-    PARAMS: ClassVar[tuple[tuple[str, str, float | None, float | None], ...]] = (
-        ("host", "interface to serve on; 127.0.0.1 keeps it on this machine", None, None),
-        ("port", "TCP port of the page; 0 = pick a free one (logged)", 0, 65535),
-        ("player_node", "fully qualified name of the player node (its services)", None, None),
-        ("playback_state_topic", "the player's latched gnc_msgs/PlaybackState topic", None, None),
-        ("update_period_s", "s (wall clock) between batched page updates", 0.02, 10.0),
-        ("plot_period_s", "s (sim time) between plotted estimate points", 0.0, 3600.0),
-        ("max_points_per_s", "estimates taken per s of wall clock at most; 0 = all", 0.0, 1e6),
-        ("history_points", "points kept per plotted series and timeline", 10, 10_000_000),
-        ("truth_history_limit", "truth samples kept to compare corrected history", 10, 1e8),
-        ("corrected_points_per_chunk", "plotted points per corrected chunk", 2, 1_000_000),
-        ("truth_source", "auto | bag | topic | none: where truth comes from", None, None),
-        ("truth_period_s", "s (sim time) between truth samples kept; 0 = all", 0.0, 3600.0),
-        ("truth_tolerance_s", "s, largest gap to interpolate truth over", 0.0, 3600.0),
-        ("truth_wait_s", "s (wall) an estimate waits for truth at its stamp", 0.0, 60.0),
-        ("knowledge_limit_rad", "rad, attitude knowledge limit (limit line, alarm)", 0.0, 1.0),
-        ("warn_fraction", "fraction of a limit above which a value turns amber", 0.0, 1.0),
-        ("time_since_fix_limit_s", "s without an SRU fix before the alarm", 0.0, 1e7),
-        ("fit_residual_limit_rad", "rad, reacquisition fit residual limit", 0.0, 1.0),
-        ("dv_sigma_limit_m_s", "m/s, 1-sigma of |dV| above which an event is marked", 0.0, 1e3),
-        ("field_magnitude_nT", "nT, field magnitude for the magnetometer equivalent", 0.0, 1e9),
-        ("service_timeout_s", "s to wait for a player service", 0.1, 120.0),
-        ("queue_depth", "subscription queue depth (KEEP_LAST, reliable)", 1, 100_000),
-    )
 
     def __init__(self, node_name: str = "dashboard", **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
-        defaults = node_defaults("dashboard")
-        cfg: dict[str, Any] = {}
-        for name, description, low, high in self.PARAMS:
-            cfg[name] = declare(self, name, defaults[name], description, low=low, high=high)
+        cfg = declare_settings(
+            self, DashboardSettings, node_defaults("dashboard"), source="config/dashboard.yaml"
+        )
         self.config = cfg
-        self.model = DashboardModel(cfg)
+        self.model = DashboardModel(dataclasses.asdict(cfg))
         qos = QoSProfile(
-            depth=int(cfg["queue_depth"]),
+            depth=cfg.queue_depth,
             history=HistoryPolicy.KEEP_LAST,
             reliability=ReliabilityPolicy.RELIABLE,
         )
         # High-rate streams: best effort, so a slow dashboard never holds a publisher back.
         stream = QoSProfile(
-            depth=int(cfg["queue_depth"]),
+            depth=cfg.queue_depth,
             history=HistoryPolicy.KEEP_LAST,
             reliability=ReliabilityPolicy.BEST_EFFORT,
         )
@@ -141,25 +193,22 @@ class DashboardNode(Node):
         self._stream_qos = stream
         self._truth_subscribed = False
         self._truth_bags: str | None = None
-        source = str(cfg["truth_source"])
-        if source not in ("auto", "bag", "topic", "none"):
-            raise ConfigError(f"truth_source must be auto, bag, topic or none, not {source!r}")
-        self._want_truth_topic = source == "topic"
+        self._want_truth_topic = cfg.truth_source == "topic"
         self._started = time.monotonic()
         self._truth_timer = self.create_timer(
             0.5, self._check_truth_source, clock=RosClock(clock_type=ClockType.STEADY_TIME)
         )
         self._subscribe_topics(qos, stream)
-        player = str(cfg["player_node"]).rstrip("/")
+        player = cfg.player_node.rstrip("/")
         self._player_clients = {
             "pause": self.create_client(Trigger, f"{player}/pause"),
             "resume": self.create_client(Trigger, f"{player}/resume"),
             "rate": self.create_client(SetRate, f"{player}/set_rate"),
             "seek": self.create_client(Seek, f"{player}/seek"),
         }
-        self._server = start_server(self, str(cfg["host"]), int(cfg["port"]))
+        self._server = start_server(self, cfg.host, cfg.port)
         self.port = int(self._server.server_address[1])
-        self.url = f"http://{url_host(str(cfg['host']))}:{self.port}/"
+        self.url = f"http://{url_host(cfg.host)}:{self.port}/"
         self._stop = threading.Event()
         self._threads = [
             threading.Thread(target=self._server.serve_forever, name="dashboard-http", daemon=True),
@@ -196,7 +245,7 @@ class DashboardNode(Node):
             lambda v: m.add("diag", v),
         )  # fmt: skip
         self._subscribe(
-            PlaybackState, str(cfg["playback_state_topic"]), LATCHED_QOS,
+            PlaybackState, cfg.playback_state_topic, LATCHED_QOS,
             conv.dashboard_playback, self._on_playback,
         )  # fmt: skip
         self._subscribe(
@@ -231,8 +280,8 @@ class DashboardNode(Node):
         show more). The newest estimate not taken waits in ``_newest`` and is taken by
         the flush thread, so the current values on the page are never stale.
         """
-        period_ns = int(float(self.config["plot_period_s"]) * NS)
-        rate = float(self.config["max_points_per_s"])
+        period_ns = int(self.config.plot_period_s * NS)
+        rate = self.config.max_points_per_s
         min_wall = 1.0 / rate if rate > 0.0 else 0.0
         taken: dict[str, Any] = {"t": None, "wall": -math.inf, "mode": None}
         self._newest: bytes | None = None
@@ -290,8 +339,8 @@ class DashboardNode(Node):
     def _check_truth_source(self) -> None:
         """Subscribe to /truth/attitude when asked to, or in ``auto`` when no player
         named a readable bag within ``truth_wait_s`` + 2 s (runs on the executor)."""
-        source = str(self.config["truth_source"])
-        waited = time.monotonic() - self._started > float(self.config["truth_wait_s"]) + 2.0
+        source = self.config.truth_source
+        waited = time.monotonic() - self._started > self.config.truth_wait_s + 2.0
         if self._want_truth_topic or (source == "auto" and self._truth_bags is None and waited):
             self._subscribe_truth()
         if self._truth_subscribed or source in ("bag", "none"):
@@ -299,7 +348,7 @@ class DashboardNode(Node):
 
     def _on_playback(self, item: dict[str, Any]) -> None:
         self.model.add("playback", item)
-        source = str(self.config["truth_source"])
+        source = self.config.truth_source
         if source in ("auto", "bag") and item["bag"] and item["bag"] != self._truth_bags:
             self._truth_bags = item["bag"]
             self.model.truth_expected = True
@@ -329,7 +378,7 @@ class DashboardNode(Node):
         if t.shape[0] >= 2:
             with contextlib.suppress(Exception):
                 self.get_logger().info(f"dashboard: {t.shape[0]} truth attitudes from the bag")
-        elif str(self.config["truth_source"]) == "auto":
+        elif self.config.truth_source == "auto":
             self._want_truth_topic = True  # the executor thread subscribes (timer)
         else:
             self.model.truth_expected = False
@@ -345,7 +394,7 @@ class DashboardNode(Node):
         self._truth_subscribed = True
         self.model.truth_expected = True
         qos = self._stream_qos
-        period_ns = int(float(self.config["truth_period_s"]) * NS)
+        period_ns = int(self.config.truth_period_s * NS)
         last: list[int] = []
         logger = self.get_logger()
         add = self.model.add_truth
@@ -365,7 +414,7 @@ class DashboardNode(Node):
         self.create_subscription(QuaternionStamped, "/truth/attitude", callback, qos, raw=True)
 
     def _flush_loop(self) -> None:
-        period = float(self.config["update_period_s"])
+        period = self.config.update_period_s
         while not self._stop.wait(period):
             try:
                 self._take_newest()
@@ -409,7 +458,7 @@ class DashboardNode(Node):
         done = threading.Event()
         future = client.call_async(request)
         future.add_done_callback(lambda _f: done.set())
-        if not done.wait(float(self.config["service_timeout_s"])):
+        if not done.wait(self.config.service_timeout_s):
             future.cancel()
             ok, message = False, f"service {client.srv_name} did not answer"
         else:
