@@ -48,6 +48,7 @@ from gnc_replay.io.bags import typestore
 from gnc_replay.nodes import msgs as conv
 from gnc_replay.nodes import settings
 from gnc_replay.nodes.dashboard import CLOCK_QOS, LATCHED_QOS
+from gnc_replay.nodes.dashboard.node import ServingSettings
 from gnc_replay.params import node_defaults
 
 _STATUS = {
@@ -84,16 +85,11 @@ class _Listener(ServerListener):
 
 
 @dataclass(frozen=True, kw_only=True)
-class BridgeSettings:
+class BridgeSettings(ServingSettings):
     """The bridge's parameters (values in ``config/dashboard.yaml``, ``foxglove_bridge``)."""
 
-    host: str = setting(description="interface to serve on; 127.0.0.1 keeps it on this machine")
     port: int = setting(
         description="WebSocket port; 0 = pick a free one (logged)", low=0, high=65535
-    )
-    player_node: str = setting(description="fully qualified name of the player node (its services)")
-    playback_state_topic: str = setting(
-        description="the player's latched gnc_msgs/PlaybackState topic"
     )
     topics: tuple[str, ...] = settings.strings(
         "topics to bridge (each once a publisher shows its type)"
@@ -103,9 +99,6 @@ class BridgeSettings:
         unit="s",
         low=0.05,
         high=60.0,
-    )
-    queue_depth: int = setting(
-        description="subscription queue depth (KEEP_LAST, reliable)", low=1, high=100_000
     )
 
 

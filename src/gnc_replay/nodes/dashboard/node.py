@@ -84,16 +84,26 @@ CLOCK_QOS = QoSProfile(
 
 
 @dataclass(frozen=True, kw_only=True)
-class DashboardSettings:
-    """The dashboard's parameters (values in ``config/dashboard.yaml``, section ``dashboard``)."""
+class ServingSettings:
+    """The parameters the dashboard and the Foxglove bridge share: where they serve, which
+    player they control, how deep their subscription queues are."""
 
     host: str = setting(description="interface to serve on; 127.0.0.1 keeps it on this machine")
-    port: int = setting(
-        description="TCP port of the page; 0 = pick a free one (logged)", low=0, high=65535
-    )
     player_node: str = setting(description="fully qualified name of the player node (its services)")
     playback_state_topic: str = setting(
         description="the player's latched gnc_msgs/PlaybackState topic"
+    )
+    queue_depth: int = setting(
+        description="subscription queue depth (KEEP_LAST, reliable)", low=1, high=100_000
+    )
+
+
+@dataclass(frozen=True, kw_only=True)
+class DashboardSettings(ServingSettings):
+    """The dashboard's parameters (values in ``config/dashboard.yaml``, section ``dashboard``)."""
+
+    port: int = setting(
+        description="TCP port of the page; 0 = pick a free one (logged)", low=0, high=65535
     )
     update_period_s: float = setting(
         description="wall-clock time between batched page updates", unit="s", low=0.02, high=10.0
@@ -158,9 +168,6 @@ class DashboardSettings:
     )
     service_timeout_s: float = setting(
         description="time to wait for a player service", unit="s", low=0.1, high=120.0
-    )
-    queue_depth: int = setting(
-        description="subscription queue depth (KEEP_LAST, reliable)", low=1, high=100_000
     )
 
 
