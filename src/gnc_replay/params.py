@@ -21,6 +21,7 @@ from rcl_interfaces.msg import (
 )
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 
 from gnc_replay import config
 from gnc_replay.core import spec
@@ -129,6 +130,7 @@ def declare_settings(
     *,
     source: str,
     derived: Mapping[str, Any] | None = None,
+    given: Mapping[str, Any] | None = None,
 ) -> _C:
     """Declare one parameter per setting of the config dataclass ``cls`` and build it.
 
@@ -137,6 +139,8 @@ def declare_settings(
     (description, unit, range) from the field's metadata, its default from ``defaults``
     (the node's ``ros__parameters``). Overrides given to the node win, as with any
     declared parameter. ``derived`` supplies the fields the node computes itself.
+    A ``tuple[str, ...]`` field is a ``STRING_ARRAY`` parameter; an ``int`` field is exact
+    to 64 bits (POSIX times in ns).
 
     Args:
         node: the node that owns the parameters.
@@ -144,6 +148,8 @@ def declare_settings(
         defaults: default values by parameter name.
         source: where the defaults come from, for errors (e.g. ``config/ekf.yaml``).
         derived: values of the settings with ``parameter=False``.
+        given: values that replace their parameters' (the parameters are still declared),
+            e.g. bag paths given on the command line.
 
     Raises:
         ConfigError: when a default is missing or a value is out of range.
@@ -152,10 +158,15 @@ def declare_settings(
     for name, s in spec.parameters(cls).items():
         if name not in defaults:
             raise ConfigError(f"{source} has no value for {name}")
-        default = spec.coerce(cls, name, defaults[name])
+        try:
+            default = spec.coerce(cls, name, defaults[name])
+        except ConfigError as exc:
+            raise ConfigError(f"{source}: {exc}") from exc
         if isinstance(default, np.ndarray):
             default = [float(v) for v in default]
-        values[name] = declare(
+        elif isinstance(default, tuple):  # strings; an empty list has no type of its own
+            default = list(default) if default else Parameter.Type.STRING_ARRAY
+        value = declare(
             node,
             name,
             default,
@@ -164,6 +175,8 @@ def declare_settings(
             high=s.high,
             additional_constraints=s.constraint(),
         )
+        values[name] = tuple(value or ()) if spec.kind(cls, name) is tuple else value
+    values.update(given or {})
     built = spec.from_mapping(cls, values, node.get_name())
     spec.check(built, node.get_name())
     return built

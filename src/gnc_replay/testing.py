@@ -531,3 +531,30 @@ class CliRun:
         if self.proc.poll() is None:
             os.killpg(self.proc.pid, signal.SIGKILL)
             self.proc.wait()
+
+
+def undescribed_parameters(node: Node, cls: type[Any]) -> dict[str, str]:
+    """The parameters of the settings class ``cls`` on ``node`` whose descriptor lacks
+    something, and what (empty when all are complete).
+
+    Every parameter needs a description; a number also a range (a descriptor range, or
+    the bound in ``additional_constraints`` when only one side is bounded).
+    """
+    from rclpy.parameter import Parameter
+
+    from gnc_replay.core import spec
+
+    missing: dict[str, str] = {}
+    numbers = (Parameter.Type.DOUBLE.value, Parameter.Type.INTEGER.value)
+    for name in spec.parameters(cls):
+        if not node.has_parameter(name):
+            missing[name] = "not declared"
+            continue
+        d = node.describe_parameter(name)
+        if not d.description:
+            missing[name] = "no description"
+        elif d.type in numbers and not (
+            d.floating_point_range or d.integer_range or d.additional_constraints
+        ):
+            missing[name] = "no range"
+    return missing

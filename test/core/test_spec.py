@@ -103,3 +103,28 @@ def test_as_arrays_stores_vectors_as_float_arrays() -> None:
     assert built.scale == 1.0
     with pytest.raises(ConfigError, match="vectors: vector must be 3 numbers, got 2"):
         Vectors(vector=(1.0, 2.0))  # type: ignore[arg-type]
+
+
+@dataclass(frozen=True)
+class Lists:
+    topics: tuple[str, ...] = setting((), "topics")
+    modes: tuple[str, ...] = setting(("on",), "modes", choices=("on", "off"))
+    until_ns: int = setting(0, "a POSIX time", unit="ns", low=0, high=2**62)
+
+    def __post_init__(self) -> None:
+        spec.check(self, "lists")
+
+
+def test_string_lists_and_exact_64_bit_integers() -> None:
+    assert spec.kind(Lists, "topics") is tuple and spec.kind(Lists, "until_ns") is int
+    built = spec.from_mapping(
+        Lists, {"topics": ["/a", "/b"], "until_ns": 1_494_312_300_000_000_001}, "lists"
+    )
+    assert built.topics == ("/a", "/b")
+    assert built.until_ns == 1_494_312_300_000_000_001  # beyond a float's integers
+    with pytest.raises(ConfigError, match="topics must be a list of strings"):
+        spec.from_mapping(Lists, {"topics": "/a"}, "lists")
+    with pytest.raises(ConfigError, match="modes must each be one of on, off"):
+        Lists(modes=("on", "sometimes"))
+    with pytest.raises(ConfigError, match="until_ns must be >= 0"):
+        Lists(until_ns=-1)

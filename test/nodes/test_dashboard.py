@@ -30,14 +30,13 @@ from gnc_msgs.msg import (
 )
 from rclpy.parameter import Parameter
 
-from gnc_replay.core import frames
+from gnc_replay.core import frames, spec
 from gnc_replay.errors import ConfigError
 from gnc_replay.nodes import msgs as conv
-from gnc_replay.nodes import settings
 from gnc_replay.nodes.dashboard import STATIC_DIR, DashboardNode
 from gnc_replay.nodes.dashboard.node import DashboardSettings
 from gnc_replay.params import node_defaults
-from gnc_replay.testing import RosHarness, StandInPlayer
+from gnc_replay.testing import RosHarness, StandInPlayer, undescribed_parameters
 
 T0 = 1_500_000_000 * 1_000_000_000  # UTC POSIX ns of the first sample
 NS = 1_000_000_000
@@ -141,8 +140,8 @@ def test_every_parameter_is_described_and_has_its_yaml_value(
     dash: tuple[DashboardNode, StandInPlayer],
 ) -> None:
     node, _ = dash
-    assert settings.undescribed(node, DashboardSettings) == {}
-    assert set(settings.parameter_names(DashboardSettings)) == set(node_defaults("dashboard"))
+    assert undescribed_parameters(node, DashboardSettings) == {}
+    assert set(spec.parameters(DashboardSettings)) == set(node_defaults("dashboard"))
     assert node.config.truth_source == "topic" and node.config.update_period_s == 0.05
     assert node.describe_parameter("knowledge_limit_rad").description.endswith(", rad")
 

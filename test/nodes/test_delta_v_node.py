@@ -17,16 +17,15 @@ from gnc_msgs.msg import AacsMode, AccelCounts, DeltaVEvent, ThrusterPulses
 from numpy.testing import assert_allclose
 from rclpy.parameter import Parameter
 
-from gnc_replay import graph
-from gnc_replay.core import dv, frames
+from gnc_replay.core import dv, frames, spec
 from gnc_replay.core import telemetry as tm
 from gnc_replay.errors import ConfigError
 from gnc_replay.io.propulsion_config import load_propulsion_config
 from gnc_replay.nodes import msgs as cv
-from gnc_replay.nodes import settings
+from gnc_replay.nodes import protocol
 from gnc_replay.nodes.delta_v import EVENT_QOS, DeltaVNode, DeltaVSettings
 from gnc_replay.params import node_defaults
-from gnc_replay.testing import PROBE_QOS, RosHarness
+from gnc_replay.testing import PROBE_QOS, RosHarness, undescribed_parameters
 
 _spec = importlib.util.spec_from_file_location(
     "dv_scenarios", Path(__file__).resolve().parents[1] / "core" / "dv" / "dv_scenarios.py"
@@ -153,9 +152,9 @@ def test_parameters_have_descriptors(ros: RosHarness) -> None:
 
 def test_every_parameter_is_described_and_has_its_yaml_value(ros: RosHarness) -> None:
     node = make_node(ros)
-    assert settings.undescribed(node, DeltaVSettings) == {}
+    assert undescribed_parameters(node, DeltaVSettings) == {}
     yaml_keys = set(node_defaults("delta_v"))
-    assert set(settings.parameter_names(DeltaVSettings)) | {"use_sim_time"} == yaml_keys
+    assert set(spec.parameters(DeltaVSettings)) | {"use_sim_time"} == yaml_keys
     assert node.settings.settle_s == 1.0  # the override
     assert node.describe_parameter("attitude_topic").additional_constraints.startswith("one of")
 
@@ -247,7 +246,8 @@ def test_bad_input_flags_the_event_and_reports(ros: RosHarness) -> None:
     assert "unknown_thruster" in node.last_rejection()
     assert node.open_suspend_start_ns() is None
     assert node.acks_player is False  # ack_every 0: no flow control
-    assert graph._rejections(node) == node.rejections()  # what the graph reads today
+    assert isinstance(node, protocol.GraphNode)  # the graph sees it through the protocol
+    assert protocol.as_graph_node(node).rejections() == node.rejections()
 
 
 def replay_in_order(

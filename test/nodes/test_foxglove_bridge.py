@@ -18,11 +18,11 @@ from gnc_msgs.msg import AttitudeEstimate
 from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
 
+from gnc_replay.core import spec
 from gnc_replay.errors import ConfigError
-from gnc_replay.nodes import settings
 from gnc_replay.nodes.foxglove_bridge import BridgeSettings, FoxgloveBridgeNode, ros2msg_schema
 from gnc_replay.params import node_defaults
-from gnc_replay.testing import Frames, RosHarness, StandInPlayer, WsClient
+from gnc_replay.testing import Frames, RosHarness, StandInPlayer, WsClient, undescribed_parameters
 
 T0 = 1_500_000_000 * 1_000_000_000
 NS = 1_000_000_000
@@ -42,9 +42,9 @@ def bridge(ros: RosHarness) -> Iterator[FoxgloveBridgeNode]:
 
 
 def test_every_parameter_is_described_and_has_its_yaml_value(bridge: FoxgloveBridgeNode) -> None:
-    assert settings.undescribed(bridge, BridgeSettings) == {}
+    assert undescribed_parameters(bridge, BridgeSettings) == {}
     yaml_keys = set(node_defaults("foxglove_bridge", "dashboard.yaml"))
-    assert set(settings.parameter_names(BridgeSettings)) == yaml_keys
+    assert set(spec.parameters(BridgeSettings)) == yaml_keys
     assert "/attitude/estimate" in bridge.config.topics and bridge.config.discover_period_s == 0.1
 
 

@@ -79,15 +79,20 @@ class Spec:
 
     def violation(self, value: Any) -> str:
         """Why ``value`` is not allowed ("" when it is)."""
+        if isinstance(value, tuple) and all(isinstance(v, str) for v in value):
+            bad = [v for v in value if self.choices and v not in self.choices]
+            return f"must each be {self.constraint()}" if bad else ""
         if self.choices:
             return "" if str(value) in self.choices else f"must be {self.constraint()}"
         if isinstance(value, str | bool):
             return ""
-        values = np.asarray(value, dtype=np.float64).reshape(-1)
-        if self.length is not None and values.size != self.length:
-            return f"must be {self.length} numbers, got {values.size}"
+        if isinstance(value, int):
+            value = [value]  # exact: a POSIX time in ns is beyond a float's integers
+        values = value if isinstance(value, list) else np.asarray(value, np.float64).reshape(-1)
+        if self.length is not None and len(values) != self.length:
+            return f"must be {self.length} numbers, got {len(values)}"
         for v in values:
-            if not math.isfinite(v):
+            if isinstance(v, float) and not math.isfinite(v):
                 return "must be finite"
             if self.low is not None and (v <= self.low if self.low_open else v < self.low):
                 return f"must be {self.constraint()}"
@@ -128,13 +133,17 @@ def parameters(cls: type[Any]) -> dict[str, Spec]:
 
 
 def kind(cls: type[Any], name: str) -> type:
-    """The value type of setting ``name``: ``float``, ``int``, ``bool``, ``str`` or ``list``.
+    """The value type of setting ``name``: ``float``, ``int``, ``bool``, ``str``, ``tuple``
+    or ``list``.
 
-    ``list`` stands for a vector of floats (an array or tuple field).
+    ``tuple`` stands for a list of strings (a ``tuple[str, ...]`` field: topics, paths),
+    ``list`` for a vector of floats (an array or a tuple of floats).
     """
     hint = typing.get_type_hints(cls)[name]
     if hint in (float, int, bool, str):
         return typing.cast(type, hint)
+    if typing.get_origin(hint) is tuple and typing.get_args(hint)[:1] == (str,):
+        return tuple
     return list
 
 
@@ -143,10 +152,16 @@ def coerce(cls: type[Any], name: str, value: Any) -> Any:
     k = kind(cls, name)
     if k is list:
         return np.asarray(value, dtype=np.float64).reshape(-1)
+    if k is tuple:
+        if not isinstance(value, list | tuple) or not all(isinstance(v, str) for v in value):
+            raise ConfigError(f"{name} must be a list of strings, got {value!r}")
+        return tuple(value)
     if k is bool and not isinstance(value, bool):
         raise ConfigError(f"{name} must be true or false, got {value!r}")
-    if k is int and float(value) != int(value):
-        raise ConfigError(f"{name} must be an integer, got {value!r}")
+    if k is int:
+        if isinstance(value, bool) or (isinstance(value, float) and not value.is_integer()):
+            raise ConfigError(f"{name} must be an integer, got {value!r}")
+        return int(value)
     return k(value)
 
 

@@ -43,10 +43,10 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
+from gnc_replay import params
 from gnc_replay.core.spec import setting
 from gnc_replay.io.bags import typestore
 from gnc_replay.nodes import msgs as conv
-from gnc_replay.nodes import settings
 from gnc_replay.nodes.dashboard import CLOCK_QOS, LATCHED_QOS
 from gnc_replay.nodes.dashboard.node import ServingSettings
 from gnc_replay.params import node_defaults
@@ -91,8 +91,8 @@ class BridgeSettings(ServingSettings):
     port: int = setting(
         description="WebSocket port; 0 = pick a free one (logged)", low=0, high=65535
     )
-    topics: tuple[str, ...] = settings.strings(
-        "topics to bridge (each once a publisher shows its type)"
+    topics: tuple[str, ...] = setting(
+        description="topics to bridge (each once a publisher shows its type)"
     )
     discover_period_s: float = setting(
         description="wall-clock time between looks for new publishers",
@@ -112,7 +112,7 @@ class FoxgloveBridgeNode(Node):
 
     def __init__(self, node_name: str = "foxglove_bridge", **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
-        cfg = settings.declare(
+        cfg = params.declare_settings(
             self,
             BridgeSettings,
             node_defaults("foxglove_bridge", "dashboard.yaml"),

@@ -8,11 +8,11 @@ import pytest
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from gnc_replay.core import spec
 from gnc_replay.errors import ConfigError
-from gnc_replay.nodes import settings
 from gnc_replay.nodes.player.options import PlayerOptions, declare_options
 from gnc_replay.params import node_defaults
-from gnc_replay.testing import RosHarness
+from gnc_replay.testing import RosHarness, undescribed_parameters
 
 
 def node(ros: RosHarness, name: str, **overrides: Any) -> Node:
@@ -23,8 +23,8 @@ def node(ros: RosHarness, name: str, **overrides: Any) -> Node:
 def test_every_parameter_is_described_and_has_its_yaml_value(ros: RosHarness) -> None:
     n = node(ros, "options_a", topics=["/a", "/b"], rate=2.0)
     opts = declare_options(n, node_defaults("player"), bags=["x.mcap"])
-    assert settings.undescribed(n, PlayerOptions) == {}
-    assert set(settings.parameter_names(PlayerOptions)) == set(node_defaults("player"))
+    assert undescribed_parameters(n, PlayerOptions) == {}
+    assert set(spec.parameters(PlayerOptions)) == set(node_defaults("player"))
     assert opts.bags == ("x.mcap",) and opts.topics == ("/a", "/b") and opts.rate == 2.0
     assert opts.exclude_topics == () and opts.qos_depth == 100
     assert n.describe_parameter("exclude_topics").type == Parameter.Type.STRING_ARRAY.value

@@ -15,10 +15,9 @@ from typing import Any
 
 from rclpy.node import Node
 
+from gnc_replay import params
 from gnc_replay.core.spec import setting
 from gnc_replay.errors import ConfigError
-from gnc_replay.nodes import settings
-from gnc_replay.nodes.settings import integer, strings
 
 
 @dataclass(frozen=True)
@@ -29,7 +28,7 @@ class PlayerOptions:
     named ``_ns``.
     """
 
-    bags: tuple[str, ...] = strings("bag paths to play")
+    bags: tuple[str, ...] = setting((), "bag paths to play")
     rate: float = setting(
         1.0, "playback rate (1 = real time; 0 = as fast as possible)", low=0.0, high=1e6
     )
@@ -43,16 +42,16 @@ class PlayerOptions:
     playback_duration: float = setting(
         0.0, "play this much bag time (0 = all)", unit="s", low=0.0, high=1e12
     )
-    playback_until_ns: int = integer(
+    playback_until_ns: int = setting(
         0, "stop after this bag time, POSIX (0 = no limit)", unit="ns", low=0, high=2**62
     )
     start_paused: bool = setting(False, "start paused (resume with ~/resume)")
     delay: float = setting(0.0, "wait this long before playing", unit="s", low=0.0, high=1e6)
-    topics: tuple[str, ...] = strings("topics to play")
-    exclude_topics: tuple[str, ...] = strings("topics to skip")
+    topics: tuple[str, ...] = setting((), "topics to play")
+    exclude_topics: tuple[str, ...] = setting((), "topics to skip")
     regex: str = setting("", "play only topics matching this regular expression")
     exclude_regex: str = setting("", "skip topics matching this regular expression")
-    remap: tuple[str, ...] = strings("topic remaps 'from:=to'")
+    remap: tuple[str, ...] = setting((), "topic remaps 'from:=to'")
     qos_overrides_path: str = setting("", "YAML file of per-topic QoS overrides")
     qos_depth: int = setting(100, "publisher history depth (keep last)", low=1, high=1_000_000)
     merge: bool = setting(False, "merge several bags in time order (default: one after another)")
@@ -108,7 +107,7 @@ def declare_options(
             rate ≤ 0 without ``max``.
     """
     given = {"bags": [str(b) for b in bags]} if bags is not None else None
-    opts = settings.declare(node, PlayerOptions, d, source="config/player.yaml", given=given)
+    opts = params.declare_settings(node, PlayerOptions, d, source="config/player.yaml", given=given)
     check_options(opts)
     return opts
 
