@@ -106,6 +106,8 @@ def test_split_bag_merges_files_in_time_order(tmp_path: Path, storage: str) -> N
     info = meta["rosbag2_bagfile_information"]
     info["relative_file_paths"] = names
     info["message_count"] = 24
+    times = [e[0] for e in first + second]
+    info["duration"]["nanoseconds"] = max(times) - min(times)
     for entry in info["topics_with_message_count"]:
         entry["message_count"] *= 2
     (split / "metadata.yaml").write_text(yaml.safe_dump(meta))

@@ -129,22 +129,23 @@ def info_add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def info_run(args: argparse.Namespace) -> int:
-    """``gnc-replay info``: 0 clean, 3 damaged (problems on stderr), 1 unreadable."""
-    from gnc_replay.io.bag import Bag, is_damage
-    from gnc_replay.sim.info import describe, describe_salvaged
+    """``gnc-replay info``: 0 clean, 3 damaged (problems on stderr), 1 unreadable.
+
+    Types this installation does not know are not damage here (``info`` needs no type);
+    one problem is one stderr line, several are listed before the summary line.
+    """
+    from gnc_replay.io.bag import Bag, is_storage_damage
+    from gnc_replay.sim.info import describe
 
     try:
         bag = Bag.open(args.bag)
+        text = describe(bag)
     except GncReplayError as exc:
         print(f"gnc-replay info: {exc}", file=sys.stderr)
         return EXIT_FAILED
-    try:
-        text = describe(args.bag)
-    except GncReplayError:  # rosbags cannot open it: what the robust reader found
-        text = describe_salvaged(bag)
     print(text)
-    damage = [p for p in bag.problems if is_damage(p)]
-    for problem in damage:
+    damage = [p for p in bag.problems if is_storage_damage(p)]
+    for problem in damage if len(damage) > 1 else []:
         print(problem, file=sys.stderr)
     if damage:
         print(

@@ -1,15 +1,15 @@
-"""``gnc-replay info BAG``: what ``ros2 bag info`` prints (duration, topics, types, counts)."""
+"""``gnc-replay info BAG``: what ``ros2 bag info`` prints (duration, topics, types, counts).
+
+Everything comes from the project's bag reader (:class:`gnc_replay.io.bag.Bag`): the
+storage's topics, counts and times (metadata.yaml where the storage has nothing to say).
+"""
 
 from __future__ import annotations
 
 import datetime as dt
 from pathlib import Path
-from typing import Any
 
-import yaml
-from rosbags.rosbag2 import Reader
-
-from gnc_replay.errors import BagError
+from gnc_replay.io.bag import Bag, is_storage_damage
 
 
 def _fmt_time(ns: int) -> str:
@@ -21,73 +21,43 @@ def _fmt_time(ns: int) -> str:
 
 
 def _size(path: Path) -> int:
+    if path.is_file():
+        return path.stat().st_size
     return sum(p.stat().st_size for p in path.rglob("*") if p.is_file())
 
 
-def describe(path: Path | str) -> str:
-    """The ``ros2 bag info`` text of a bag.
-
-    Raises:
-        BagError: when the bag cannot be opened.
-    """
-    path = Path(path)
-    try:
-        meta = yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
-        with Reader(path) as reader:
-            files = sorted(p.name for p in path.iterdir() if p.suffix in (".mcap", ".db3"))
-            size = _size(path)
-            start, end = reader.start_time, reader.end_time - 1  # rosbags: end exclusive
-            if reader.message_count == 0:
-                start = end = 0
-            duration = max(0, end - start)
-            counts: dict[str, int] = {}
-            for conn in reader.connections:
-                counts[conn.topic] = counts.get(conn.topic, 0) + conn.msgcount
-            lines = [
-                f"Files:             {files[0] if files else ''}",
-                *[f"                   {f}" for f in files[1:]],
-                f"Bag size:          {size / 2**20:.1f} MiB",
-                f"Storage id:        {meta['storage_identifier']}",
-                f"Duration:          {duration // 1_000_000_000}.{duration % 1_000_000_000:09d}s",
-                f"Start:             {_fmt_time(start)}",
-                f"End:               {_fmt_time(end)}",
-                f"Messages:          {reader.message_count}",
-            ]
-            width = max((len(c.topic) for c in reader.connections), default=0)
-            twidth = max((len(c.msgtype) for c in reader.connections), default=0)
-            for i, conn in enumerate(sorted(reader.connections, key=lambda c: c.topic)):
-                label = "Topic information: " if i == 0 else " " * 19
-                lines.append(
-                    f"{label}Topic: {conn.topic:<{width}} | Type: {conn.msgtype:<{twidth}} | "
-                    f"Count: {conn.msgcount} | Serialization Format: cdr"
-                )
-            custom = meta.get("custom_data") or {}
-            if "gnc_replay.scenario_name" in custom:
-                lines.append(
-                    f"Scenario:          {custom['gnc_replay.scenario_name']} "
-                    f"(seed {custom.get('gnc_replay.seed', '?')})"
-                )
-    except BagError:
-        raise
-    except Exception as exc:
-        raise BagError(f"cannot read bag: {exc}", str(path)) from exc
-    return "\n".join(lines)
-
-
-def describe_salvaged(bag: Any) -> str:
-    """What a damaged bag still holds (a :class:`gnc_replay.io.bag.Bag`): files,
-    storage, time span and per-topic counts as far as they could be read."""
+def describe(bag: Bag) -> str:
+    """The ``ros2 bag info`` text of an open bag (marked when damage was found)."""
     info = bag.info
-    duration = max(0, info.end_ns - info.start_ns)
+    damaged = any(is_storage_damage(p) for p in bag.problems)
+    start, end = (info.start_ns, info.end_ns) if info.message_count else (0, 0)
+    duration = max(0, end - start)
+    files = [f.name for f in info.files]
+    storage = info.storage.value + (" (damaged: read by salvage)" if damaged else "")
     lines = [
-        f"Files:             {', '.join(f.name for f in info.files)}",
-        f"Storage id:        {info.storage.value} (damaged: read by salvage)",
+        f"Files:             {files[0] if files else ''}",
+        *[f"                   {f}" for f in files[1:]],
+        f"Bag size:          {_size(info.path) / 2**20:.1f} MiB",
+        f"Storage id:        {storage}",
+        *([f"Compression:       {info.compression}"] if info.compression else []),
         f"Duration:          {duration // 1_000_000_000}.{duration % 1_000_000_000:09d}s",
-        f"Start:             {_fmt_time(info.start_ns)}",
-        f"End:               {_fmt_time(info.end_ns)}",
-        f"Messages:          {info.message_count} (as far as readable)",
+        f"Start:             {_fmt_time(start)}",
+        f"End:               {_fmt_time(end)}",
+        f"Messages:          {info.message_count}" + (" (as far as readable)" if damaged else ""),
     ]
-    for i, t in enumerate(sorted(info.topics, key=lambda t: t.name)):
+    topics = sorted(info.topics, key=lambda t: t.name)
+    width = max((len(t.name) for t in topics), default=0)
+    twidth = max((len(t.msgtype) for t in topics), default=0)
+    for i, t in enumerate(topics):
         label = "Topic information: " if i == 0 else " " * 19
-        lines.append(f"{label}Topic: {t.name} | Type: {t.msgtype} | Count: {t.count}")
+        lines.append(
+            f"{label}Topic: {t.name:<{width}} | Type: {t.msgtype:<{twidth}} | "
+            f"Count: {t.count} | Serialization Format: {t.serialization_format}"
+        )
+    custom = dict(info.custom_data)
+    if "gnc_replay.scenario_name" in custom:
+        lines.append(
+            f"Scenario:          {custom['gnc_replay.scenario_name']} "
+            f"(seed {custom.get('gnc_replay.seed', '?')})"
+        )
     return "\n".join(lines)

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 from gnc_replay.io.bag.mcap import MCAP_MAGIC
 from gnc_replay.io.bag.metadata import BagInfo, QosInfo, Storage, TopicInfo
-from gnc_replay.io.bag.problems import is_damage
+from gnc_replay.io.bag.problems import is_damage, is_storage_damage
 from gnc_replay.io.bag.reader import Bag, BagMessage, merge
 
 __all__ = [
@@ -40,5 +40,6 @@ __all__ = [
     "Storage",
     "TopicInfo",
     "is_damage",
+    "is_storage_damage",
     "merge",
 ]

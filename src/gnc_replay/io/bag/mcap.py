@@ -32,6 +32,9 @@ _U64 = struct.Struct("<Q")
 _MSG_HEAD = struct.Struct("<HIQQ")  # channel id, sequence, log time, publish time
 _CHUNK_HEAD = struct.Struct("<QQQI")  # start, end, uncompressed size, crc
 
+#: The largest uncompressed chunk read (bytes); a chunk declaring more is skipped.
+CHUNK_LIMIT = 1 << 30
+
 
 @dataclass
 class _Chunk:
@@ -43,6 +46,8 @@ class _Chunk:
         end_ns: last message time the chunk announces.
         expected: messages the index promises (-1 when unknown).
         records: records already read by a scan (loose messages, a cut-short chunk).
+        length: the chunk record's length the index gives, opcode and length prefix
+            included (-1 when unknown).
     """
 
     offset: int
@@ -50,6 +55,7 @@ class _Chunk:
     end_ns: int
     expected: int = -1
     records: bytes | None = None
+    length: int = -1
 
 
 #: Record opcodes that may appear inside a chunk.
@@ -119,11 +125,13 @@ class _ChunkIndex:
 class McapFile:
     """One ``.mcap`` file: index from its summary, or a record-by-record scan if damaged."""
 
-    def __init__(self, path: Path, report: Report) -> None:
+    def __init__(self, path: Path, report: Report, name: str = "") -> None:
         self.path = path
+        self.name = name or path.name
         self.report = report
         self.schemas: dict[int, tuple[str, str, str]] = {}  # id -> name, encoding, text
-        self.channels: dict[int, tuple[str, str, bytes]] = {}  # id -> topic, type, metadata
+        # id -> topic, type, metadata, message encoding
+        self.channels: dict[int, tuple[str, str, bytes, str]] = {}
         self.chunks: list[_Chunk] = []
         self.counts: dict[int, int] = {}
         self.start_ns = 0
@@ -156,10 +164,11 @@ class McapFile:
                         chunk.message_start_time,
                         chunk.message_end_time,
                         sum(chunk.channel_count.values()),
+                        length=chunk.chunk_length,
                     )
                 )
             for cid, ch in reader.channels.items():
-                self.channels[cid] = (ch.topic, ch.schema, ch.metadata)
+                self.channels[cid] = (ch.topic, ch.schema, ch.metadata, ch.message_encoding)
             for sid, sc in reader.schemas.items():
                 self.schemas[sid] = (sc.name, sc.encoding, sc.data)
             for conn in reader.connections:
@@ -181,7 +190,7 @@ class McapFile:
         with self.path.open("rb") as bio:
             if bio.read(8) != MCAP_MAGIC:
                 self.readable = False
-                self.report("not an MCAP file (bad magic)", self.path.name)
+                self.report("not an MCAP file (bad magic)", self.name)
                 return
             while True:
                 pos = bio.tell()
@@ -224,7 +233,7 @@ class McapFile:
             self.report(
                 f"summary unreadable ({why}); {problem}; "
                 f"{self.count} message(s) recovered by a scan",
-                self.path.name,
+                self.name,
             )
 
     def _walk(
@@ -293,15 +302,15 @@ class McapFile:
     def _channel(self, rec: bytes) -> None:
         cid, sid = struct.unpack_from("<HH", rec, 0)
         topic, off = _string(rec, 4)
-        _, off = _string(rec, off)  # message encoding
+        encoding, off = _string(rec, off)
         (ln,) = _U32.unpack_from(rec, off)
         schema = self.schemas.get(sid, ("", "", ""))[0]
-        self.channels.setdefault(cid, (topic, schema, rec[off + 4 : off + 4 + ln]))
+        self.channels.setdefault(cid, (topic, schema, rec[off + 4 : off + 4 + ln], encoding))
 
     def _make_topics(self) -> None:
         by_name = {name: (enc, text) for name, enc, text in self.schemas.values()}
         seen: dict[str, TopicInfo] = {}
-        for cid, (topic, msgtype, meta) in sorted(self.channels.items()):
+        for cid, (topic, msgtype, meta, encoding) in sorted(self.channels.items()):
             count = self.counts.get(cid, 0)
             if topic in seen:
                 seen[topic] = replace(seen[topic], count=seen[topic].count + count)
@@ -314,6 +323,7 @@ class McapFile:
                 definition=text if enc else "",
                 definition_format=enc if text else "",
                 offered_qos=_qos_from_mcap_metadata(meta),
+                serialization_format=encoding,
             )
         self.topics = list(seen.values())
 
@@ -325,7 +335,7 @@ class McapFile:
             return
         cids = {
             cid: topic
-            for cid, (topic, _, _) in self.channels.items()
+            for cid, (topic, *_) in self.channels.items()
             if topics is None or topic in topics
         }
         if not cids:
@@ -349,17 +359,12 @@ class McapFile:
         """One chunk's messages, stably sorted by time (decoded lazily, on first pull)."""
         # First a sentinel, so heapq.merge decodes a chunk only when its turn comes.
         yield (chunk.start_ns, k, -1, "", b"")
-        where = f"{self.path.name}: chunk at byte {chunk.offset}, t={chunk.start_ns} ns"
+        where = f"{self.name}: chunk at byte {chunk.offset}, t={chunk.start_ns} ns"
         damage = ""
         if chunk.records is not None:
             records = chunk.records
         else:
-            bio.seek(chunk.offset)
-            head = bio.read(9)
-            length = _U64.unpack_from(head, 1)[0] if len(head) == 9 else 0
-            body = bio.read(length)
-            records, damage = _decode_chunk(body, partial=len(body) < length or not length)
-            del body
+            records, damage = _read_chunk(bio, chunk)
         index, times, walk_damage = self._walk(records, cids, lo, hi)
         found = times[2] if times else 0
         if damage or walk_damage or (chunk.expected >= 0 and found < chunk.expected):
@@ -381,8 +386,26 @@ def _string(buf: bytes, off: int) -> tuple[str, int]:
     return buf[off + 4 : end].decode(), end
 
 
+def _read_chunk(bio: Any, chunk: _Chunk) -> tuple[bytes, str]:
+    """Read and decode the chunk record at ``chunk.offset`` (its length from the index when
+    known: a damaged record header does not make it read past its end)."""
+    bio.seek(chunk.offset)
+    head = bio.read(9)
+    if len(head) < 9:
+        return b"", "chunk record header cut short"
+    op, length = head[0], _U64.unpack_from(head, 1)[0]
+    damage = ""
+    if chunk.length >= 9 and (op != 0x06 or length != chunk.length - 9):
+        damage = f"record header says op 0x{op:02x}, {length} bytes; the index {chunk.length - 9}"
+        length = chunk.length - 9
+    body = bio.read(length)
+    records, why = _decode_chunk(body, partial=len(body) < length or not length)
+    return records, damage or why
+
+
 def _decode_chunk(body: bytes, partial: bool = False) -> tuple[bytes, str]:
-    """Decompress a chunk record body; check size and CRC.
+    """Decompress a chunk record body, to at most its declared uncompressed size (and
+    :data:`CHUNK_LIMIT`); check size and CRC.
 
     Args:
         body: the chunk record's body (maybe cut short when ``partial``).
@@ -399,23 +422,27 @@ def _decode_chunk(body: bytes, partial: bool = False) -> tuple[bytes, str]:
         return b"", f"chunk header unreadable ({exc})"
     data = body[off + 8 : off + 8 + csize]
     short = len(data) < csize
+    if usize > CHUNK_LIMIT:
+        return b"", f"declared uncompressed size {usize} bytes is over {CHUNK_LIMIT}"
     try:
         if compression == "":
             raw = bytes(data)
         elif compression == "zstd":
             from backports import zstd
 
-            raw = zstd.ZstdDecompressor().decompress(data)
+            raw = zstd.ZstdDecompressor().decompress(data, max_length=usize + 1)
         elif compression == "lz4":
             from lz4.frame import LZ4FrameDecompressor
 
-            raw = LZ4FrameDecompressor().decompress(data)
+            raw = LZ4FrameDecompressor().decompress(data, max_length=usize + 1)
         else:
             return b"", f"unsupported chunk compression {compression!r}"
     except Exception as exc:
         return b"", f"cannot decompress ({exc})"
     if short:
-        return raw, f"compressed data cut short ({len(data)} of {csize} bytes)"
+        return raw[:usize], f"compressed data cut short ({len(data)} of {csize} bytes)"
+    if len(raw) > usize:
+        return raw[:usize], f"inflates past its declared size of {usize} bytes"
     if len(raw) != usize:
         return raw, f"size mismatch: expected {usize} bytes, got {len(raw)}"
     if crc and crc32(raw) != crc:

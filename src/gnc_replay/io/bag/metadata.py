@@ -15,7 +15,7 @@ from typing import Any, Protocol
 
 import yaml
 
-from gnc_replay.io.bag.problems import EMPTY_TOPIC, Report
+from gnc_replay.io.bag.problems import EMPTY_TOPIC, METADATA_WINDOW, UNKNOWN_TYPE, Report
 
 #: (timestamp, sequence within the file, topic, data)
 FileRecord = tuple[int, int, str, bytes]
@@ -81,6 +81,8 @@ class BagInfo:
         end_ns: timestamp of the last message (0 if empty).
         message_count: messages in the bag.
         has_metadata: True when a ``metadata.yaml`` was read.
+        compression: ``"mode/format"`` (``"file/zstd"``, ``"message/zstd"``) or ``""``.
+        custom_data: metadata.yaml's ``custom_data`` (text keys and values), in file order.
     """
 
     path: Path
@@ -91,6 +93,8 @@ class BagInfo:
     end_ns: int
     message_count: int
     has_metadata: bool
+    compression: str = ""
+    custom_data: tuple[tuple[str, str], ...] = ()
 
     def topic(self, name: str) -> TopicInfo | None:
         """The topic called ``name``, or None."""
@@ -151,21 +155,53 @@ def read_metadata(directory: Path, report: Report) -> dict[str, Any] | None:
     """The ``rosbag2_bagfile_information`` mapping of a bag directory's ``metadata.yaml``.
 
     Returns:
-        The mapping, or None (reported) when the file is missing or unreadable.
+        The mapping, or None (reported) when the file is missing, not a regular file, or
+        unreadable (not UTF-8, not YAML, nested too deeply, not a mapping).
     """
     meta_path = directory / "metadata.yaml"
-    if not meta_path.exists():
+    if not meta_path.exists() and not meta_path.is_symlink():
         report("metadata.yaml missing; reading the storage files directly", "")
         return None
     try:
-        loaded = yaml.safe_load(meta_path.read_text())
+        if not meta_path.is_file():
+            raise OSError("not a regular file")
+        loaded = yaml.safe_load(meta_path.read_bytes().decode("utf-8"))
         meta = loaded["rosbag2_bagfile_information"]
         if not isinstance(meta, dict):
             raise TypeError("not a mapping")
-    except (OSError, yaml.YAMLError, KeyError, TypeError) as exc:
-        report(f"metadata.yaml unreadable ({exc}); reading storage files", "")
+    except (OSError, yaml.YAMLError, KeyError, TypeError, ValueError, RecursionError) as exc:
+        why = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        report(f"metadata.yaml unreadable ({why}); reading the storage files directly", "")
         return None
     return meta
+
+
+def listed_files(meta: dict[str, Any], report: Report) -> list[str] | None:
+    """metadata.yaml's ``relative_file_paths`` (None, reported, when not a list of names)."""
+    paths = meta.get("relative_file_paths")
+    if isinstance(paths, list) and paths and all(isinstance(p, str) and p for p in paths):
+        return paths
+    report(
+        f"metadata.yaml: relative_file_paths is {_short(paths)}, not a list of file names; "
+        "reading the directory's storage files",
+        "",
+    )
+    return None
+
+
+def compression(meta: dict[str, Any] | None) -> tuple[str, str]:
+    """``(mode, format)`` of a bag's compression: mode ``""``, ``"file"`` or ``"message"``."""
+    if meta is None:
+        return "", ""
+    mode = meta.get("compression_mode") or ""
+    fmt = meta.get("compression_format") or ""
+    mode = str(mode).lower() if isinstance(mode, str) else "?"
+    return ("" if mode == "none" else mode), (fmt if isinstance(fmt, str) else "?")
+
+
+def _short(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
 
 
 def merge_info(
@@ -177,11 +213,12 @@ def merge_info(
     report: Report,
     intact: bool = True,
 ) -> BagInfo:
-    """Combine metadata.yaml (when present: its counts and times win) with the files.
+    """Combine metadata.yaml with what the storage files hold: the storage wins.
 
     When the storage files were read without damage (``intact``), metadata.yaml must agree
     with them: a per-topic count or a type that differs is reported (the storage wins for
-    types; the larger count is kept for progress estimates).
+    types; the larger count is kept for progress estimates). A time window or total count
+    that differs is one warning (:data:`METADATA_WINDOW`); the storage's is used.
     """
     topics = _topics_of_files(opened, report)
     live = [f for f in opened if f.count]
@@ -190,14 +227,8 @@ def merge_info(
     count = sum(f.count for f in opened)
     if meta is not None:
         _apply_metadata_topics(meta, topics, report, intact)
-        try:
-            m_count = int(meta["message_count"])
-            m_start = int(meta["starting_time"]["nanoseconds_since_epoch"])
-            m_end = m_start + int(meta["duration"]["nanoseconds"])
-            if m_count >= count and m_count:
-                count, start_ns, end_ns = m_count, m_start, m_end
-        except (KeyError, TypeError, ValueError):
-            pass
+        if intact:
+            _check_window(meta, count, start_ns, end_ns, report)
     _check_topics(topics.values(), report)
     return BagInfo(
         path=path,
@@ -208,6 +239,39 @@ def merge_info(
         end_ns=end_ns,
         message_count=count,
         has_metadata=meta is not None,
+        custom_data=_custom_data(meta),
+    )
+
+
+def _custom_data(meta: dict[str, Any] | None) -> tuple[tuple[str, str], ...]:
+    custom = (meta or {}).get("custom_data")
+    if not isinstance(custom, dict):
+        return ()
+    return tuple((str(k), str(v)) for k, v in custom.items())
+
+
+def _check_window(meta: dict[str, Any], count: int, start: int, end: int, report: Report) -> None:
+    """One warning when metadata.yaml's start, duration or message count is not the storage's."""
+    try:
+        m_count = int(meta["message_count"])
+        m_start = int(meta["starting_time"]["nanoseconds_since_epoch"])
+        m_duration = int(meta["duration"]["nanoseconds"])
+    except (KeyError, TypeError, ValueError):
+        report(
+            f"{METADATA_WINDOW} (message_count, starting_time, duration) is malformed; "
+            "using the storage's",
+            "metadata.yaml",
+        )
+        return
+    if not count:
+        start = end = 0
+    if (m_count, m_start, m_duration) == (count, start, end - start) or (not count and not m_count):
+        return
+    report(
+        f"{METADATA_WINDOW} (start {m_start} ns, {m_duration} ns long, {m_count} message(s)) "
+        f"is not the storage's (start {start} ns, {end - start} ns long, {count} message(s)); "
+        "using the storage's",
+        "metadata.yaml",
     )
 
 
@@ -235,24 +299,30 @@ def _apply_metadata_topics(
     meta: dict[str, Any], topics: dict[str, TopicInfo], report: Report, intact: bool
 ) -> None:
     """Add metadata.yaml's topics to ``topics`` (in place); report where it disagrees."""
-    for entry in meta.get("topics_with_message_count", []) or []:
+    entries = meta.get("topics_with_message_count") or []
+    if not isinstance(entries, list):
+        report(f"metadata.yaml: topics_with_message_count is {_short(entries)}", "")
+        entries = []
+    for entry in entries:
         try:
             tm = entry["topic_metadata"]
             name, msgtype = tm["name"], tm["type"]
             n = int(entry.get("message_count", 0))
-        except (KeyError, TypeError, ValueError):
+            fmt = tm.get("serialization_format") or "cdr"
+            if not (isinstance(name, str) and isinstance(msgtype, str) and isinstance(fmt, str)):
+                raise TypeError("not text")
+        except (KeyError, TypeError, ValueError, AttributeError):
+            report(f"metadata.yaml: malformed topic entry {_short(entry)}", "")
             continue
         qos = qos_from_yaml(tm.get("offered_qos_profiles", ""))
         old = topics.get(name)
         if old is None:
             topics[name] = TopicInfo(
-                name=name,
-                msgtype=msgtype,
-                count=n,
-                offered_qos=qos,
-                serialization_format=tm.get("serialization_format", "cdr"),
+                name=name, msgtype=msgtype, count=n, offered_qos=qos, serialization_format=fmt
             )
             continue
+        if fmt != "cdr" and old.serialization_format == "cdr":
+            old = replace(old, serialization_format=fmt)  # either side not CDR: not played
         if msgtype != old.msgtype:
             report(
                 f"metadata.yaml says type {msgtype}, the storage {old.msgtype}; "
@@ -273,7 +343,7 @@ def _check_topics(topics: Iterable[TopicInfo], report: Report) -> None:
         if t.serialization_format != "cdr":
             report(f"serialization format {t.serialization_format!r} is not cdr", t.name)
         if not t.definition and not _known_type(t.msgtype):
-            report(f"type {t.msgtype} unknown and no definition embedded", t.name)
+            report(f"type {t.msgtype} {UNKNOWN_TYPE}", t.name)
         if t.count == 0:
             report(f"{EMPTY_TOPIC} ({t.msgtype})", t.name)
 

@@ -8,17 +8,34 @@ their streams.
 
 from __future__ import annotations
 
+import errno
 import heapq
 import re
+import stat
 import threading
 from collections.abc import Iterable, Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, NamedTuple
 
 from gnc_replay.errors import BagError
+from gnc_replay.io.bag.compression import (
+    SUFFIXES,
+    decompress_message,
+    open_file_copy,
+    storage_suffix,
+)
 from gnc_replay.io.bag.mcap import McapFile
-from gnc_replay.io.bag.metadata import BagInfo, Storage, StorageFile, merge_info, read_metadata
+from gnc_replay.io.bag.metadata import (
+    BagInfo,
+    FileRecord,
+    Storage,
+    StorageFile,
+    compression,
+    listed_files,
+    merge_info,
+    read_metadata,
+)
 from gnc_replay.io.bag.problems import Report, is_damage
 from gnc_replay.io.bag.sqlite3 import Sqlite3File
 
@@ -62,6 +79,7 @@ class Bag:
     _files: list[StorageFile] = field(default_factory=list, repr=False)
     _lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
     _seen: set[str] = field(default_factory=set, repr=False)
+    _decompress: bool = field(default=False, repr=False)
 
     def report(self, message: str, where: str) -> None:
         """Record a problem once (``where`` is prefixed with the bag path)."""
@@ -75,33 +93,42 @@ class Bag:
 
     @classmethod
     def open(cls, path: Path | str, index: int = 0) -> Bag:
-        """Open a bag directory or a bare storage file.
+        """Open a bag directory or a bare storage file (``.db3``/``.mcap``, maybe ``.zstd``).
 
         Raises:
-            BagError: when nothing at all can be read (no such path, no storage file,
-                unreadable metadata and no storage file).
+            BagError: when nothing at all can be read (no such path, a symlink loop, not a
+                regular file or directory, no storage file, an unsupported compression).
         """
         path = Path(path)
         bag = cls(info=BagInfo(path, Storage.SQLITE3, (), (), 0, 0, 0, False), index=index)
-        if not path.exists():
-            raise BagError("no such bag", str(path))
+        _check_path(path)
         meta: dict[str, Any] | None = None
         if path.is_dir():
             meta = read_metadata(path, bag.report)
             files = _directory_files(path, meta, bag.report)
-        elif path.suffix in _STORAGES:
+        elif storage_suffix(path) in _STORAGES:
             files = [path]
         else:
             raise BagError(
                 f"not a bag (directory, .db3 or .mcap): suffix {path.suffix!r}", str(path)
             )
-        kinds = {_STORAGES[p.suffix] for p in files}
+        kinds = {_STORAGES[storage_suffix(p)] for p in files}
         if len(kinds) > 1:
             raise BagError("bag mixes sqlite3 and mcap files", str(path))
-        opened = [_open_file(p, bag.report) for p in files]
-        bag._files = opened
+        mode, fmt = compression(meta)
+        if any(p.suffix in SUFFIXES for p in files):
+            mode, fmt = "file", fmt or SUFFIXES[files[0].suffix]
+        if mode not in ("", "file", "message") or (mode and fmt != "zstd"):
+            raise BagError(
+                f"unsupported compression (mode {mode!r}, format {fmt!r}); "
+                "only zstd in file or message mode",
+                str(path),
+            )
+        bag._decompress = mode == "message"
+        bag._files = [f for f in (_open_file(p, bag.report) for p in files) if f is not None]
         intact = not any(is_damage(p) for p in bag.problems)
-        bag.info = merge_info(path, kinds.pop(), files, opened, meta, bag.report, intact)
+        info = merge_info(path, kinds.pop(), files, bag._files, meta, bag.report, intact)
+        bag.info = replace(info, compression=f"{mode}/{fmt}" if mode else "")
         return bag
 
     def messages(
@@ -112,22 +139,36 @@ class Bag:
     ) -> Iterator[BagMessage]:
         """Messages in play order, ``start <= timestamp < stop`` (ns; None = open).
 
+        Topics whose serialization is not CDR are never yielded (they are reported when the
+        bag is opened); message-mode compressed data is yielded decompressed.
+
         Args:
             topics: topic names to read (None = all).
             start: first timestamp, inclusive.
             stop: last timestamp, exclusive.
         """
-        wanted = set(topics) if topics is not None else None
+        playable = {t.name for t in self.info.topics if t.serialization_format == "cdr"}
+        wanted = playable & set(topics) if topics is not None else playable
         streams = [f.stream(wanted, start, stop) for f in self._files]
-        if len(streams) == 1:
-            source: Iterator[Any] = ((ts, 0, seq, t, d) for ts, seq, t, d in streams[0])
-        else:
-            source = heapq.merge(
-                *(((ts, k, seq, t, d) for ts, seq, t, d in s) for k, s in enumerate(streams))
-            )
+        keyed = [_keyed(s, k) for k, s in enumerate(streams)]
+        source: Iterator[Any] = keyed[0] if len(keyed) == 1 else heapq.merge(*keyed)
         index = self.index
-        for position, (ts, _, _, topic, data) in enumerate(source):
+        position = 0
+        for ts, _, _, topic, stored in source:
+            data: bytes | None = stored
+            if self._decompress:
+                data, why = decompress_message(stored)
+                if data is None:
+                    self.report(f"message left out: {why}", f"{topic} (t={ts} ns)")
+                    continue
             yield BagMessage(ts, index, position, topic, data)
+            position += 1
+
+
+def _keyed(stream: Iterator[FileRecord], k: int) -> Iterator[tuple[int, int, int, str, bytes]]:
+    """A file's records keyed ``(timestamp, file index k, sequence)`` for the merge."""
+    for ts, seq, topic, data in stream:
+        yield ts, k, seq, topic, data
 
 
 def merge(streams: list[Iterator[BagMessage]]) -> Iterator[BagMessage]:
@@ -137,31 +178,92 @@ def merge(streams: list[Iterator[BagMessage]]) -> Iterator[BagMessage]:
     return heapq.merge(*streams)
 
 
+def _check_path(path: Path) -> None:
+    """Refuse what cannot be a bag before touching it: nothing there, a symlink loop, a
+    FIFO, socket or device (reading one could block forever).
+
+    Raises:
+        BagError: naming the path and why.
+    """
+    try:
+        mode = path.stat().st_mode
+    except OSError as exc:
+        if exc.errno == errno.ENOENT:
+            raise BagError("no such bag", str(path)) from None
+        why = "symlink loop" if exc.errno == errno.ELOOP else exc.strerror or str(exc)
+        raise BagError(f"cannot open: {why}", str(path)) from None
+    if not (stat.S_ISDIR(mode) or stat.S_ISREG(mode)):
+        raise BagError(f"not a regular file or directory ({_file_kind(mode)})", str(path))
+
+
+def _file_kind(mode: int) -> str:
+    kinds = ((stat.S_ISFIFO, "a FIFO"), (stat.S_ISSOCK, "a socket"), (stat.S_ISCHR, "a device"))
+    return next((name for test, name in kinds if test(mode)), "a special file")
+
+
+def _is_storage(path: Path, report: Report) -> bool:
+    """True for a regular storage file; a storage-named entry that is not one is reported."""
+    if storage_suffix(path) not in _STORAGES:
+        return False
+    try:
+        mode = path.stat().st_mode
+    except OSError as exc:
+        report(f"storage file cannot be opened ({exc.strerror or exc}); left out", path.name)
+        return False
+    if stat.S_ISREG(mode):
+        return True
+    what = "a directory" if stat.S_ISDIR(mode) else _file_kind(mode)
+    report(f"storage file name on {what}, not a regular file; left out", path.name)
+    return False
+
+
 def _directory_files(path: Path, meta: dict[str, Any] | None, report: Report) -> list[Path]:
     """A bag directory's storage files: those metadata.yaml lists and that exist (missing
     ones reported), else every ``.db3`` / ``.mcap`` in natural name order.
 
     Raises:
-        BagError: when there is no storage file.
+        BagError: when there is no storage file, or the directory cannot be listed.
     """
-    found = sorted([p for p in path.iterdir() if p.suffix in _STORAGES], key=_natural_key)
+    try:
+        entries = sorted(path.iterdir(), key=_natural_key)
+    except OSError as exc:
+        raise BagError(f"cannot list the directory ({exc.strerror or exc})", str(path)) from None
+    found = [p for p in entries if _is_storage(p, report if meta is None else _quiet)]
     files = found
-    if meta is not None:
-        listed = [path / Path(p).name for p in meta.get("relative_file_paths", [])]
+    names = listed_files(meta, report) if meta is not None else None
+    if names is not None:
+        listed = [path / Path(p).name for p in names]
         for p in listed:
-            if not p.exists():
+            if not p.exists() and not p.is_symlink():
                 report("split file listed in metadata.yaml is missing", p.name)
-        files = [p for p in listed if p.exists()] or found
+        files = [p for p in listed if p.exists() and _is_storage(p, report)] or found
+    elif meta is not None:
+        files = [p for p in entries if _is_storage(p, report)]
     if not files:
         raise BagError("no .db3 or .mcap storage file", str(path))
     return files
+
+
+def _quiet(message: str, where: str) -> None:
+    """A report that drops the problem (files metadata.yaml lists are reported instead)."""
 
 
 def _natural_key(path: Path) -> list[Any]:
     return [int(p) if p.isdigit() else p for p in re.split(r"(\d+)", path.name)]
 
 
-def _open_file(path: Path, report: Report) -> StorageFile:
-    if path.suffix == ".mcap":
-        return McapFile(path, report)
-    return Sqlite3File(path, report)
+def _open_file(path: Path, report: Report) -> StorageFile | None:
+    """Open one storage file (a file-mode compressed one through a decompressed copy)."""
+    read = path
+    if path.suffix in SUFFIXES:
+        copy = open_file_copy(path, report)
+        if copy is None:
+            return None
+        read = copy
+    try:
+        if storage_suffix(path) == ".mcap":
+            return McapFile(read, report, name=path.name)
+        return Sqlite3File(read, report, name=path.name)
+    except OSError as exc:
+        report(f"cannot read ({exc.strerror or exc}); left out", path.name)
+        return None

@@ -6,10 +6,15 @@ and a damaged database is salvaged row by row (every problem goes to the bag's r
 
 from __future__ import annotations
 
+import atexit
+import shutil
 import sqlite3
 import struct
+import tempfile
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
+from urllib.parse import quote
 
 from gnc_replay.io.bag.metadata import FileRecord, TopicInfo, qos_from_yaml
 from gnc_replay.io.bag.problems import Report
@@ -17,12 +22,28 @@ from gnc_replay.io.bag.problems import Report
 #: Rows per sqlite salvage block.
 _SALVAGE_BLOCK = 256
 
+#: The rows a bag can hold: an integer timestamp and a blob (anything else is left out).
+_GOOD_ROW = "typeof(timestamp) = 'integer' AND typeof(data) = 'blob'"
+
+
+def _row_key(row: tuple[Any, ...]) -> tuple[int, int]:
+    ts, rid = row[0], row[1]
+    return (ts if isinstance(ts, int) else -1, rid if isinstance(rid, int) else -1)
+
+
+def _private_dir() -> Path:
+    """A temporary directory of this process, removed at exit."""
+    tmp = Path(tempfile.mkdtemp(prefix="gnc_replay_sqlite3_"))
+    atexit.register(shutil.rmtree, tmp, True)
+    return tmp
+
 
 class Sqlite3File:
     """One ``.db3`` file, read with the standard library's sqlite3 (read-only, immutable)."""
 
-    def __init__(self, path: Path, report: Report) -> None:
+    def __init__(self, path: Path, report: Report, name: str = "") -> None:
         self.path = path
+        self.name = name or path.name
         self.report = report
         self.topics: list[TopicInfo] = []
         self.topic_ids: dict[int, str] = {}
@@ -40,12 +61,16 @@ class Sqlite3File:
                 con.close()
         except (sqlite3.Error, OSError) as exc:
             self.readable = False
-            report(f"cannot read sqlite3 database: {exc}", f"{path.name}")
+            report(f"cannot read sqlite3 database: {exc}", self.name)
 
     def _connect(self) -> sqlite3.Connection:
-        return sqlite3.connect(
-            f"file:{self._read_path}?immutable=1&mode=ro", uri=True, check_same_thread=False
-        )
+        """A read-only, immutable connection: SQLite writes nothing (no journal, no -shm).
+
+        The path is percent-quoted into the URI (a ``#``, ``?`` or ``%xx`` in a name is
+        part of the name).
+        """
+        uri = f"file:{quote(str(self._read_path.absolute()))}?mode=ro&immutable=1"
+        return sqlite3.connect(uri, uri=True, check_same_thread=False)
 
     def _check_truncation(self) -> None:
         """A file shorter than its header says: read a copy whose header matches its size.
@@ -62,15 +87,13 @@ class Sqlite3File:
         (pages,) = struct.unpack_from(">I", header, 28)
         size = self.path.stat().st_size
         have = size // page_size
+        wal = self.path.with_name(self.path.name + "-wal")
+        if wal.is_file() and wal.stat().st_size:
+            self._read_with_wal(wal)
+            return
         if have >= pages and size % page_size == 0:
             return
-        import atexit
-        import shutil
-        import tempfile
-
-        tmp = Path(tempfile.mkdtemp(prefix="gnc_replay_salvage_"))
-        atexit.register(shutil.rmtree, tmp, True)
-        copy = tmp / self.path.name
+        copy = _private_dir() / self.path.name
         data = bytearray(self.path.read_bytes()[: have * page_size])
         data[28:32] = struct.pack(">I", have)
         copy.write_bytes(bytes(data))
@@ -78,8 +101,22 @@ class Sqlite3File:
         self.report(
             f"file truncated: {size} bytes, header says {pages * page_size}; "
             f"reading the {have} whole page(s) left",
-            self.path.name,
+            self.name,
         )
+
+    def _read_with_wal(self, wal: Path) -> None:
+        """A recording not checkpointed: its ``-wal`` holds messages an immutable read of
+        the database alone would miss. Read a private copy of both (SQLite applies the log
+        there; the bag is never written)."""
+        tmp = _private_dir()
+        shutil.copyfile(self.path, tmp / self.path.name)
+        shutil.copyfile(wal, tmp / wal.name)
+        con = sqlite3.connect(tmp / self.path.name)
+        try:
+            con.execute("PRAGMA wal_checkpoint(TRUNCATE)")
+        finally:
+            con.close()
+        self._read_path = tmp / self.path.name
 
     def _read_topics(self, con: sqlite3.Connection) -> None:
         defs: dict[str, tuple[str, str]] = {}
@@ -95,15 +132,26 @@ class Sqlite3File:
         qos_col = "offered_qos_profiles" if "offered_qos_profiles" in cols else "''"
         counts: dict[int, int] = {}
         try:
-            for tid, n in con.execute("SELECT topic_id, count(*) FROM messages GROUP BY topic_id"):
+            for tid, n in con.execute(
+                f"SELECT topic_id, count(*) FROM messages WHERE {_GOOD_ROW} GROUP BY topic_id"
+            ):
                 counts[tid] = n
-            row = con.execute("SELECT min(timestamp), max(timestamp) FROM messages").fetchone()
+            row = con.execute(
+                f"SELECT min(timestamp), max(timestamp) FROM messages WHERE {_GOOD_ROW}"
+            ).fetchone()
             if row and row[0] is not None:
                 self.start_ns, self.end_ns = int(row[0]), int(row[1])
+            bad = con.execute(f"SELECT count(*) FROM messages WHERE NOT ({_GOOD_ROW})").fetchone()
+            if bad[0]:
+                self.report(
+                    f"{bad[0]} row(s) whose timestamp is not an integer or whose data is not "
+                    "a blob; left out",
+                    self.name,
+                )
         except sqlite3.DatabaseError as exc:
             # Counting needs every page: a damaged file still has its topics; the stream
             # reports what it cannot read.
-            self.report(f"cannot count messages: {exc}", self.path.name)
+            self.report(f"cannot count messages: {exc}", self.name)
         for tid, name, msgtype, fmt, qos in con.execute(
             f"SELECT id, name, type, serialization_format, {qos_col} FROM topics ORDER BY id"
         ):
@@ -133,7 +181,7 @@ class Sqlite3File:
         }
         if not ids:
             return
-        where = [f"topic_id IN ({','.join('?' * len(ids))})"]
+        where = [f"topic_id IN ({','.join('?' * len(ids))})", _GOOD_ROW]
         args: list[int] = list(ids)
         if start is not None:
             where.append("timestamp >= ?")
@@ -156,9 +204,9 @@ class Sqlite3File:
                 return
             except sqlite3.DatabaseError as exc:
                 where_msg = (
-                    f"{self.path.name}: after message id {last[1]} (t={last[0]} ns)"
+                    f"{self.name}: after message id {last[1]} (t={last[0]} ns)"
                     if last
-                    else f"{self.path.name}: before the first message"
+                    else f"{self.name}: before the first message"
                 )
                 self.report(f"database damaged ({exc}); salvaging the readable rows", where_msg)
             yield from self._salvage(con, ids, last, start, stop)
@@ -205,9 +253,11 @@ class Sqlite3File:
                 break
             rows.extend(got)
             a += _SALVAGE_BLOCK
-        rows.sort()
+        rows.sort(key=_row_key)
         kept = 0
         for ts, rid, tid, data in rows:
+            if not (isinstance(ts, int) and isinstance(data, bytes)):
+                continue
             if tid not in ids or (after is not None and (ts, rid) <= after):
                 continue
             if (start is not None and ts < start) or (stop is not None and ts >= stop):
@@ -216,5 +266,5 @@ class Sqlite3File:
             yield ts, rid, ids[tid], data
         self.report(
             f"salvaged {kept} more message(s); at least {lost} row(s) unreadable",
-            f"{self.path.name}: message ids {lo}..{hi if hi is not None else '?'}",
+            f"{self.name}: message ids {lo}..{hi if hi is not None else '?'}",
         )
