@@ -155,12 +155,10 @@ class Bag:
         index = self.index
         position = 0
         for ts, _, _, topic, stored in source:
-            data: bytes | None = stored
-            if self._decompress:
-                data, why = decompress_message(stored)
-                if data is None:
-                    self.report(f"message left out: {why}", f"{topic} (t={ts} ns)")
-                    continue
+            data, why = decompress_message(stored) if self._decompress else (stored, "")
+            if data is None:
+                self.report(f"message left out: {why}", f"{topic} (t={ts} ns)")
+                continue
             yield BagMessage(ts, index, position, topic, data)
             position += 1
 
