@@ -272,7 +272,7 @@ def test_symlink_loop_fifo_and_directory_named_like_storage(
     text = " ".join(str(p) for p in bag.problems)
     assert "x.mcap: storage file name on a directory" in text
     assert "y.mcap: storage file name on a FIFO" in text
-    with pytest.raises(BagError, match="no .db3 or .mcap"):
+    with pytest.raises(BagError, match=r"no \.db3 or \.mcap"):
         Bag.open(tmp_path / "b" / "x.mcap")
 
 
@@ -336,7 +336,7 @@ def _many_chunks(tmp_path: Path) -> tuple[Path, list]:
 def test_chunk_bomb_is_capped_at_its_declared_size(tmp_path: Path) -> None:
     f, msgs = _many_chunks(tmp_path)
     data = bytearray(f.read_bytes())
-    off, length = _chunks(bytes(data))[1]
+    off, _ = _chunks(bytes(data))[1]
     body = off + 9
     usize = struct.unpack_from("<Q", data, body + 16)[0]
     (clen,) = struct.unpack_from("<I", data, body + 28)
@@ -365,7 +365,7 @@ def test_chunk_bomb_is_capped_at_its_declared_size(tmp_path: Path) -> None:
 def test_corrupt_chunk_is_named_and_the_rest_read(tmp_path: Path, damage: str) -> None:
     f, msgs = _many_chunks(tmp_path)
     data = bytearray(f.read_bytes())
-    off, length = _chunks(bytes(data))[1]
+    off, _ = _chunks(bytes(data))[1]
     if damage == "bad length":
         data[off + 1 : off + 9] = struct.pack("<Q", 2**62)
     else:  # the zstd frame's magic and header (rosbags writes no chunk CRC to catch more)
