@@ -218,9 +218,8 @@ def merge_info(
     When the storage files were read without damage (``intact``), metadata.yaml must agree
     with them: a per-topic count or a type that differs is reported (the storage wins for
     types; the larger count is kept for progress estimates). A time window or total count
-    that differs is one warning (:data:`METADATA_WINDOW`); the storage's is used. When a
-    file is damaged, metadata.yaml's window is kept where it lists more (the damaged file
-    may not be countable).
+    that differs is one warning (:data:`METADATA_WINDOW`); the storage's is used. When damaged
+    storage could not be counted at all, metadata.yaml's window is kept.
     """
     topics = _topics_of_files(opened, report)
     live = [f for f in opened if f.count]
@@ -231,7 +230,7 @@ def merge_info(
         _apply_metadata_topics(meta, topics, report, intact)
         if intact:
             _check_window(meta, count, start_ns, end_ns, report)
-        else:  # a damaged file may not say what it holds: metadata.yaml's larger window
+        elif not count:  # damaged storage that could not be counted: metadata.yaml's
             count, start_ns, end_ns = _damaged_window(meta, count, start_ns, end_ns)
     _check_topics(topics.values(), report)
     return BagInfo(
@@ -254,9 +253,7 @@ def _custom_data(meta: dict[str, Any] | None) -> tuple[tuple[str, str], ...]:
     return tuple((str(k), str(v)) for k, v in custom.items())
 
 
-def _damaged_window(
-    meta: dict[str, Any], count: int, start: int, end: int
-) -> tuple[int, int, int]:
+def _damaged_window(meta: dict[str, Any], count: int, start: int, end: int) -> tuple[int, int, int]:
     """metadata.yaml's (count, start, end) where it lists more than damaged storage shows."""
     try:
         m_count = int(meta["message_count"])
