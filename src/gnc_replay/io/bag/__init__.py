@@ -6,7 +6,12 @@ What :class:`Bag` opens:
   bags are merged in time order across their files);
 * a directory whose ``metadata.yaml`` is missing (its storage files are read directly, and
   the missing file is reported);
-* a bare ``.mcap`` or ``.db3`` file.
+* a bare ``.mcap`` or ``.db3`` file;
+* zstd compression in file mode (``x_0.db3.zstd``) or message mode, undone with bounded
+  memory (:mod:`.compression`).
+
+metadata.yaml and the storage disagreeing: the storage wins (one warning for the window).
+Topics whose serialization is not CDR are reported and never yielded.
 
 Messages come out as :class:`BagMessage` tuples ``(timestamp, bag, position, topic, data)``
 with the serialized CDR bytes untouched (the player publishes them as they are). Order is
@@ -20,7 +25,7 @@ with no embedded definition that the type store does not know either, all become
 the topic when known, and the position), and everything still readable is yielded.
 
 Modules: :mod:`.metadata` (what a bag holds; ``metadata.yaml``), :mod:`.sqlite3` and
-:mod:`.mcap` (one reader per storage), :mod:`.reader` (the bag: files merged),
+:mod:`.mcap` (one reader per storage), :mod:`.compression`, :mod:`.reader` (the bag: files merged),
 :mod:`.problems` (reporting; which problems are damage).
 """
 

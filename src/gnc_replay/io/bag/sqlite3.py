@@ -1,7 +1,9 @@
 """The sqlite3 storage: one ``.db3`` file of a rosbag2 bag, read with the standard library.
 
-Read-only and immutable; a file shorter than its header says is read from a patched copy,
-and a damaged database is salvaged row by row (every problem goes to the bag's report).
+Read-only and immutable (the path percent-quoted into the URI); a file shorter than its
+header says, or one with a non-empty ``-wal``, is read from a private copy; rows whose
+timestamp is not an integer or whose data is not a blob are left out; a damaged database is
+salvaged row by row (every problem goes to the bag's report).
 """
 
 from __future__ import annotations
