@@ -376,7 +376,7 @@ class EkfNode(Node):
 
     def open_suspend_start_ns(self) -> int | None:
         """Bag time where the filter's open SID suspend started, UTC POSIX ns, else None."""
-        return self.filter._suspend_start if self.filter._in_suspend else None
+        return self.filter.open_suspend_start_ns
 
 
 def main(args: Sequence[str] | None = None) -> int:

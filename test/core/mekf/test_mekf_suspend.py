@@ -158,3 +158,26 @@ def test_consecutive_rejections_reinitialize_from_fix() -> None:
     assert f.counters["gate_rejections"] == 5
     assert len(res.resets) == 1 and "5 fixes gated" in res.resets[0].reason
     assert all(u.accepted for u in res.updates[56:])
+
+
+def test_open_suspend_start_is_public_while_the_suspend_lasts() -> None:
+    syn = Synth(1200.0, z_roll(2e-3, 0, 1200), suspends=((300.0, 900.0),))
+    f = Mekf(MekfConfig())
+    seen: set[int | None] = set()
+    fixes = list(syn.fixes)
+    for p in syn.packets(8):
+        f.add_iru(p)
+        while fixes and fixes[0].stamp_ns <= p.stamp_ns[-1]:
+            f.add_fix(fixes.pop(0))
+            seen.add(f.open_suspend_start_ns)
+    assert seen == {None, T0 + 300 * tm.NS_PER_S}
+    assert f.open_suspend_start_ns is None  # reacquired before the end
+    unended = Mekf(MekfConfig())
+    fixes = list(syn.fixes)
+    for p in syn.packets(8):
+        if p.stamp_ns[-1] > T0 + 600 * tm.NS_PER_S:
+            break  # the data ends inside the suspend
+        unended.add_iru(p)
+        while fixes and fixes[0].stamp_ns <= p.stamp_ns[-1]:
+            unended.add_fix(fixes.pop(0))
+    assert unended.open_suspend_start_ns == T0 + 300 * tm.NS_PER_S

@@ -143,6 +143,11 @@ class BatchPropagator:
         return self._last_fix
 
     @property
+    def open_suspend_start_ns(self) -> int | None:
+        """Start of the SID suspend the filter is in, UTC POSIX ns (None outside one)."""
+        return self._suspend_start if self._in_suspend else None
+
+    @property
     def pending(self) -> int:
         """IRU samples and fix/mode events waiting in the merge buffer."""
         self._gather()
