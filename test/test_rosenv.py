@@ -62,3 +62,19 @@ def test_fastdds_profiles_are_the_projects_unless_the_user_has_some(
     monkeypatch.setenv("FASTRTPS_DEFAULT_PROFILES_FILE", "/theirs.xml")
     rosenv.configure()
     assert os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"] == "/theirs.xml"
+
+
+def test_released_ids_are_taken_again_only_after_the_others() -> None:
+    """A test process opens more private ROS worlds than there are domain ids: each gives
+    its id back when it closes, and the next reservations move on to fresh ids first."""
+    taken = []
+    for _ in range(3 * len(rosenv.DOMAIN_RANGE)):
+        d = rosenv.reserve_domain_id()
+        taken.append(d)
+        rosenv.release_domain_id(d)
+    assert len(set(taken[:50])) == 50  # no id twice in a row of fresh ones
+    a = rosenv.reserve_domain_id()
+    b = rosenv.reserve_domain_id()
+    assert a != b
+    rosenv.release_domain_id(a)
+    rosenv.release_domain_id(b)

@@ -28,7 +28,9 @@ DOMAIN_RANGE = range(1, 101)
 #: Fast DDS default profiles (config/): DDS timing that ROS QoS does not cover.
 FASTDDS_PROFILES = "fastdds_profiles.xml"
 
-_held: list[socket.socket] = []
+_held: dict[int, socket.socket] = {}
+#: Where this process looks next: successive reservations take new ids while any are left.
+_cursor: list[int] = []
 
 
 @dataclass(frozen=True)
@@ -49,23 +51,38 @@ class RosEnvironment:
 def reserve_domain_id(start: int | None = None) -> int:
     """Reserve a ROS domain id no other process of this machine holds, for this process.
 
-    The reservation lasts until the process exits (a bound socket is kept open).
+    The reservation lasts until :func:`release_domain_id` or the process exits (a bound
+    socket is kept open). Successive reservations of one process move on through the
+    range, so an id released a moment ago is taken again only after all others.
 
     Raises:
         ConfigError: when every id in 1..100 is taken.
     """
-    first = (os.getpid() % len(DOMAIN_RANGE)) if start is None else start - DOMAIN_RANGE.start
-    for k in range(len(DOMAIN_RANGE)):
-        candidate = DOMAIN_RANGE[(first + k) % len(DOMAIN_RANGE)]
+    n = len(DOMAIN_RANGE)
+    if start is not None:
+        first = start - DOMAIN_RANGE.start
+    else:
+        first = _cursor[0] if _cursor else os.getpid() % n
+    for k in range(n):
+        index = (first + k) % n
+        candidate = DOMAIN_RANGE[index]
         sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
         try:
             sock.bind(("127.0.0.1", PORT_BASE + candidate))
         except OSError:
             sock.close()
             continue
-        _held.append(sock)
+        _held[candidate] = sock
+        _cursor[:] = [(index + 1) % n]
         return candidate
     raise ConfigError("no free ROS domain id in 1..100 on this machine")
+
+
+def release_domain_id(domain_id: int) -> None:
+    """Give back a domain id this process reserved (its ROS contexts are shut down)."""
+    sock = _held.pop(domain_id, None)
+    if sock is not None:
+        sock.close()
 
 
 def configure(network: bool | None = None, domain_id: int | None = None) -> RosEnvironment:

@@ -37,7 +37,7 @@ from rclpy.executors import Executor, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from gnc_replay.rosenv import reserve_domain_id
+from gnc_replay.rosenv import release_domain_id, reserve_domain_id
 
 T = TypeVar("T")
 
@@ -105,6 +105,7 @@ class RosHarness:
         self.executor.shutdown()
         if self.context.ok():
             rclpy.shutdown(context=self.context)
+        release_domain_id(self.domain_id)
 
     def spin_until(
         self, condition: Callable[[], bool], timeout: float = 10.0, what: str = "condition"
