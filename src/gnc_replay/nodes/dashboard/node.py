@@ -54,7 +54,6 @@ from rclpy.clock import Clock as RosClock
 from rclpy.clock_type import ClockType
 from rclpy.node import Node
 from rclpy.qos import (
-    DurabilityPolicy,
     HistoryPolicy,
     QoSProfile,
     ReliabilityPolicy,
@@ -64,19 +63,14 @@ from std_srvs.srv import Trigger
 
 from gnc_replay.core.spec import setting
 from gnc_replay.errors import SampleRejected
-from gnc_replay.nodes import cdr, msgs
+from gnc_replay.nodes import cdr, common, msgs
 from gnc_replay.nodes.dashboard import conversions as conv
 from gnc_replay.nodes.dashboard.model import NS, DashboardModel
 from gnc_replay.nodes.dashboard.server import start_server, url_host
 from gnc_replay.params import declare_settings, node_defaults
 
 #: Latched state topic of the player (transient local, like the player publishes it).
-LATCHED_QOS = QoSProfile(
-    depth=1,
-    history=HistoryPolicy.KEEP_LAST,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
+LATCHED_QOS = common.event_qos(1)
 #: /clock: only the latest value matters.
 CLOCK_QOS = QoSProfile(
     depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.BEST_EFFORT

@@ -43,13 +43,14 @@ from gnc_msgs.srv import Burst, GetRate, IsPaused, PlayNext, Seek, SetRate
 from rclpy.duration import Duration
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
 from gnc_replay.errors import BagError
 from gnc_replay.io.bag import Bag, BagMessage, is_damage
+from gnc_replay.nodes import common
 from gnc_replay.nodes.common import events_executor, without_type_description
 from gnc_replay.nodes.flow import ACK_QOS
 from gnc_replay.nodes.player.acks import AckLedger
@@ -68,13 +69,8 @@ from gnc_replay.nodes.player.read_ahead import (
 from gnc_replay.nodes.player.topics import select_topics
 from gnc_replay.params import node_defaults
 
-#: QoS of the latched state topic.
-STATE_QOS = QoSProfile(
-    depth=1,
-    history=HistoryPolicy.KEEP_LAST,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
+#: QoS of the latched state topic (reliable, transient local, the last one).
+STATE_QOS = common.event_qos(1)
 CLOCK_QOS = QoSProfile(
     depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE
 )
