@@ -10,6 +10,7 @@ player:
     playback_duration: 0.0      # s of bag time to play (0 = all)
     playback_until_ns: 0        # stop after this bag time, POSIX ns (0 = no limit)
     start_paused: false         # start paused (~/resume, ~/play_next, ~/burst)
+    storage: ""                 # storage of bare files the name does not tell: sqlite3 or mcap
     delay: 0.0                  # s to wait before playing
     topics: []                  # play only these topics (empty = all)
     exclude_topics: []          # skip these topics

@@ -261,8 +261,7 @@ class StandInPlayer(Node):
         **kwargs: Any,
     ) -> None:
         from gnc_msgs.msg import PlaybackState
-        from gnc_msgs.srv import Seek, SetRate
-        from std_srvs.srv import Trigger
+        from rosbag2_interfaces.srv import Pause, Resume, Seek, SetRate
 
         from gnc_replay.nodes import msgs as conv
 
@@ -282,8 +281,8 @@ class StandInPlayer(Node):
             durability=DurabilityPolicy.TRANSIENT_LOCAL,
         )
         self.state_pub = self.create_publisher(PlaybackState, "/player/state", latched)
-        self.create_service(Trigger, "~/pause", self._trigger("pause", paused=True))
-        self.create_service(Trigger, "~/resume", self._trigger("resume", paused=False))
+        self.create_service(Pause, "~/pause", self._trigger("pause", paused=True))
+        self.create_service(Resume, "~/resume", self._trigger("resume", paused=False))
         self.create_service(SetRate, "~/set_rate", self._rate)
         self.create_service(Seek, "~/seek", self._seek)
         self.publish_state(self.start_ns)
@@ -304,7 +303,6 @@ class StandInPlayer(Node):
         def handle(_req: Any, res: Any) -> Any:
             self.calls.append((name, None))
             self.paused = paused
-            res.success = True
             return res
 
         return handle

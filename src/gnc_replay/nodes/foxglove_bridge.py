@@ -35,13 +35,12 @@ from foxglove.websocket import (
 )
 from foxglove.websocket import PlaybackState as FoxglovePlaybackState
 from gnc_msgs.msg import PlaybackState
-from gnc_msgs.srv import Seek, SetRate
 from rclpy.clock import Clock as RosClock
 from rclpy.clock_type import ClockType
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosbag2_interfaces.srv import Pause, Resume, Seek, SetRate
 from rosgraph_msgs.msg import Clock
-from std_srvs.srv import Trigger
 
 from gnc_replay import params
 from gnc_replay.core.spec import setting
@@ -136,8 +135,8 @@ class FoxgloveBridgeNode(Node):
         self.port = int(self.server.port)
         player = cfg.player_node.rstrip("/")
         self._player_clients = {
-            "pause": self.create_client(Trigger, f"{player}/pause"),
-            "resume": self.create_client(Trigger, f"{player}/resume"),
+            "pause": self.create_client(Pause, f"{player}/pause"),
+            "resume": self.create_client(Resume, f"{player}/resume"),
             "rate": self.create_client(SetRate, f"{player}/set_rate"),
             "seek": self.create_client(Seek, f"{player}/seek"),
         }
@@ -262,10 +261,10 @@ class FoxgloveBridgeNode(Node):
             calls.append(("rate", SetRate.Request(rate=speed)))
             override["rate"] = speed
         if req.playback_command == PlaybackCommand.Play:
-            calls.append(("resume", Trigger.Request()))
+            calls.append(("resume", Resume.Request()))
             override["status"] = PlaybackStatus.Playing
         elif req.playback_command == PlaybackCommand.Pause:
-            calls.append(("pause", Trigger.Request()))
+            calls.append(("pause", Pause.Request()))
             override["status"] = PlaybackStatus.Paused
         for name, request in calls:
             client = self._player_clients[name]

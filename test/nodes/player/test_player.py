@@ -10,13 +10,22 @@ import pytest
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PointStamped
 from gnc_msgs.msg import PlaybackState
-from gnc_msgs.srv import Burst, GetRate, IsPaused, PlayNext, Seek, SetRate
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
+from rosbag2_interfaces.srv import (
+    Burst,
+    GetRate,
+    IsPaused,
+    Pause,
+    PlayNext,
+    Seek,
+    SetRate,
+    Stop,
+    TogglePaused,
+)
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Header, String
-from std_srvs.srv import Trigger
 
 from gnc_replay import cli
 from gnc_replay.io.bags import open_writer
@@ -191,7 +200,7 @@ def test_pause_really_stops_and_resume_continues(ros: RosHarness, tmp_path: Path
     )
     node = player(ros, [tmp_path / "bag"], rate=1.0)
     ros.spin_until(lambda: len(got) >= 5, what="first messages")
-    assert call(ros, Trigger, "pause").success
+    assert call(ros, Pause, "pause") is not None  # rosbag2: an empty response
     assert call(ros, IsPaused, "is_paused").paused
     ros.spin_until(lambda: node.state.name == "PAUSED", what="paused state")
     n = len(got)
@@ -199,10 +208,11 @@ def test_pause_really_stops_and_resume_continues(ros: RosHarness, tmp_path: Path
     assert len(got) == n
     assert node.messages_sent == n
     ros.spin_until(lambda: any(s.state == PlaybackState.STATE_PAUSED for s in states))
-    assert call(ros, Trigger, "toggle_paused").message == "playing"
+    assert call(ros, TogglePaused, "toggle_paused") is not None
+    assert not call(ros, IsPaused, "is_paused").paused  # playing
     ros.spin_until(lambda: len(got) >= n + 5, what="playing again")
     assert [int(t.split(":")[1]) for _, t in got] == list(range(len(got)))
-    assert call(ros, Trigger, "stop").success
+    assert call(ros, Stop, "stop") is not None
     ros.spin_until(lambda: finished(node), what="stopped")
     assert node.state.name == "STOPPED"
     assert node.messages_sent < 200
@@ -334,7 +344,7 @@ def test_offset_duration_until_and_loop(ros: RosHarness, tmp_path: Path) -> None
     ros.nodes.remove(node)
     node = player(ros, [tmp_path / "bag"], rate=20.0, loop=True, playback_until_ns=until)
     ros.spin_until(lambda: len(got) >= 12, what="three loops")
-    call(ros, Trigger, "stop")
+    call(ros, Stop, "stop")
     ros.spin_until(lambda: finished(node))
     assert [x for _, x in got[:12]] == [x for _, _, x in expected[:4]] * 3
 

@@ -92,8 +92,11 @@ class Bag:
             self.problems.append(BagError(message, full))
 
     @classmethod
-    def open(cls, path: Path | str, index: int = 0) -> Bag:
+    def open(cls, path: Path | str, index: int = 0, storage: str = "") -> Bag:
         """Open a bag directory or a bare storage file (``.db3``/``.mcap``, maybe ``.zstd``).
+
+        ``storage`` (``sqlite3`` or ``mcap``) names the storage of a bare file whose name
+        does not tell it (as ``ros2 bag play -s``); '' tells by the name.
 
         Raises:
             BagError: when nothing at all can be read (no such path, a symlink loop, not a
@@ -106,13 +109,14 @@ class Bag:
         if path.is_dir():
             meta = read_metadata(path, bag.report)
             files = _directory_files(path, meta, bag.report)
-        elif storage_suffix(path) in _STORAGES:
+        elif storage_suffix(path) in _STORAGES or storage:
             files = [path]
         else:
             raise BagError(
                 f"not a bag (directory, .db3 or .mcap): suffix {path.suffix!r}", str(path)
             )
-        kinds = {_STORAGES[storage_suffix(p)] for p in files}
+        given = Storage(storage) if storage and not path.is_dir() else None
+        kinds = {given or _STORAGES[storage_suffix(p)] for p in files}
         if len(kinds) > 1:
             raise BagError("bag mixes sqlite3 and mcap files", str(path))
         mode, fmt = compression(meta)
@@ -125,7 +129,8 @@ class Bag:
                 str(path),
             )
         bag._decompress = mode == "message"
-        bag._files = [f for f in (_open_file(p, bag.report) for p in files) if f is not None]
+        opened = (_open_file(p, bag.report, given) for p in files)
+        bag._files = [f for f in opened if f is not None]
         intact = not any(is_damage(p) for p in bag.problems)
         info = merge_info(path, kinds.pop(), files, bag._files, meta, bag.report, intact)
         bag.info = replace(info, compression=f"{mode}/{fmt}" if mode else "")
@@ -250,8 +255,9 @@ def _natural_key(path: Path) -> list[Any]:
     return [int(p) if p.isdigit() else p for p in re.split(r"(\d+)", path.name)]
 
 
-def _open_file(path: Path, report: Report) -> StorageFile | None:
-    """Open one storage file (a file-mode compressed one through a decompressed copy)."""
+def _open_file(path: Path, report: Report, kind: Storage | None = None) -> StorageFile | None:
+    """Open one storage file (a file-mode compressed one through a decompressed copy), of
+    storage ``kind`` (None: by its name)."""
     read = path
     if path.suffix in SUFFIXES:
         copy = open_file_copy(path, report)
@@ -259,7 +265,7 @@ def _open_file(path: Path, report: Report) -> StorageFile | None:
             return None
         read = copy
     try:
-        if storage_suffix(path) == ".mcap":
+        if (kind or _STORAGES.get(storage_suffix(path))) is Storage.MCAP:
             return McapFile(read, report, name=path.name)
         return Sqlite3File(read, report, name=path.name)
     except OSError as exc:

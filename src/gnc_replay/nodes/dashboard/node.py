@@ -49,7 +49,6 @@ from gnc_msgs.msg import (
     ReacquisitionFit,
     SruFix,
 )
-from gnc_msgs.srv import Seek, SetRate
 from rclpy.clock import Clock as RosClock
 from rclpy.clock_type import ClockType
 from rclpy.node import Node
@@ -58,8 +57,8 @@ from rclpy.qos import (
     QoSProfile,
     ReliabilityPolicy,
 )
+from rosbag2_interfaces.srv import Pause, Resume, Seek, SetRate
 from rosgraph_msgs.msg import Clock
-from std_srvs.srv import Trigger
 
 from gnc_replay.core.spec import setting
 from gnc_replay.errors import SampleRejected
@@ -202,8 +201,8 @@ class DashboardNode(Node):
         self._subscribe_topics(qos, stream)
         player = cfg.player_node.rstrip("/")
         self._player_clients = {
-            "pause": self.create_client(Trigger, f"{player}/pause"),
-            "resume": self.create_client(Trigger, f"{player}/resume"),
+            "pause": self.create_client(Pause, f"{player}/pause"),
+            "resume": self.create_client(Resume, f"{player}/resume"),
             "rate": self.create_client(SetRate, f"{player}/set_rate"),
             "seek": self.create_client(Seek, f"{player}/seek"),
         }
@@ -443,7 +442,7 @@ class DashboardNode(Node):
         """
         client = self._player_clients[action]
         if action in ("pause", "resume"):
-            request: Any = Trigger.Request()
+            request: Any = Pause.Request() if action == "pause" else Resume.Request()
         elif action == "rate":
             rate = float(body["rate"])
             if not rate > 0.0:
@@ -464,7 +463,7 @@ class DashboardNode(Node):
             ok, message = False, f"service {client.srv_name} did not answer"
         else:
             response = future.result()
-            ok = bool(response.success)
+            ok = bool(getattr(response, "success", True))  # Pause/Resume: answered = done
             message = str(getattr(response, "message", ""))
         self.model.add("control", {"action": action, "ok": ok, "message": message})
         return ok, message

@@ -1,9 +1,10 @@
-"""Requests from the player's service handlers to its playback thread (no ROS in it).
+"""Requests from the player's controls to its playback thread (no ROS in it).
 
-Service handlers run on the executor's thread: they post a request here and wake the
-playback thread, which reads the requests between two messages (only when something
-changed: :attr:`Controls.dirty`) and sleeps in :meth:`Controls.wait` otherwise. A step or
-seek request waits, bounded, for the playback thread to have done it.
+Service handlers (on the executor's thread) and the keyboard (:mod:`.keyboard`, its own
+thread) post a request here and wake the playback thread, which reads the requests between
+two messages (only when something changed: :attr:`Controls.dirty`) and sleeps in
+:meth:`Controls.wait` otherwise. A step or seek request waits, bounded, for the playback
+thread to have done it.
 """
 
 from __future__ import annotations
@@ -109,6 +110,15 @@ class Controls:
         with self._lock:
             self._requests.stop = True
         self.wake()
+
+    def restart(self) -> None:
+        """A new playback (rosbag2's ``~/play``): forget a stop, steps and a seek; the pause
+        and the rate stay as asked."""
+        with self._lock:
+            r = self._requests
+            r.stop, r.seek_ns, r.steps, r.step_done = False, None, 0, 0
+            r.done_event.clear()
+            self.dirty = True
 
     def set_rate(self, rate: float) -> bool:
         """Ask for ``rate``; False (and nothing asked) unless it is finite and > 0."""

@@ -32,21 +32,32 @@ import struct
 import threading
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from enum import Enum
 from pathlib import Path
 from typing import Any
 
 from builtin_interfaces.msg import Time
 from gnc_msgs.msg import Ack, PlaybackState
-from gnc_msgs.srv import Burst, GetRate, IsPaused, PlayNext, Seek, SetRate
 from rclpy.duration import Duration
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
+from rosbag2_interfaces.srv import (
+    Burst,
+    GetRate,
+    IsPaused,
+    Pause,
+    Play,
+    PlayNext,
+    Resume,
+    Seek,
+    SetRate,
+    Stop,
+    TogglePaused,
+)
 from rosgraph_msgs.msg import Clock
-from std_srvs.srv import Trigger
 
 from gnc_replay.errors import BagError
 from gnc_replay.io.bag import Bag, BagMessage, is_damage
@@ -125,6 +136,11 @@ class _Run:
     done_before: int = 0
     stats: ReadAheadStats = field(default_factory=ReadAheadStats)
     last_bag: int = -1
+
+
+def _ns(t: Any) -> int:
+    """A ``builtin_interfaces`` Time or Duration as ns."""
+    return int(t.sec) * NS_PER_S + int(t.nanosec)
 
 
 def _stamp(ns: int) -> Time:
@@ -209,6 +225,7 @@ class PlayerNode(Node):
         self._closing = threading.Event()
         self.read_ahead_stats = ReadAheadStats()
         self._last_stamp: dict[str, int] = {}
+        self._play_lock = threading.Lock()
         self._create_services()
 
         self._publish_state()
@@ -228,7 +245,7 @@ class PlayerNode(Node):
         bags: list[Bag] = []
         for path in self.options.bags:
             try:
-                bags.append(Bag.open(path, index=len(bags)))
+                bags.append(Bag.open(path, index=len(bags), storage=self.options.storage))
             except BagError as exc:
                 self.problems.append(exc)
         if not bags:
@@ -256,10 +273,11 @@ class PlayerNode(Node):
 
     def _create_services(self) -> None:
         for srv, name, cb in (
-            (Trigger, "~/pause", self._srv_pause),
-            (Trigger, "~/resume", self._srv_resume),
-            (Trigger, "~/toggle_paused", self._srv_toggle),
-            (Trigger, "~/stop", self._srv_stop),
+            (Pause, "~/pause", self._srv_pause),
+            (Resume, "~/resume", self._srv_resume),
+            (TogglePaused, "~/toggle_paused", self._srv_toggle),
+            (Stop, "~/stop", self._srv_stop),
+            (Play, "~/play", self._srv_play),
             (IsPaused, "~/is_paused", self._srv_is_paused),
             (SetRate, "~/set_rate", self._srv_set_rate),
             (GetRate, "~/get_rate", self._srv_get_rate),
@@ -328,29 +346,53 @@ class PlayerNode(Node):
         except Exception:  # context shut down under us
             pass
 
-    # --- services (executor thread): post requests, wake the playback thread ---------
+    # --- controls: services (executor thread) and keyboard post requests -------------
 
     def _wake(self) -> None:
         self._controls.wake()
 
+    @property
+    def paused(self) -> bool:
+        """Pause asked for (by a service, the keyboard or ``start_paused``)."""
+        return self._controls.paused
+
+    @property
+    def rate(self) -> float:
+        """Playback rate asked for."""
+        return self._controls.rate
+
+    def toggle_paused(self) -> bool:
+        """Pause if playing, play if paused; returns True when that is pause."""
+        return self._controls.toggle_paused()
+
+    def set_rate(self, rate: float) -> bool:
+        """Ask for playback rate ``rate``; False (logged, nothing changed) unless > 0."""
+        ok = self._controls.set_rate(rate)
+        if ok:
+            self.get_logger().info(f"rate {rate:g}")
+        else:
+            self.get_logger().warning(f"rate {rate:g} refused (must be finite and > 0)")
+        return ok
+
+    def play_next(self) -> bool:
+        """Publish the next message while paused; False when not paused or at the end."""
+        timeout = self.options.control_timeout
+        return self._steppable() and self._controls.request(timeout, steps=1) == 1
+
     def _srv_pause(self, _req: Any, res: Any) -> Any:
         self._controls.set_paused(True)
-        res.success, res.message = True, "paused"
         return res
 
     def _srv_resume(self, _req: Any, res: Any) -> Any:
         self._controls.set_paused(False)
-        res.success, res.message = True, "playing"
         return res
 
     def _srv_toggle(self, _req: Any, res: Any) -> Any:
-        paused = self._controls.toggle_paused()
-        res.success, res.message = True, "paused" if paused else "playing"
+        self.toggle_paused()
         return res
 
     def _srv_stop(self, _req: Any, res: Any) -> Any:
         self._controls.stop()
-        res.success, res.message = True, "stopped"
         return res
 
     def _srv_is_paused(self, _req: Any, res: Any) -> Any:
@@ -358,7 +400,7 @@ class PlayerNode(Node):
         return res
 
     def _srv_set_rate(self, req: Any, res: Any) -> Any:
-        res.success = self._controls.set_rate(req.rate)
+        res.success = self.set_rate(req.rate)
         return res
 
     def _srv_get_rate(self, _req: Any, res: Any) -> Any:
@@ -369,8 +411,7 @@ class PlayerNode(Node):
         return self._controls.paused and not self.done.is_set()
 
     def _srv_play_next(self, _req: Any, res: Any) -> Any:
-        timeout = self.options.control_timeout
-        res.success = self._steppable() and self._controls.request(timeout, steps=1) == 1
+        res.success = self.play_next()
         return res
 
     def _srv_burst(self, req: Any, res: Any) -> Any:
@@ -384,8 +425,38 @@ class PlayerNode(Node):
         if self.done.is_set() or not self.segments:
             res.success = False
             return res
-        target = int(req.time.sec) * NS_PER_S + int(req.time.nanosec)
-        self._controls.request(self.options.control_timeout, seek_ns=target)
+        self._controls.request(self.options.control_timeout, seek_ns=_ns(req.time))
+        res.success = True
+        return res
+
+    def _srv_play(self, req: Any, res: Any) -> Any:
+        """rosbag2's ``~/play``: a new playback of the same bags with the request's window
+        (start offset from the bag start; a duration or end of 0 means none); False while
+        a playback runs."""
+        with self._play_lock:
+            if not self.done.is_set() or self._closing.is_set():
+                res.success = False
+                return res
+            offset = _ns(req.start_offset)
+            if offset < 0:
+                res.success = False
+                return res
+            opts = replace(
+                self.options,
+                start_offset=offset / NS_PER_S,
+                playback_duration=max(0, _ns(req.playback_duration)) / NS_PER_S,
+                playback_until_ns=max(0, _ns(req.playback_until_timestamp)),
+            )
+            self.options = opts
+            self.segments = timeline(self.bags, opts)
+            self.messages_total = estimate_total(self.bags, self.segments, self.outputs)
+            self.position_ns = self.segments[0].start_ns if self.segments else 0
+            self._controls.restart()
+            self.state = PlayState.PAUSED if self._controls.paused else PlayState.PLAYING
+            self.done.clear()
+            self.finished = Future()
+            self._thread = threading.Thread(target=self._play_guarded, name="player", daemon=True)
+            self._thread.start()
         res.success = True
         return res
 

@@ -46,6 +46,9 @@ class PlayerOptions:
         0, "stop after this bag time, POSIX (0 = no limit)", unit="ns", low=0, high=2**62
     )
     start_paused: bool = setting(False, "start paused (resume with ~/resume)")
+    storage: str = setting(
+        "", "storage of bare files whose name does not tell it: sqlite3 or mcap ('' = by name)"
+    )
     delay: float = setting(0.0, "wait this long before playing", unit="s", low=0.0, high=1e6)
     topics: tuple[str, ...] = setting((), "topics to play")
     exclude_topics: tuple[str, ...] = setting((), "topics to skip")
@@ -123,5 +126,7 @@ def check_options(opts: PlayerOptions) -> None:
             re.compile(pattern)
         except re.error as exc:
             raise ConfigError(f"bad regular expression {pattern!r}: {exc}") from exc
+    if opts.storage not in ("", "sqlite3", "mcap"):
+        raise ConfigError(f"storage must be sqlite3 or mcap, not {opts.storage!r}")
     if opts.rate <= 0 and not opts.max:
         raise ConfigError("rate must be > 0 (use max for as fast as possible)")

@@ -14,6 +14,7 @@ from gnc_replay.errors import BagError, ConfigError
 from gnc_replay.io.bag import is_damage
 from gnc_replay.nodes.common import events_executor
 from gnc_replay.nodes.player.clock import NS_PER_S
+from gnc_replay.nodes.player.keyboard import KeyboardControls
 from gnc_replay.nodes.player.node import PlayerNode
 
 
@@ -29,7 +30,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     a("--playback-duration", type=float, help="play this many s of bag time")
     a("--playback-until-sec", type=float, help="stop after this bag time (POSIX s)")
     a("--playback-until-nsec", type=int, help="stop after this bag time (POSIX ns)")
-    a("--start-paused", action="store_true", default=None, help="start paused")
     a("-d", "--delay", type=float, help="wait this many s before playing")
     a("--topics", nargs="+", help="play only these topics")
     a("--exclude-topics", nargs="+", help="skip these topics")
@@ -57,6 +57,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     a("--no-progress", action="store_true", help="no progress line")
     a("--executor", choices=("events", "single"), default="events", help="rclpy executor")
     a("--network", action="store_true", help="use the real network (see README, Network)")
+    # controls and storage (issue 20, item 14)
+    a("-p", "--start-paused", action="store_true", default=None, help="start paused")
+    a(
+        "--disable-keyboard-controls",
+        action="store_true",
+        help="no keyboard controls (otherwise on when stdin is a terminal)",
+    )
+    a(
+        "-s",
+        "--storage",
+        choices=("sqlite3", "mcap"),
+        help="storage of bare files whose name does not tell it (default: by extension)",
+    )
     a("--ros-args", nargs=argparse.REMAINDER, dest="ros_args_tail", help="ROS arguments")
 
 
@@ -72,6 +85,7 @@ def _overrides(args: argparse.Namespace) -> list[Parameter]:
         "start_offset": "start_offset",
         "playback_duration": "playback_duration",
         "start_paused": "start_paused",
+        "storage": "storage",
         "delay": "delay",
         "regex": "regex",
         "exclude_regex": "exclude_regex",
@@ -126,6 +140,7 @@ def run(args: argparse.Namespace) -> int:
     rclpy.init(args=["gnc-replay", *ros_args])
     player: PlayerNode | None = None
     executor: Any = None
+    keys: KeyboardControls | None = None
     try:
         try:
             player = PlayerNode(parameter_overrides=_overrides(args))
@@ -138,6 +153,9 @@ def run(args: argparse.Namespace) -> int:
         events = args.executor == "events"
         executor = events_executor(None) if events else SingleThreadedExecutor()
         executor.add_node(player)
+        if not args.disable_keyboard_controls:
+            keys = KeyboardControls(player, log=player.get_logger().info)
+            keys.start()
         while not player.done.is_set():
             executor.spin_once(timeout_sec=0.1)
         code = exit_code(player)
@@ -153,6 +171,8 @@ def run(args: argparse.Namespace) -> int:
             )
         return code
     finally:
+        if keys is not None:
+            keys.close()
         if executor is not None and player is not None:
             executor.remove_node(player)
         if player is not None:
