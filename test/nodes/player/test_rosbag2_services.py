@@ -72,8 +72,7 @@ def test_play_starts_a_new_playback_with_its_window(ros: RosHarness, tmp_path: P
     expected = make_bag(tmp_path / "bag", n=40, step_ns=10 * MS, tie_every=10**9, topics=("/a",))
     got = listen(ros, ("/a",))
     node = player(ros, [tmp_path / "bag"], rate=50.0)
-    ros.spin_until(lambda: finished(node), what="the first playback")
-    assert len(got) == 40
+    ros.spin_until(lambda: finished(node) and len(got) == 40, what="the first playback")
     got.clear()
     req = srv.Play.Request(
         start_offset=Time(sec=0, nanosec=100 * MS),
@@ -92,7 +91,34 @@ def test_storage_names_a_bare_file_without_its_extension(ros: RosHarness, tmp_pa
         shutil.copy(bare, odd)
         got = listen(ros, ("/a", "/b"))
         node: PlayerNode = player(ros, [odd], rate=50.0, storage=storage)
-        ros.spin_until(lambda n=node: finished(n), what=f"{storage} played")
-        assert node.messages_sent == 10 and len(got) == 10
+        ros.spin_until(lambda n=node, g=got: finished(n) and len(g) == 10, what=f"{storage} played")
+        assert node.messages_sent == 10
         node.destroy_node()
         ros.nodes.remove(node)
+
+
+def test_the_built_messages_match_rosbag2s_own() -> None:
+    """The split events against rosbags' Jazzy typestore (an independent copy)."""
+    from rosbag2_interfaces import msg
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    for name in ("ReadSplitEvent", "WriteSplitEvent"):
+        fields = store.fielddefs[f"rosbag2_interfaces/msg/{name}"][1]
+        ours = getattr(msg, name).get_fields_and_field_types()
+        assert list(ours) == [f[0] for f in fields]
+        assert set(ours.values()) == {"string"}
+
+
+def test_play_options_of_item_14() -> None:
+    import argparse
+
+    from gnc_replay.nodes.player.verb import _overrides, add_arguments
+
+    parser = argparse.ArgumentParser()
+    add_arguments(parser)
+    args = parser.parse_args(["x.data", "-p", "-s", "mcap", "--disable-keyboard-controls"])
+    assert args.disable_keyboard_controls
+    values = {p.name: p.value for p in _overrides(args)}
+    assert values["start_paused"] is True and values["storage"] == "mcap"
+    assert not parser.parse_args(["b"]).disable_keyboard_controls

@@ -17,7 +17,7 @@ import threading
 import tty
 from collections.abc import Callable
 from enum import Enum
-from typing import Protocol
+from typing import Any, Protocol
 
 #: Rate change of one ↑ or ↓ press (as rosbag2: an absolute step of 0.1).
 RATE_STEP = 0.1
@@ -124,7 +124,7 @@ class KeyboardControls:
         self._playback = playback
         self._fd = stdin_fd() if fd is None else fd
         self._log = log
-        self._saved: list[object] | None = None
+        self._saved: list[Any] | None = None
         self._wake_r, self._wake_w = -1, -1
         self._thread: threading.Thread | None = None
 
