@@ -13,6 +13,8 @@ player:
     delay: 0.0                  # s to wait before playing
     topics: []                  # play only these topics (empty = all)
     exclude_topics: []          # skip these topics
+    services: []                # play only these services' events (empty = all; topics given: none)
+    exclude_services: []        # skip these services' events (/name or /name/_service_event)
     regex: ""                   # play only topics matching this regular expression
     exclude_regex: ""           # skip topics matching this regular expression
     remap: []                   # "from:=to" topic remaps (ROS -r remapping works too)

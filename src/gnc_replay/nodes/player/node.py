@@ -66,7 +66,7 @@ from gnc_replay.nodes.player.read_ahead import (
     segment_messages,
     timeline,
 )
-from gnc_replay.nodes.player.topics import select_topics
+from gnc_replay.nodes.player.topics import create_publishers, player_problem, select_topics
 from gnc_replay.params import node_defaults
 
 #: QoS of the latched state topic (reliable, transient local, the last one).
@@ -158,17 +158,12 @@ class PlayerNode(Node):
         self.outputs = select_topics(self.bags, opts, self._problem)
         #: Per topic: subscriptions whose QoS cannot match the publisher's (they get nothing).
         self.qos_incompatible: dict[str, int] = {}
-        self._topic_pubs: dict[str, Any] = {
-            name: self.create_publisher(
-                out.msg_class,
-                out.output,
-                out.qos,
-                event_callbacks=PublisherEventCallbacks(
-                    incompatible_qos=self._incompatible_handler(name)
-                ),
-            )
-            for name, out in self.outputs.items()
-        }
+        self._topic_pubs: dict[str, Any] = create_publishers(
+            self,
+            self.outputs,
+            self._problem,
+            lambda name: PublisherEventCallbacks(incompatible_qos=self._incompatible_handler(name)),
+        )
         #: Best-effort topics: delivery can lose them, so --max does not wait for their acks
         #: (a lost message is never acknowledged); what each acker lost is in :meth:`delivery`.
         self.lossy = {
@@ -415,7 +410,7 @@ class PlayerNode(Node):
         """Log problems found since the last call (bags report while streaming)."""
         found: list[BagError] = []
         for bag in self.bags:
-            found.extend(bag.problems)
+            found.extend(p for p in bag.problems if player_problem(p, bag, self.outputs))
         with self._problem_lock:
             for p in found:
                 if all(p is not q for q in self.problems):

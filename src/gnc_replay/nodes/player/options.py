@@ -49,6 +49,8 @@ class PlayerOptions:
     delay: float = setting(0.0, "wait this long before playing", unit="s", low=0.0, high=1e6)
     topics: tuple[str, ...] = setting((), "topics to play")
     exclude_topics: tuple[str, ...] = setting((), "topics to skip")
+    services: tuple[str, ...] = setting((), "services whose recorded events to play")
+    exclude_services: tuple[str, ...] = setting((), "services whose recorded events to skip")
     regex: str = setting("", "play only topics matching this regular expression")
     exclude_regex: str = setting("", "skip topics matching this regular expression")
     remap: tuple[str, ...] = setting((), "topic remaps 'from:=to'")

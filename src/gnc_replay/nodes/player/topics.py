@@ -1,9 +1,12 @@
 """Which topics the player publishes, under which name and QoS (like rosbag2's TopicFilter).
 
 A bag topic is played when it passes the :class:`TopicFilter` (``topics``,
-``exclude_topics``, ``regex``, ``exclude_regex``) and its type is installed for rclpy. Its
-QoS follows what was recorded (:func:`adapt_qos`), then a rosbag2-style override file
-(:func:`qos_from_override`); ``remap`` renames it.
+``exclude_topics``, ``services``, ``exclude_services``, ``regex``, ``exclude_regex``), its
+serialization is CDR and its type (a message, a service event ``pkg/srv/X_Event``, an action
+part ``pkg/action/X_FeedbackMessage``...) imports for rclpy. Its QoS follows what was
+recorded (:func:`adapt_qos`), then a rosbag2-style override file (:func:`qos_from_override`);
+``remap`` renames it. A topic refused here is one problem line; the reader's own notes on that
+topic are then left out (:func:`player_problem`), so nothing is said twice.
 """
 
 from __future__ import annotations
@@ -17,6 +20,9 @@ from typing import Any
 
 import yaml
 from rclpy.duration import Duration
+from rclpy.event_handler import PublisherEventCallbacks
+from rclpy.exceptions import NameValidationException
+from rclpy.node import Node
 from rclpy.qos import (
     DurabilityPolicy,
     HistoryPolicy,
@@ -25,9 +31,13 @@ from rclpy.qos import (
     ReliabilityPolicy,
 )
 
-from gnc_replay.errors import ConfigError
+from gnc_replay.errors import BagError, ConfigError
 from gnc_replay.io.bag import Bag, TopicInfo
+from gnc_replay.io.bag.problems import EMPTY_TOPIC, UNKNOWN_TYPE
 from gnc_replay.nodes.player.options import PlayerOptions
+
+#: The hidden topic a ROS 2 service publishes its events on, under the service's name.
+SERVICE_EVENT_SUFFIX = "/_service_event"
 
 #: ``problem(message, where)``: records a problem that does not stop playback.
 Problem = Callable[[str, str], None]
@@ -58,17 +68,25 @@ class OutputTopic:
 class TopicFilter:
     """Topic selection by name: a topic plays when every rule lets it through.
 
+    Service-event topics (:func:`service_of`) play by default, as with Jazzy's
+    ``ros2 bag play``; naming topics but no service plays no service, naming services but no
+    topic plays no plain topic.
+
     Attributes:
         include: names to play (empty: every name).
         exclude: names to skip.
         regex: play only names this matches (searched, not anchored).
         exclude_regex: skip names this matches.
+        services: services whose events to play, by service name (empty: every one).
+        exclude_services: services whose events to skip.
     """
 
     include: frozenset[str] = frozenset()
     exclude: frozenset[str] = frozenset()
     regex: re.Pattern[str] | None = None
     exclude_regex: re.Pattern[str] | None = None
+    services: frozenset[str] = frozenset()
+    exclude_services: frozenset[str] = frozenset()
 
     @classmethod
     def from_options(cls, opts: PlayerOptions) -> TopicFilter:
@@ -78,11 +96,23 @@ class TopicFilter:
             frozenset(opts.exclude_topics),
             re.compile(opts.regex) if opts.regex else None,
             re.compile(opts.exclude_regex) if opts.exclude_regex else None,
+            frozenset(_service_name(s) for s in opts.services),
+            frozenset(_service_name(s) for s in opts.exclude_services),
         )
 
-    def accepts(self, name: str) -> bool:
-        """True when topic ``name`` is to be played."""
-        if self.include and name not in self.include:
+    def accepts(self, name: str, msgtype: str = "") -> bool:
+        """True when topic ``name`` (of type ``msgtype``) is to be played."""
+        service = service_of(name, msgtype)
+        if service is not None:
+            if service in self.exclude_services:
+                return False
+            if (self.services or self.include) and not (
+                service in self.services or name in self.include
+            ):
+                return False
+        elif self.services and not self.include:
+            return False
+        elif self.include and name not in self.include:
             return False
         if self.regex is not None and not self.regex.search(name):
             return False
@@ -92,13 +122,40 @@ class TopicFilter:
         )
 
 
+def service_of(name: str, msgtype: str) -> str | None:
+    """The service whose events topic ``name`` carries, or None for a plain topic.
+
+    A service-event topic is ``<service>/_service_event`` of a type ``pkg/srv/X_Event``
+    (rosbag2's rule); a type not given (``""``) is not checked.
+    """
+    if not name.endswith(SERVICE_EVENT_SUFFIX):
+        return None
+    if msgtype and not ("/srv/" in msgtype and msgtype.endswith("_Event")):
+        return None
+    return name[: -len(SERVICE_EVENT_SUFFIX)] or "/"
+
+
+def _service_name(name: str) -> str:
+    """A service named on the command line (its event topic's name accepted too)."""
+    return name[: -len(SERVICE_EVENT_SUFFIX)] if name.endswith(SERVICE_EVENT_SUFFIX) else name
+
+
+def _refuse(info: TopicInfo, why: str) -> str:
+    """The one line for a topic the player cannot publish: damage only when it has
+    messages (an empty one loses nothing)."""
+    if info.count == 0:
+        return f"{why}; {EMPTY_TOPIC}, skipped"
+    return f"{why}; topic skipped ({info.count} message(s) not played)"
+
+
 def select_topics(
     bags: Sequence[Bag], opts: PlayerOptions, problem: Problem
 ) -> dict[str, OutputTopic]:
     """The topics to publish, by bag name, in the order the bags list them.
 
     A name in several bags plays with the first bag's type; a later bag's topic of another
-    type, a type not installed and a requested topic in no bag are reported to ``problem``.
+    type, a serialization other than CDR, a type that does not import for rclpy and a
+    requested topic in no bag are reported to ``problem`` (one line each).
 
     Raises:
         ConfigError: a bad remap rule or QoS override file.
@@ -110,7 +167,7 @@ def select_topics(
     for bag in bags:
         for info in bag.info.topics:
             name = info.name
-            if not selected.accepts(name):
+            if not selected.accepts(name, info.msgtype):
                 continue
             if name in outputs:
                 if outputs[name].info.msgtype != info.msgtype:
@@ -120,13 +177,17 @@ def select_topics(
                         f"{bag.info.path}: {name}",
                     )
                 continue
+            where = f"{bag.info.path}: {name}"
+            if info.serialization_format != "cdr":
+                fmt = info.serialization_format
+                problem(_refuse(info, f"serialization format {fmt!r} is not cdr"), where)
+                continue
             try:
                 cls = import_type(info.msgtype)
             except (ImportError, AttributeError, ValueError):
                 how = "definition embedded" if info.definition else "no definition embedded"
                 problem(
-                    f"type {info.msgtype} not installed for rclpy ({how}); topic skipped",
-                    f"{bag.info.path}: {name}",
+                    _refuse(info, f"type {info.msgtype} not installed for rclpy ({how})"), where
                 )
                 continue
             qos = adapt_qos(info, opts)
@@ -142,6 +203,39 @@ def select_topics(
         if not any(b.info.topic(name) for b in bags):
             problem("requested topic is in no bag", name)
     return outputs
+
+
+def create_publishers(
+    node: Node,
+    outputs: dict[str, OutputTopic],
+    problem: Problem,
+    events: Callable[[str], PublisherEventCallbacks],
+) -> dict[str, Any]:
+    """A publisher per output topic, by bag name; a topic ROS refuses is one problem line
+    and leaves ``outputs`` (an invalid name, or a name this process already uses with
+    another type: rmw then raises ``RCLError``).
+
+    Args:
+        node: the player node.
+        outputs: from :func:`select_topics` (refused topics are removed from it).
+        problem: where refusals go.
+        events: the publisher event callbacks of a topic, by bag name.
+    """
+    pubs: dict[str, Any] = {}
+    for name, out in list(outputs.items()):
+        try:
+            pubs[name] = node.create_publisher(
+                out.msg_class, out.output, out.qos, event_callbacks=events(name)
+            )
+        except (NameValidationException, RuntimeError) as exc:
+            first = (str(exc).splitlines() or [type(exc).__name__])[0]
+            cause = first.partition(", at ")[0].rstrip(": ")  # rcl appends its source location
+            del outputs[name]
+            problem(
+                _refuse(out.info, f"cannot publish {out.output!r} as {out.info.msgtype} ({cause})"),
+                name,
+            )
+    return pubs
 
 
 def parse_remaps(rules: Sequence[str]) -> dict[str, str]:
@@ -177,16 +271,47 @@ def load_qos_overrides(path: str) -> dict[str, Any]:
 
 
 def import_type(msgtype: str) -> Any:
-    """The rclpy message class of ``pkg/msg/Name`` (or ``pkg/Name``).
+    """The rclpy class of ``pkg/msg/Name`` (or ``pkg/Name``), ``pkg/srv/Name_Event`` (and
+    ``_Request``, ``_Response``) or ``pkg/action/Name_FeedbackMessage`` (every part of an
+    action: ``_Goal``, ``_SendGoal_Event``...), as ``rosidl_generator_py`` names them.
 
     Raises:
         ImportError: the package is not installed.
-        AttributeError: it has no such message.
+        AttributeError: it has no such type.
         ValueError: ``msgtype`` is empty or malformed.
     """
-    pkg, _, name = msgtype.replace("/msg/", "/").partition("/")
-    module = importlib.import_module(f"{pkg}.msg")
-    return getattr(module, name)
+    parts = msgtype.split("/")
+    if len(parts) == 2:
+        parts.insert(1, "msg")
+    if len(parts) != 3 or not all(parts) or parts[1] not in ("msg", "srv", "action"):
+        raise ValueError(f"malformed type name {msgtype!r}")
+    pkg, kind, name = parts
+    module = importlib.import_module(f"{pkg}.{kind}")
+    found = getattr(module, name, None)
+    if found is None and "_" in name:
+        # The package's __init__ lists only some parts of an action: the rest live in the
+        # module of the interface itself (``pkg.action._fibonacci``).
+        owner = getattr(module, name.partition("_")[0])
+        found = getattr(importlib.import_module(owner.__module__), name)
+    if found is None:
+        raise AttributeError(f"{pkg}.{kind} has no {name}")
+    return found
+
+
+def player_problem(problem: BagError, bag: Bag, outputs: dict[str, OutputTopic]) -> bool:
+    """True when a problem the reader found in ``bag`` is the player's to report.
+
+    Left out: the reader's notes on a topic the player does not play (the user's filter
+    removed it, or :func:`select_topics` refused it in a line of its own), and its type-store
+    verdict on a topic that plays (rclpy imported the type: the type store does not matter).
+    """
+    prefix = f"{bag.info.path}: "
+    if not problem.where.startswith(prefix):
+        return True
+    name = problem.where[len(prefix) :]
+    if bag.info.topic(name) is None:
+        return True
+    return name in outputs and UNKNOWN_TYPE not in str(problem)
 
 
 def adapt_qos(info: TopicInfo, opts: PlayerOptions) -> QoSProfile:

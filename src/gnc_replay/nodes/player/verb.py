@@ -33,6 +33,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     a("-d", "--delay", type=float, help="wait this many s before playing")
     a("--topics", nargs="+", help="play only these topics")
     a("--exclude-topics", nargs="+", help="skip these topics")
+    a("--services", nargs="+", help="play only these services' recorded events")
+    a("--exclude-services", nargs="+", help="skip these services' recorded events")
     a("-e", "--regex", help="play only topics matching this regular expression")
     a("-x", "--exclude-regex", help="skip topics matching this regular expression")
     a("-m", "--remap", nargs="+", help="remap topics: from:=to ...")
@@ -89,7 +91,7 @@ def _overrides(args: argparse.Namespace) -> list[Parameter]:
         value = getattr(args, arg)
         if value is not None:
             values[param] = value
-    for arg in ("topics", "exclude_topics", "remap"):
+    for arg in ("topics", "exclude_topics", "services", "exclude_services", "remap"):
         if getattr(args, arg):
             values[arg] = list(getattr(args, arg))
     if args.playback_until_nsec is not None:
