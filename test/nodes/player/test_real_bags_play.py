@@ -28,7 +28,7 @@ from gnc_replay.nodes.player.topics import import_type
 from gnc_replay.testing import RosHarness
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "io"))
-import rawbag  # noqa: E402  (the raw reader beside the reader's own tests)
+import rawbag  # the raw reader beside the reader's own tests
 
 pytestmark = pytest.mark.skipif(
     not rawbag.REAL.is_dir(), reason=f"no real rosbag2 bags at {rawbag.REAL} (a fresh clone)"

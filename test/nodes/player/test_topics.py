@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import pytest
 from rclpy.duration import Duration
@@ -19,6 +20,7 @@ from gnc_replay.nodes.player.topics import (
     load_qos_overrides,
     parse_remaps,
     qos_from_override,
+    service_of,
 )
 
 
@@ -95,3 +97,54 @@ def test_import_type() -> None:
     assert import_type("std_msgs/String") is String
     with pytest.raises(ImportError):
         import_type("alien_msgs/msg/Probe")
+
+
+def test_import_type_of_service_events_and_action_parts(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from rcl_interfaces.srv import GetParameters_Event
+
+    assert import_type("rcl_interfaces/srv/GetParameters_Event") is GetParameters_Event
+    assert import_type("std_msgs/String") is String
+    # an action package as rosidl_generator_py lays it out: __init__ lists only some parts
+    pkg = tmp_path / "fake_actions" / "action"
+    pkg.mkdir(parents=True)
+    (pkg.parent / "__init__.py").write_text("")
+    (pkg / "_fibonacci.py").write_text(
+        "class Fibonacci: pass\nclass Fibonacci_FeedbackMessage: pass\n"
+        "class Fibonacci_SendGoal_Event: pass\n"
+    )
+    (pkg / "__init__.py").write_text(
+        "from fake_actions.action._fibonacci import Fibonacci\n"
+        "from fake_actions.action._fibonacci import Fibonacci_SendGoal_Event\n"
+    )
+    monkeypatch.syspath_prepend(str(tmp_path))
+    assert import_type("fake_actions/action/Fibonacci_FeedbackMessage").__name__ == (
+        "Fibonacci_FeedbackMessage"
+    )
+    assert import_type("fake_actions/action/Fibonacci_SendGoal_Event").__name__ == (
+        "Fibonacci_SendGoal_Event"
+    )
+    for bad in ("", "std_msgs", "std_msgs/idl/String", "a/b/c/d"):
+        with pytest.raises(ValueError):
+            import_type(bad)
+    with pytest.raises(AttributeError):
+        import_type("fake_actions/action/Fibonacci_Nothing")
+
+
+def test_filter_of_service_events_like_jazzy() -> None:
+    ev, typ = "/add/_service_event", "example_interfaces/srv/AddTwoInts_Event"
+    assert service_of(ev, typ) == "/add"
+    assert service_of(ev, "std_msgs/msg/String") is None  # a hidden topic, not events
+    assert service_of("/add", typ) is None
+
+    def plays(**kw: Any) -> set[str]:
+        f = TopicFilter.from_options(PlayerOptions(bags=(), **kw))
+        return {n for n, t in ((ev, typ), ("/a", "std_msgs/msg/String")) if f.accepts(n, t)}
+
+    assert plays() == {ev, "/a"}
+    assert plays(services=("/add",)) == {ev}
+    assert plays(topics=("/a",)) == {"/a"}
+    assert plays(topics=("/a",), services=("/add",)) == {ev, "/a"}
+    assert plays(exclude_services=(ev,)) == {"/a"}
+    assert plays(regex="add") == {ev}

@@ -110,9 +110,7 @@ class TopicFilter:
                 service in self.services or name in self.include
             ):
                 return False
-        elif self.services and not self.include:
-            return False
-        elif self.include and name not in self.include:
+        elif (self.include or self.services) and name not in self.include:
             return False
         if self.regex is not None and not self.regex.search(name):
             return False
