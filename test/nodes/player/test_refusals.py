@@ -157,3 +157,25 @@ def test_empty_refused_topic_and_the_users_filter_are_not_damage(
     assert exit_code(node) == 0, [str(p) for p in node.problems]
     assert not any(": /alien:" in str(p) for p in node.problems)
     assert sum("/alien_empty" in str(p) for p in node.problems) == 1
+
+
+def test_bag_time_past_builtin_time_is_one_line_not_a_wrapped_clock(
+    ros: RosHarness, tmp_path: Path
+) -> None:
+    """int64 ns log times past 2038: ``builtin_interfaces/Time`` (int32 s) cannot hold them;
+    /clock saturates instead of wrapping (rclpy does not check the range), reported once."""
+    from rosgraph_msgs.msg import Clock
+
+    late = 2**63 - 10**9
+    with open_writer(tmp_path / "bag", "sqlite3") as bag:
+        bag.add_topic("/a", "std_msgs/msg/String")
+        for i in range(3):
+            bag.write_raw("/a", late + i * MS, serialize_message(String(data="x")))
+    clocks = ros.subscribe("/clock", Clock)
+    node = play(ros, tmp_path / "bag", clock_hz=200.0, max=False, rate=1.0)
+    ros.spin_until(lambda: bool(clocks), what="/clock")
+    assert node.messages_sent == 3
+    assert all(c.clock.sec == 2**31 - 1 for c in clocks)
+    lines = [str(p) for p in node.problems if "builtin_interfaces/Time" in str(p)]
+    assert len(lines) == 1
+    assert exit_code(node) == 3

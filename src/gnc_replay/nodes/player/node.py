@@ -127,8 +127,12 @@ class _Run:
     last_bag: int = -1
 
 
+#: What builtin_interfaces/Time holds (int32 s): bag time beyond saturates (reported once).
+TIME_RANGE_NS = (-(2**31) * NS_PER_S, 2**31 * NS_PER_S - 1)
+
+
 def _stamp(ns: int) -> Time:
-    sec, nanosec = divmod(int(ns), NS_PER_S)
+    sec, nanosec = divmod(min(max(int(ns), TIME_RANGE_NS[0]), TIME_RANGE_NS[1]), NS_PER_S)
     return Time(sec=sec, nanosec=nanosec)
 
 
@@ -170,6 +174,14 @@ class PlayerNode(Node):
             n for n, o in self.outputs.items() if o.qos.reliability == ReliabilityPolicy.BEST_EFFORT
         }
         self.segments = timeline(self.bags, opts)
+        if self.segments and not (
+            TIME_RANGE_NS[0] <= min(g.start_ns for g in self.segments)
+            and max(g.stop_ns for g in self.segments) <= TIME_RANGE_NS[1]
+        ):
+            self._problem(
+                "bag time outside builtin_interfaces/Time (int32 s: 1901-12-13 to 2038-01-19); "
+                "/clock and ~/state saturate, messages play unchanged"
+            )
         self.messages_total = estimate_total(self.bags, self.segments, self.outputs)
         self._clock_pub = (
             self.create_publisher(Clock, "/clock", CLOCK_QOS) if opts.clock_hz > 0 else None
