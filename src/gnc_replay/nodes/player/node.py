@@ -77,7 +77,7 @@ from gnc_replay.nodes.player.read_ahead import (
     segment_messages,
     timeline,
 )
-from gnc_replay.nodes.player.topics import select_topics
+from gnc_replay.nodes.player.topics import create_publishers, player_problem, select_topics
 from gnc_replay.params import node_defaults
 
 #: QoS of the latched state topic (reliable, transient local, the last one).
@@ -143,8 +143,12 @@ def _ns(t: Any) -> int:
     return int(t.sec) * NS_PER_S + int(t.nanosec)
 
 
+#: What builtin_interfaces/Time holds (int32 s): bag time beyond saturates (reported once).
+TIME_RANGE_NS = (-(2**31) * NS_PER_S, 2**31 * NS_PER_S - 1)
+
+
 def _stamp(ns: int) -> Time:
-    sec, nanosec = divmod(int(ns), NS_PER_S)
+    sec, nanosec = divmod(min(max(int(ns), TIME_RANGE_NS[0]), TIME_RANGE_NS[1]), NS_PER_S)
     return Time(sec=sec, nanosec=nanosec)
 
 
@@ -174,23 +178,26 @@ class PlayerNode(Node):
         self.outputs = select_topics(self.bags, opts, self._problem)
         #: Per topic: subscriptions whose QoS cannot match the publisher's (they get nothing).
         self.qos_incompatible: dict[str, int] = {}
-        self._topic_pubs: dict[str, Any] = {
-            name: self.create_publisher(
-                out.msg_class,
-                out.output,
-                out.qos,
-                event_callbacks=PublisherEventCallbacks(
-                    incompatible_qos=self._incompatible_handler(name)
-                ),
-            )
-            for name, out in self.outputs.items()
-        }
+        self._topic_pubs: dict[str, Any] = create_publishers(
+            self,
+            self.outputs,
+            self._problem,
+            lambda name: PublisherEventCallbacks(incompatible_qos=self._incompatible_handler(name)),
+        )
         #: Best-effort topics: delivery can lose them, so --max does not wait for their acks
         #: (a lost message is never acknowledged); what each acker lost is in :meth:`delivery`.
         self.lossy = {
             n for n, o in self.outputs.items() if o.qos.reliability == ReliabilityPolicy.BEST_EFFORT
         }
         self.segments = timeline(self.bags, opts)
+        if self.segments and not (
+            TIME_RANGE_NS[0] <= min(g.start_ns for g in self.segments)
+            and max(g.stop_ns for g in self.segments) <= TIME_RANGE_NS[1]
+        ):
+            self._problem(
+                "bag time outside builtin_interfaces/Time (int32 s: 1901-12-13 to 2038-01-19); "
+                "/clock and ~/state saturate, messages play unchanged"
+            )
         self.messages_total = estimate_total(self.bags, self.segments, self.outputs)
         self._clock_pub = (
             self.create_publisher(Clock, "/clock", CLOCK_QOS) if opts.clock_hz > 0 else None
@@ -486,7 +493,7 @@ class PlayerNode(Node):
         """Log problems found since the last call (bags report while streaming)."""
         found: list[BagError] = []
         for bag in self.bags:
-            found.extend(bag.problems)
+            found.extend(p for p in bag.problems if player_problem(p, bag, self.outputs))
         with self._problem_lock:
             for p in found:
                 if all(p is not q for q in self.problems):
