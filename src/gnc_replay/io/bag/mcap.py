@@ -174,9 +174,9 @@ class McapFile:
             for conn in reader.connections:
                 self.counts[conn.id] = conn.msgcount
             self.count = reader.metadata.message_count
-            if self.count:
-                self.start_ns = reader.metadata.start_time
-                self.end_ns = reader.metadata.end_time - 1
+            if self.count:  # the chunk index, nearer the data than the statistics record
+                self.start_ns = min(c.start_ns for c in self.chunks)
+                self.end_ns = max(c.end_ns for c in self.chunks)
         finally:
             reader.close()
         self.chunks.sort(key=lambda c: c.offset)
