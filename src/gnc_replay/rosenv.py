@@ -1,10 +1,13 @@
-"""Keep every rclpy process of the project on loopback, in a domain of its own.
+"""Keep every rclpy process of the project on loopback, in the domain its role calls for.
 
 Fast DDS discovers peers by multicast on every interface unless told otherwise. Every entry
 point that starts rclpy calls :func:`configure` first; it sets
-``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and reserves a free ``ROS_DOMAIN_ID`` unless the
-user has asked for a real network (``GNC_REPLAY_NETWORK=1``, or ``--network`` on the CLI),
-in which case the user's own ``ROS_AUTOMATIC_DISCOVERY_RANGE`` / ``ROS_DOMAIN_ID`` apply.
+``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` unless the user has asked for a real network
+(``GNC_REPLAY_NETWORK=1``, or ``--network`` on the CLI), in which case the user's own
+``ROS_AUTOMATIC_DISCOVERY_RANGE`` applies. The domain depends on who is to see the traffic:
+``play`` and ``node`` are ROS tools and use the user's ``ROS_DOMAIN_ID`` (ROS's default, 0,
+when it is unset) so that ``ros2 topic echo`` or the user's own nodes see them; ``run``, the
+tests and the benchmarks reserve a free private id (or take an explicit one).
 It also points Fast DDS at the project's default profiles (``config/fastdds_profiles.xml``:
 reliable writers' heartbeat period) unless ``FASTRTPS_DEFAULT_PROFILES_FILE`` is set, and
 pins the C allocator's thresholds (:func:`gnc_replay.heap.pin_thresholds`) so that a
@@ -15,7 +18,7 @@ from __future__ import annotations
 
 import os
 import socket
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from gnc_replay import heap
 from gnc_replay.errors import ConfigError
@@ -24,6 +27,8 @@ from gnc_replay.errors import ConfigError
 #: range, no clash with DDS ports). A held socket on PORT_BASE + id marks the id as taken.
 PORT_BASE = 32768
 DOMAIN_RANGE = range(1, 101)
+#: Domain ids ROS accepts (Fast DDS's port arithmetic ends at 232).
+DOMAIN_LIMITS = range(0, 233)
 
 #: Fast DDS default profiles (config/): DDS timing that ROS QoS does not cover.
 FASTDDS_PROFILES = "fastdds_profiles.xml"
@@ -41,11 +46,24 @@ class RosEnvironment:
         domain_id: the ROS domain id in use.
         discovery_range: value of ROS_AUTOMATIC_DISCOVERY_RANGE.
         network: True when the user opted into a real network.
+        origin: where the domain id came from: ``"ROS_DOMAIN_ID"``, ``"default"`` (ROS's
+            default, the variable being unset), ``"private"`` (reserved) or ``"explicit"``.
     """
 
     domain_id: int
     discovery_range: str
     network: bool
+    origin: str = field(default="ROS_DOMAIN_ID", compare=False)
+
+    def describe(self) -> str:
+        """The domain and discovery in force, as the verbs print it (one line's tail)."""
+        why = {
+            "ROS_DOMAIN_ID": "from ROS_DOMAIN_ID",
+            "default": "ROS's default; ROS_DOMAIN_ID is not set",
+            "private": "private",
+            "explicit": "as asked",
+        }.get(self.origin, self.origin)
+        return f"ROS domain {self.domain_id} ({why}), discovery {self.discovery_range}"
 
 
 def reserve_domain_id(start: int | None = None) -> int:
@@ -85,35 +103,57 @@ def release_domain_id(domain_id: int) -> None:
         sock.close()
 
 
-def configure(network: bool | None = None, domain_id: int | None = None) -> RosEnvironment:
+def user_domain_id() -> tuple[int, str]:
+    """The user's ``ROS_DOMAIN_ID`` and its origin; ROS's default 0 when unset or empty.
+
+    Raises:
+        ConfigError: the variable is not an integer.
+    """
+    raw = os.environ.get("ROS_DOMAIN_ID", "").strip()
+    if not raw:
+        return 0, "default"
+    try:
+        return int(raw), "ROS_DOMAIN_ID"
+    except ValueError:
+        raise ConfigError(f"ROS_DOMAIN_ID is not an integer: {raw!r}") from None
+
+
+def configure(
+    network: bool | None = None, domain_id: int | None = None, private: bool = True
+) -> RosEnvironment:
     """Set the environment rclpy reads at ``rclpy.init``; call before any init.
 
     Args:
         network: True to keep the user's discovery settings (a real network). None reads
             ``GNC_REPLAY_NETWORK`` (``1`` = network).
-        domain_id: explicit domain id; otherwise ``ROS_DOMAIN_ID`` when the user set it
-            together with ``network``, else a freshly reserved private id.
+        domain_id: explicit domain id (``run --domain-id``, a node process of a run).
+        private: without an explicit id, reserve a free private one (``run``, tests,
+            benchmarks); False takes the user's ``ROS_DOMAIN_ID`` (default 0), as ROS
+            tools do (``play``, ``node``). A real network always takes the user's.
 
     Returns:
         The settings in force.
+
+    Raises:
+        ConfigError: a domain id that is not an integer or not in 0..232.
     """
     if network is None:
         network = os.environ.get("GNC_REPLAY_NETWORK", "0") not in ("", "0", "false", "no")
     if network:
         rng = os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "SUBNET")
-        if domain_id is None:
-            try:
-                domain_id = int(os.environ.get("ROS_DOMAIN_ID", "0"))
-            except ValueError as exc:
-                raise ConfigError(f"ROS_DOMAIN_ID is not an integer: {exc}") from exc
     else:
         rng = "LOCALHOST"
         os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = rng
-        if domain_id is None:
-            existing = os.environ.get("GNC_REPLAY_DOMAIN_ID")
-            domain_id = int(existing) if existing else reserve_domain_id()
+    if domain_id is not None:
+        origin = "explicit"
+    elif network or not private:
+        domain_id, origin = user_domain_id()
+    else:
+        existing = os.environ.get("GNC_REPLAY_DOMAIN_ID")
+        domain_id = int(existing) if existing else reserve_domain_id()
+        origin = "private"
     heap.pin_thresholds()
-    if not 0 <= domain_id <= 232:
+    if domain_id not in DOMAIN_LIMITS:
         raise ConfigError(f"ROS domain id {domain_id} out of range 0..232")
     os.environ["ROS_DOMAIN_ID"] = str(domain_id)
     from gnc_replay.params import config_directory
@@ -123,4 +163,4 @@ def configure(network: bool | None = None, domain_id: int | None = None) -> RosE
         os.environ.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", str(profiles))
     # Not exported as GNC_REPLAY_DOMAIN_ID: only the node processes of one multi-process
     # run share a domain (graph/processes.py passes it to them); every other run reserves its own.
-    return RosEnvironment(domain_id=domain_id, discovery_range=rng, network=network)
+    return RosEnvironment(domain_id, rng, network, origin)

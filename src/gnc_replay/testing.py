@@ -72,6 +72,7 @@ class RosHarness:
         """Start a harness on loopback in a free domain; tear it down in order on exit."""
         os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
         domain_id = reserve_domain_id()
+        previous = os.environ.get("ROS_DOMAIN_ID")
         os.environ["ROS_DOMAIN_ID"] = str(domain_id)
         context = Context()
         rclpy.init(context=context, domain_id=domain_id)
@@ -87,6 +88,11 @@ class RosHarness:
             yield harness
         finally:
             harness.close()
+            # A released id must not stay in the environment (later CLI runs use it).
+            if previous is None:
+                os.environ.pop("ROS_DOMAIN_ID", None)
+            else:
+                os.environ["ROS_DOMAIN_ID"] = previous
 
     def add(self, node: Node) -> Node:
         """Put a node under test on the harness executor (destroyed at teardown)."""

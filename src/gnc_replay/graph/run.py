@@ -55,7 +55,7 @@ def units(bags: list[Path], out_root: Path, merge: bool) -> list[ReplayUnit]:
 
 def run(args: argparse.Namespace) -> int:
     """``gnc-replay run``: replay each bag through the graph, write products and summary."""
-    env = rosenv.configure(network=args.network or None)
+    env = rosenv.configure(network=args.network or None, domain_id=getattr(args, "domain_id", None))
     bags = [Path(b) for b in args.bags] or default_bags()
     missing = [b for b in bags if not b.exists()]
     if missing:
@@ -65,6 +65,7 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"no such QoS overrides file: {qos_path}")
     out_root = Path(args.output)
     products.check_writable(out_root)
+    print(f"gnc-replay run: {env.describe()}", file=sys.stderr)  # so that others can watch
     done: list[tuple[ReplayUnit, ReplayOutcome, report.BagSummary]] = []
     exit_code = 0
     for unit in units(bags, out_root, args.merge):

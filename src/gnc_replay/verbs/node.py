@@ -24,14 +24,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--network",
         action="store_true",
         help="use the ROS_* discovery settings of the environment "
-        "(default: loopback only, private domain)",
+        "(default: loopback only; the domain is ROS_DOMAIN_ID's, 0 when unset)",
     )
     parser.epilog = "Anything after the name, e.g. --ros-args -p key:=value, goes to ROS."
 
 
 def main(args: argparse.Namespace) -> int:
     """Start one node and spin it until Ctrl-C / SIGTERM; shut down cleanly."""
-    env = rosenv.configure(network=args.network or None)
+    env = rosenv.configure(network=args.network or None, private=False)
     import rclpy  # after configure, and not for --help (see gnc_replay.verbs)
     from rclpy.executors import ExternalShutdownException
     from rclpy.signals import SignalHandlerOptions
@@ -56,10 +56,7 @@ def main(args: argparse.Namespace) -> int:
     try:
         node = cls()
         executor.add_node(node)
-        print(
-            f"gnc-replay node {args.name}: domain {env.domain_id}, discovery {env.discovery_range}",
-            file=sys.stderr,
-        )
+        print(f"gnc-replay node {args.name}: {env.describe()}", file=sys.stderr)
         failures: dict[str, int] = {}
         while not stop.is_set() and rclpy.utilities.ok():
             try:

@@ -76,6 +76,25 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--network", action="store_true", help="use the ROS_* discovery settings of the environment"
     )
+    parser.add_argument(
+        "--domain-id",
+        type=domain_id,
+        default=None,
+        metavar="N",
+        help="replay in ROS domain N, to watch it with your own tools (default: a free "
+        "private one, printed; ROS_DOMAIN_ID is not used)",
+    )
+
+
+def domain_id(text: str) -> int:
+    """``--domain-id``: an integer in 0..232 (argparse type)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if not 0 <= value <= 232:
+        raise argparse.ArgumentTypeError(f"{value} is not a ROS domain id (0..232)")
+    return value
 
 
 def main(args: argparse.Namespace) -> int:

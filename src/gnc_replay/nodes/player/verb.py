@@ -56,7 +56,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     a("--read-ahead-queue-size", type=int, help="read-ahead queue, batches")
     a("--no-progress", action="store_true", help="no progress line")
     a("--executor", choices=("events", "single"), default="events", help="rclpy executor")
-    a("--network", action="store_true", help="use the real network (see README, Network)")
+    a(
+        "--network",
+        action="store_true",
+        help="use the real network (see README, Network); the domain is ROS_DOMAIN_ID's "
+        "(0 when unset) either way",
+    )
     a("--ros-args", nargs=argparse.REMAINDER, dest="ros_args_tail", help="ROS arguments")
 
 
@@ -115,7 +120,8 @@ def run(args: argparse.Namespace) -> int:
 
     from gnc_replay import rosenv
 
-    rosenv.configure(network=True if args.network else None)
+    env = rosenv.configure(network=True if args.network else None, private=False)
+    print(f"gnc-replay play: {env.describe()}", file=sys.stderr)
     ros_args = list(getattr(args, "ros_args", None) or [])
     tail = getattr(args, "ros_args_tail", None)
     if tail is not None:
