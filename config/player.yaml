@@ -5,6 +5,8 @@ player:
     bags: []                    # bag directories or bare .mcap/.db3 files
     rate: 1.0                   # playback rate (1 = real time)
     clock_hz: 0.0               # publish /clock at this wall rate, Hz (0 = off; --clock = 40)
+    clock_topics: []            # publish /clock at the time of each message of these topics
+    clock_topics_all: false     # publish /clock at the time of every message
     loop: false                 # play again from the start at the end
     start_offset: 0.0           # s after the bag start
     playback_duration: 0.0      # s of bag time to play (0 = all)

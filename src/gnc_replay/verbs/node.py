@@ -8,6 +8,7 @@ import sys
 import threading
 
 from gnc_replay import rosenv
+from gnc_replay.errors import ConfigError
 from gnc_replay.graph.registry import NODES, node_class
 
 
@@ -54,7 +55,11 @@ def main(args: argparse.Namespace) -> int:
     node = None
     executor = spin.executor(args.executor, None)
     try:
-        node = cls()
+        try:
+            node = cls()
+        except ConfigError as exc:  # a bad parameter is a usage error, as for play
+            print(f"gnc-replay node {args.name}: {exc}", file=sys.stderr)
+            return 2
         executor.add_node(node)
         print(f"gnc-replay node {args.name}: {env.describe()}", file=sys.stderr)
         failures: dict[str, int] = {}

@@ -36,6 +36,13 @@ def _env(**values: str | None) -> dict[str, str]:
     return env
 
 
+def cli_run(*args: str, env: dict[str, str] | None = None) -> subprocess.CompletedProcess[str]:
+    """``gnc-replay ARGS`` in a subprocess (60 s deadline), output captured."""
+    return subprocess.run(
+        [*CLI, *args], env=env, capture_output=True, text=True, timeout=60, check=False
+    )
+
+
 def _play_into(
     ros: RosHarness, cmd: list[str], env: dict[str, str], topic: str, n: int
 ) -> tuple[list[str], str, int]:
@@ -79,14 +86,7 @@ def test_play_publishes_into_the_users_domain(ros: RosHarness, tmp_path: Path) -
 
 def test_play_without_ros_domain_id_uses_0() -> None:
     """The printed line only: an unknown argument ends the verb before rclpy starts."""
-    proc = subprocess.run(
-        [sys.executable, "-m", "gnc_replay.cli", "play", "nowhere", "--not-an-option"],
-        env=_env(ROS_DOMAIN_ID=None),
-        capture_output=True,
-        text=True,
-        timeout=60,
-        check=False,
-    )
+    proc = cli_run("play", "nowhere", "--not-an-option", env=_env(ROS_DOMAIN_ID=None))
     assert proc.returncode == 2, proc.stderr
     lines = proc.stderr.strip().splitlines()
     assert lines[0] == (

@@ -56,7 +56,7 @@ from gnc_replay.nodes.flow import ACK_QOS
 from gnc_replay.nodes.player.acks import AckLedger
 from gnc_replay.nodes.player.clock import NS_PER_S, PlaybackClock
 from gnc_replay.nodes.player.controls import Controls
-from gnc_replay.nodes.player.options import declare_options
+from gnc_replay.nodes.player.options import CLOCK_TOPIC, declare_options
 from gnc_replay.nodes.player.progress import Progress
 from gnc_replay.nodes.player.read_ahead import (
     ReadAhead,
@@ -177,7 +177,13 @@ class PlayerNode(Node):
         self.segments = timeline(self.bags, opts)
         self.messages_total = estimate_total(self.bags, self.segments, self.outputs)
         self._clock_pub = (
-            self.create_publisher(Clock, "/clock", CLOCK_QOS) if opts.clock_hz > 0 else None
+            self.create_publisher(Clock, CLOCK_TOPIC, CLOCK_QOS) if opts.publishes_clock else None
+        )
+        #: Bag topics whose messages each send /clock first (``--clock-topics[-all]``).
+        self._clock_topics = (
+            set(self.outputs)
+            if opts.clock_topics_all
+            else set(opts.clock_topics) & set(self.outputs)
         )
         self._state_pub = self.create_publisher(PlaybackState, "~/state", STATE_QOS)
         self._acks = AckLedger(
@@ -717,6 +723,8 @@ class PlayerNode(Node):
                 f"into {self.bags[nxt.bag].info.path}"
             )
         run.last_bag = nxt.bag
+        if topic in self._clock_topics:  # rosbag2: /clock just before the message
+            self._publish_clock(nxt.timestamp)
         self._topic_pubs[topic].publish(data)
         self._acks.sent[topic] += 1
         self.messages_sent += 1
@@ -750,6 +758,10 @@ class PlayerNode(Node):
                 f"{self.bags[msg.bag].info.path}: {msg.topic} message #{msg.position} "
                 f"(t={msg.timestamp} ns)",
             )
+
+    def stop(self) -> None:
+        """Ask playback to stop (as ``~/stop``); ``done`` is set once it has."""
+        self._controls.stop()
 
     def destroy_node(self) -> None:
         """Stop playback, join the threads, then destroy the hidden flow node and this."""

@@ -19,6 +19,9 @@ from gnc_replay import params
 from gnc_replay.core.spec import setting
 from gnc_replay.errors import ConfigError
 
+#: The clock topic; a recorded one is dropped when the player publishes its own.
+CLOCK_TOPIC = "/clock"
+
 
 @dataclass(frozen=True)
 class PlayerOptions:
@@ -34,6 +37,12 @@ class PlayerOptions:
     )
     clock_hz: float = setting(
         0.0, "publish /clock at this wall rate (0 = off)", unit="Hz", low=0.0, high=1e4
+    )
+    clock_topics: tuple[str, ...] = setting(
+        (), "publish /clock at the time of each message of these topics, before it"
+    )
+    clock_topics_all: bool = setting(
+        False, "publish /clock at the time of every message, before it"
     )
     loop: bool = setting(False, "play again from the start when the end is reached")
     start_offset: float = setting(
@@ -91,6 +100,16 @@ class PlayerOptions:
     )
     check_header_stamps: bool = setting(True, "report header stamps running backwards per topic")
 
+    @property
+    def clock_on_publish(self) -> bool:
+        """True when /clock goes out with (some) messages (``--clock-topics[-all]``)."""
+        return self.clock_topics_all or bool(self.clock_topics)
+
+    @property
+    def publishes_clock(self) -> bool:
+        """True when the player publishes /clock itself (the bag's own is then not played)."""
+        return self.clock_hz > 0 or self.clock_on_publish
+
 
 def declare_options(
     node: Node, d: dict[str, Any], bags: Sequence[str | Path] | None = None
@@ -116,7 +135,8 @@ def check_options(opts: PlayerOptions) -> None:
     """Checks the parameter ranges cannot express.
 
     Raises:
-        ConfigError: a bad regular expression, or a rate ≤ 0 without ``max``.
+        ConfigError: a bad regular expression, a rate ≤ 0 without ``max``, or ``/clock``
+            among the clock topics.
     """
     for pattern in (opts.regex, opts.exclude_regex):
         try:
@@ -125,3 +145,7 @@ def check_options(opts: PlayerOptions) -> None:
             raise ConfigError(f"bad regular expression {pattern!r}: {exc}") from exc
     if opts.rate <= 0 and not opts.max:
         raise ConfigError("rate must be > 0 (use max for as fast as possible)")
+    if CLOCK_TOPIC in opts.clock_topics:
+        raise ConfigError(
+            f"clock_topics: {CLOCK_TOPIC} is not played while the player publishes its own"
+        )

@@ -27,7 +27,7 @@ from rclpy.qos import (
 
 from gnc_replay.errors import ConfigError
 from gnc_replay.io.bag import Bag, TopicInfo
-from gnc_replay.nodes.player.options import PlayerOptions
+from gnc_replay.nodes.player.options import CLOCK_TOPIC, PlayerOptions
 
 #: ``problem(message, where)``: records a problem that does not stop playback.
 Problem = Callable[[str, str], None]
@@ -73,9 +73,10 @@ class TopicFilter:
     @classmethod
     def from_options(cls, opts: PlayerOptions) -> TopicFilter:
         """The filter the options ask for (regular expressions already checked)."""
+        clock = {CLOCK_TOPIC} if opts.publishes_clock else set()  # as ros2 bag play --clock
         return cls(
             frozenset(opts.topics),
-            frozenset(opts.exclude_topics),
+            frozenset(opts.exclude_topics) | clock,
             re.compile(opts.regex) if opts.regex else None,
             re.compile(opts.exclude_regex) if opts.exclude_regex else None,
         )
