@@ -34,7 +34,7 @@ from rclpy.qos import (
 from gnc_replay.errors import BagError, ConfigError
 from gnc_replay.io.bag import Bag, TopicInfo
 from gnc_replay.io.bag.problems import EMPTY_TOPIC, UNKNOWN_TYPE
-from gnc_replay.nodes.player.options import PlayerOptions
+from gnc_replay.nodes.player.options import CLOCK_TOPIC, PlayerOptions
 
 #: The hidden topic a ROS 2 service publishes its events on, under the service's name.
 SERVICE_EVENT_SUFFIX = "/_service_event"
@@ -91,9 +91,10 @@ class TopicFilter:
     @classmethod
     def from_options(cls, opts: PlayerOptions) -> TopicFilter:
         """The filter the options ask for (regular expressions already checked)."""
+        clock = {CLOCK_TOPIC} if opts.publishes_clock else set()  # as ros2 bag play --clock
         return cls(
             frozenset(opts.topics),
-            frozenset(opts.exclude_topics),
+            frozenset(opts.exclude_topics) | clock,
             re.compile(opts.regex) if opts.regex else None,
             re.compile(opts.exclude_regex) if opts.exclude_regex else None,
             frozenset(_service_name(s) for s in opts.services),
