@@ -49,6 +49,10 @@ delta_v:
     output_dir: ""
     # /diagnostics period, s (wall time).
     diagnostics_period_s: 1.0
+    # Attitude quaternions within this of unit norm are renormalised and counted
+    # (/diagnostics quaternions_renormalised), beyond it rejected: the quantisation bound
+    # of Cassini telemetry, derived in config/ekf.yaml (quaternion_norm_tolerance).
+    quaternion_norm_tolerance: 3.2e-5
     # --max flow control: acknowledge every N messages of each player topic to the player
     # (gnc_msgs/Ack on /player/ack, docs/player.md); 0 = no acks (plain replay).
     ack_every: 0

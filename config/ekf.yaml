@@ -62,6 +62,18 @@ ekf:
     # periods at the [Sensors] 1 Hz.
     fix_timeout_s: 10.0
 
+    # --- telemetered quaternions ----------------------------------------------------------
+    # A fix whose quaternion is within this of unit norm is accepted, renormalised and
+    # counted (/diagnostics quaternions_renormalised); beyond it, rejected as damage
+    # (bad.fix_rejected). Telemetry quantises each component: a step s rounds a component
+    # by <= s/2, so |q| moves by <= (s/2) * sum|q_i| <= s (sum|q_i| <= 2 for a unit q).
+    # Cassini AACS telemetry (the reconstructed CK 13056_13057ra.bc, ../shared/data/cassini/
+    # SOURCES.md): component steps 3.00e-5 - 3.10e-5, so | |q| - 1 | <= 3.1e-5; measured
+    # max 2.80e-5 over its 57,032 records, 95 % of them beyond 1e-6 (the strict rule).
+    # 3.2e-5 = that bound, rounded up. [Req: accept real telemetry, reject damage]
+    # The delta_v and reacquisition nodes and `gnc-replay import` use the same value.
+    quaternion_norm_tolerance: 3.2e-5
+
     # --- merge buffer and bad input -------------------------------------------------------
     # IRU samples wait this long (s, bag time) for fixes stamped before them [Req:
     # stamp-ordered merge]. It must cover the largest skew between the IRU and SRU streams

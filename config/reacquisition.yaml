@@ -101,6 +101,10 @@ reacquisition:
     # Step (s) longer than this starts a new CK interpolation interval; 0 = 4x the median
     # step. ASSUMPTION: /aacs/attitude comes every 2 s [Sensors], so gaps > 8 s.
     gap_threshold: 0.0
+    # Quaternions (onboard attitude, fixes, estimates) within this of unit norm are
+    # renormalised and counted (logged at the end), beyond it rejected: the quantisation
+    # bound of Cassini telemetry, derived in config/ekf.yaml (quaternion_norm_tolerance).
+    quaternion_norm_tolerance: 3.2e-5
     # Samples per /attitude/corrected message. ASSUMPTION: 1000 (a 5 h suspend at 2 s is
     # 9 chunks; at 8 Hz 144).
     chunk_size: 1000

@@ -228,6 +228,33 @@ def test_bad_input_counted_and_reported_with_what_and_when(ros: RosHarness) -> N
     assert np.all(np.abs(frames.attitude_error(sc.q[i], est.quaternion)) < 3 * SIGMA)
 
 
+def test_a_quantised_fix_is_renormalised_and_counted_a_damaged_one_rejected(
+    ros: RosHarness,
+) -> None:
+    """Telemetry quantises quaternions (Cassini: | |q| - 1 | up to 2.8e-5): 2e-5 off unit is
+    accepted and counted, 1e-3 off is damage, as before."""
+    sc = Scenario(30)
+    rig = Rig(ros, use_sim_time=False)
+    assert rig.node.get_parameter("quaternion_norm_tolerance").value == pytest.approx(3.2e-5)
+    for k in range(20):
+        rig.step(sc, k)
+    assert rig.values()["quaternions_renormalised"] == "0"
+    for k, off in ((20, 2e-5), (21, 1e-3)):
+        rig.seq += 1
+        fx = sc.fix(k, rig.seq)
+        a = fx.attitude
+        a.x, a.y, a.z, a.w = (v * (1.0 + off) for v in (a.x, a.y, a.z, a.w))
+        rig.pub_iru.publish(sc.packet(k, rig.seq))
+        rig.pub_sru.publish(fx)
+    ros.spin_until(lambda: rig.node.bad_counts.get("fix_rejected", 0) == 1, what="rejection")
+    ros.spin_until(lambda: rig.node.norm.renormalised == 1, what="renormalised count")
+    v = rig.values()
+    assert v["quaternions_renormalised"] == "1"
+    assert float(v["quaternion_norm_offset_max"]) == pytest.approx(2e-5, rel=1e-3)
+    assert v["bad.fix_rejected"] == "1" and "within 3.2e-05" in v["last_bad_input"]
+    assert rig.node._fixes == 21  # the 2e-5 one went to the filter
+
+
 def test_clock_jump_backwards_resets_and_says_so(ros: RosHarness) -> None:
     sc = Scenario(40)
     rig = Rig(ros)  # use_sim_time from config: true

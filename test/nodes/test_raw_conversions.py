@@ -194,3 +194,35 @@ def test_ack_cdr_is_what_rclpy_reads_back(life: int, node: str, topic: str, coun
     assert (back.node, back.topic, back.count) == (node, topic, count)
     assert back.header.stamp.sec * 1_000_000_000 + back.header.stamp.nanosec == life
     assert back.header.frame_id == ""
+
+
+def test_a_consumers_norm_rule_counts_quantised_quaternions_on_either_path() -> None:
+    """With a node's UnitNorm, 2e-5 off unit is renormalised and counted by the CDR and
+    the message readers alike; 1e-3 off is rejected as with the strict rule."""
+    from gnc_msgs.msg import OnboardAttitude
+
+    from gnc_replay.core import telemetry as tm
+
+    norm = tm.UnitNorm(3.2e-5)
+    for off in (2e-5, 1e-3):
+        msg = OnboardAttitude()
+        msg.seq = 7
+        msg.attitude.x, msg.attitude.w = 0.6 * (1 + off), 0.8 * (1 + off)
+        fix = SruFix()
+        fix.valid, fix.sigma = True, np.array([1e-5, 1e-5, 1e-5])
+        fix.attitude = msg.attitude
+        readers = (
+            lambda m=msg: conv.onboard_from_msg(m, norm=norm).quaternion,
+            lambda m=msg: cdr.onboard_from_cdr(serialize_message(m), norm=norm).quaternion,
+            lambda f=fix: conv.sru_from_msg(f, norm=norm).quaternion,
+            lambda f=fix: cdr.sru_from_cdr(serialize_message(f), norm=norm).quaternion,
+        )
+        for read in readers:
+            if off < 1e-4:
+                assert np.linalg.norm(read()) == pytest.approx(1.0, abs=1e-15)
+            else:
+                with pytest.raises(SampleRejected, match=r"within 3\.2e-05"):
+                    read()
+        with pytest.raises(SampleRejected, match="is not 1 within 1e-06"):
+            conv.onboard_from_msg(msg)  # without a rule: the strict one
+    assert norm.renormalised == 4 and norm.largest_offset == pytest.approx(2e-5, rel=1e-6)

@@ -20,8 +20,15 @@ Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 #: A quaternion's norm may differ from 1 by this much and still be accepted (then
-#: renormalized); larger deviations mean a damaged sample.
+#: renormalized); larger deviations mean a damaged sample. The strict rule, for what this
+#: project computes itself; telemetered quaternions are quantised and get a consumer's own
+#: tolerance (:class:`UnitNorm`, the nodes' ``quaternion_norm_tolerance``).
 UNIT_NORM_TOLERANCE = 1e-6
+#: Largest tolerance a consumer may set: beyond it a "quaternion" is not one.
+MAX_UNIT_NORM_TOLERANCE = 1e-2
+#: An accepted quaternion farther than this from unit norm counts as renormalised: far above
+#: the rounding of a normalised float64 quaternion (~1e-16), far below any quantisation.
+RENORMALISED_ABOVE = 1e-12
 
 NS_PER_S = 1_000_000_000
 #: Longest IRU sample interval accepted (s): Cassini's IRU runs at 8 Hz (0.125 s); anything
@@ -77,12 +84,11 @@ def seconds(stamp_ns: int | IntArray) -> float | Array:
     return np.asarray(stamp_ns, dtype=np.int64) / NS_PER_S
 
 
-def check_unit_quaternion(q: Array, where: str = "") -> Array:
-    """Validate a quaternion and return it renormalized.
+def _finite_norm(q: Array, where: str) -> tuple[Array, float]:
+    """``q`` as a (4,) float array and its norm.
 
     Raises:
-        SampleRejected: when it is non-finite or its norm differs from 1 by more than
-            :data:`UNIT_NORM_TOLERANCE`.
+        SampleRejected: when it is not 4 finite numbers.
     """
     q = np.asarray(q, dtype=np.float64)
     if q.shape != (4,):
@@ -90,10 +96,68 @@ def check_unit_quaternion(q: Array, where: str = "") -> Array:
     x, y, z, w = q.tolist()  # scalar maths: this runs once per star fix and attitude sample
     if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z) and math.isfinite(w)):
         raise SampleRejected(f"quaternion {q.tolist()} is not 4 finite numbers", where)
-    norm = math.sqrt(x * x + y * y + z * z + w * w)
-    if abs(norm - 1.0) > UNIT_NORM_TOLERANCE:
-        raise SampleRejected(f"quaternion norm {norm:.9g} is not 1", where)
+    return q, math.sqrt(x * x + y * y + z * z + w * w)
+
+
+def check_unit_quaternion(
+    q: Array, where: str = "", tolerance: float = UNIT_NORM_TOLERANCE
+) -> Array:
+    """Validate a quaternion and return it renormalized.
+
+    Args:
+        q: (4,) quaternion, x y z w.
+        where: what it is, for the error.
+        tolerance: largest accepted | |q| − 1 |.
+
+    Raises:
+        SampleRejected: when it is non-finite or its norm differs from 1 by more than
+            ``tolerance``.
+    """
+    q, norm = _finite_norm(q, where)
+    if abs(norm - 1.0) > tolerance:
+        raise SampleRejected(f"quaternion norm {norm:.9g} is not 1 within {tolerance:.3g}", where)
     return q / norm
+
+
+class UnitNorm:
+    """One consumer's unit-norm rule for telemetered quaternions, and what it renormalised.
+
+    Telemetry quantises quaternion components (Cassini's: steps of ~3e-5, |q| − 1 up to
+    2.8e-5): a quaternion within ``tolerance`` of unit norm is accepted and renormalised,
+    and counted when it was more than :data:`RENORMALISED_ABOVE` off; beyond ``tolerance``
+    it is damage (:class:`~gnc_replay.errors.SampleRejected`). Mutable: it counts.
+
+    Attributes:
+        tolerance: largest accepted | |q| − 1 |.
+        renormalised: quaternions accepted more than :data:`RENORMALISED_ABOVE` off unit.
+        largest_offset: largest | |q| − 1 | accepted so far.
+    """
+
+    __slots__ = ("largest_offset", "renormalised", "tolerance")
+
+    def __init__(self, tolerance: float = UNIT_NORM_TOLERANCE) -> None:
+        """Raises ValueError when ``tolerance`` is not in [0, :data:`MAX_UNIT_NORM_TOLERANCE`]."""
+        if not 0.0 <= tolerance <= MAX_UNIT_NORM_TOLERANCE:
+            raise ValueError(
+                f"quaternion norm tolerance {tolerance} is not in [0, {MAX_UNIT_NORM_TOLERANCE:g}]"
+            )
+        self.tolerance = float(tolerance)
+        self.renormalised = 0
+        self.largest_offset = 0.0
+
+    def __call__(self, q: Array, where: str = "") -> Array:
+        """``q`` renormalised (and counted), as :func:`check_unit_quaternion` with
+        :attr:`tolerance`."""
+        q, norm = _finite_norm(q, where)
+        offset = abs(norm - 1.0)
+        if offset > self.tolerance:
+            raise SampleRejected(
+                f"quaternion norm {norm:.9g} is not 1 within {self.tolerance:.3g}", where
+            )
+        if offset > RENORMALISED_ABOVE:
+            self.renormalised += 1
+            self.largest_offset = max(self.largest_offset, offset)
+        return q / norm
 
 
 @dataclass(frozen=True)

@@ -106,7 +106,9 @@ def iru_from_cdr(data: bytes, topic: str = "/iru/rates") -> tm.IruSamples:
     return checks.iru_samples(stamps, rate, delta, interval, unit, seq, topic)
 
 
-def sru_from_cdr(data: bytes, topic: str = "/sru/attitude") -> tm.SruFix:
+def sru_from_cdr(
+    data: bytes, topic: str = "/sru/attitude", norm: tm.UnitNorm | None = None
+) -> tm.SruFix:
     """Serialized gnc_msgs/SruFix → :class:`SruFix`, as :func:`~gnc_replay.nodes.msgs.sru_from_msg`.
 
     Raises:
@@ -114,10 +116,13 @@ def sru_from_cdr(data: bytes, topic: str = "/sru/attitude") -> tm.SruFix:
     """
     stamp, pos = _body(data, topic)
     seq, unit, state, valid, *q, s1, s2, s3, stars = _fields(data, pos, _SRU_BODY, topic)
-    return checks.sru_fix(stamp, seq, unit, state, valid != 0, q, (s1, s2, s3), stars, topic)
+    sigma = (s1, s2, s3)
+    return checks.sru_fix(stamp, seq, unit, state, valid != 0, q, sigma, stars, topic, norm)
 
 
-def onboard_from_cdr(data: bytes, topic: str = "/aacs/attitude") -> tm.OnboardAttitude:
+def onboard_from_cdr(
+    data: bytes, topic: str = "/aacs/attitude", norm: tm.UnitNorm | None = None
+) -> tm.OnboardAttitude:
     """Serialized gnc_msgs/OnboardAttitude → :class:`OnboardAttitude`, as
     :func:`~gnc_replay.nodes.msgs.onboard_from_msg`.
 
@@ -126,7 +131,8 @@ def onboard_from_cdr(data: bytes, topic: str = "/aacs/attitude") -> tm.OnboardAt
     """
     stamp, pos = _body(data, topic)
     seq, qx, qy, qz, qw, wx, wy, wz, mode = _fields(data, pos, _ONBOARD_BODY, topic)
-    return checks.onboard_attitude(stamp, seq, (qx, qy, qz, qw), (wx, wy, wz), mode, topic)
+    q, rate = (qx, qy, qz, qw), (wx, wy, wz)
+    return checks.onboard_attitude(stamp, seq, q, rate, mode, topic, norm)
 
 
 def _cdr_string(text: str, out: bytearray) -> None:
@@ -214,7 +220,9 @@ def estimate_layout(data: bytes) -> tuple[int, int, int, int, int, int]:
     return stamp, q_at, data[n_at], count, cov_at, data[mode_at]
 
 
-def estimate_attitude_raw(data: bytes, topic: str = "/attitude/estimate") -> tuple[int, Array]:
+def estimate_attitude_raw(
+    data: bytes, topic: str = "/attitude/estimate", norm: tm.UnitNorm | None = None
+) -> tuple[int, Array]:
     """Serialized gnc_msgs/AttitudeEstimate (CDR) → (stamp_ns, q J2000→body), without
     decoding the covariance: all the ΔV node needs of the EKF's stream.
 
@@ -225,4 +233,4 @@ def estimate_attitude_raw(data: bytes, topic: str = "/attitude/estimate") -> tup
     stamp, q_at, _, _, _, _ = estimate_layout(data)
     seq = int.from_bytes(data[q_at - 8 : q_at], "little")
     q = np.frombuffer(data, dtype="<f8", count=4, offset=q_at).astype(np.float64)
-    return stamp, tm.check_unit_quaternion(q, checks.locate(topic, seq))
+    return stamp, checks.unit_quaternion(q, checks.locate(topic, seq), norm)

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from gnc_replay.core import telemetry as tm
+from gnc_replay.core.spec import setting
 from gnc_replay.errors import SampleRejected
 
 Array = tm.Array
@@ -37,6 +38,32 @@ def int_array(values: Any) -> tm.IntArray:
 def locate(topic: str, seq: int) -> str:
     """Where a sample is, for a :class:`~gnc_replay.errors.SampleRejected`: topic and seq."""
     return f"{topic} seq {seq}"
+
+
+def norm_tolerance_setting() -> Any:
+    """The ``quaternion_norm_tolerance`` field of a node's settings (value in its yaml)."""
+    return setting(
+        description="telemetered quaternions within this of unit norm are renormalised and "
+        "counted, beyond it rejected (quantisation bound: config/ekf.yaml)",
+        low=0.0,
+        high=tm.MAX_UNIT_NORM_TOLERANCE,
+    )
+
+
+def norm_diagnostics(norm: tm.UnitNorm) -> dict[str, str]:
+    """The /diagnostics values of a node's quaternion rule: how many it renormalised."""
+    return {
+        "quaternions_renormalised": str(norm.renormalised),
+        "quaternion_norm_offset_max": f"{norm.largest_offset:.3g}",
+    }
+
+
+def unit_quaternion(q: Any, where: str, norm: tm.UnitNorm | None = None) -> Array:
+    """``q`` checked and renormalised by the consumer's rule ``norm`` (None: the strict
+    :func:`~gnc_replay.core.telemetry.check_unit_quaternion`)."""
+    if norm is None:
+        return tm.check_unit_quaternion(q, where)
+    return norm(q, where)
 
 
 def check_interval(value: float, what: str, where: str) -> None:
@@ -90,14 +117,16 @@ def sru_fix(
     sigma: tuple[float, ...],
     stars: int,
     topic: str,
+    norm: tm.UnitNorm | None = None,
 ) -> tm.SruFix:
-    """The checks and the conversion of an SRU output, from its fields (either path)."""
+    """The checks and the conversion of an SRU output, from its fields (either path);
+    ``norm``: the consumer's quaternion rule (:func:`unit_quaternion`)."""
     sid = _SID_STATES.get(state)
     if sid is None:
         raise SampleRejected(f"unknown star-ID state {state}", locate(topic, seq))
     quaternion = np.array(q, dtype=np.float64)
     if valid:
-        quaternion = tm.check_unit_quaternion(quaternion, locate(topic, seq))
+        quaternion = unit_quaternion(quaternion, locate(topic, seq), norm)
         if not (len(sigma) == 3 and all(0.0 < s <= 1.0 for s in sigma)):
             raise SampleRejected(
                 f"fix sigma {list(sigma)} rad is not in (0, 1] rad", locate(topic, seq)
@@ -124,9 +153,11 @@ def onboard_attitude(
     rate: tuple[float, float, float],
     mode: int,
     topic: str,
+    norm: tm.UnitNorm | None = None,
 ) -> tm.OnboardAttitude:
-    """The checks and the conversion of an onboard attitude, from its fields (either path)."""
-    quaternion = tm.check_unit_quaternion(np.array(q), locate(topic, seq))
+    """The checks and the conversion of an onboard attitude, from its fields (either path);
+    ``norm``: the consumer's quaternion rule (:func:`unit_quaternion`)."""
+    quaternion = unit_quaternion(np.array(q), locate(topic, seq), norm)
     if not all(map(math.isfinite, rate)):
         raise SampleRejected(f"rate {list(rate)} rad/s is not finite", locate(topic, seq))
     onboard_mode = _ONBOARD_MODES.get(mode)

@@ -44,11 +44,12 @@ from rclpy.node import Node
 
 from gnc_replay import params
 from gnc_replay.core import dv
+from gnc_replay.core import telemetry as tm
 from gnc_replay.core.spec import setting
 from gnc_replay.errors import GncReplayError, SampleRejected
 from gnc_replay.io.dv_products import write_event_products
 from gnc_replay.io.propulsion_config import load_propulsion_config
-from gnc_replay.nodes import cdr, common, flow
+from gnc_replay.nodes import cdr, checks, common, flow
 from gnc_replay.nodes import msgs as cv
 
 SENSOR_QOS = common.sensor_qos(2000)
@@ -117,6 +118,7 @@ class DeltaVSettings:
         low=0,
         high=4096,
     )
+    quaternion_norm_tolerance: float = checks.norm_tolerance_setting()
 
 
 class DeltaVNode(Node):
@@ -145,6 +147,8 @@ class DeltaVNode(Node):
             ),
         )
         self._event_seq = 0
+        #: the attitude stream's unit-norm rule: counts the quantised ones it renormalised
+        self.norm = tm.UnitNorm(v.quaternion_norm_tolerance)
 
         self.pub_event = self.create_publisher(DeltaVEvent, "/dv/event", EVENT_QOS)
         self.pub_increment = self.create_publisher(Vector3Stamped, "/dv/increment", 1000)
@@ -243,7 +247,7 @@ class DeltaVNode(Node):
 
     def _on_estimate(self, data: bytes) -> None:
         try:
-            stamp_ns, q = cdr.estimate_attitude_raw(data)
+            stamp_ns, q = cdr.estimate_attitude_raw(data, norm=self.norm)
         except SampleRejected as exc:
             self._malformed(exc)
             return
@@ -251,7 +255,7 @@ class DeltaVNode(Node):
 
     def _on_onboard(self, msg: OnboardAttitude) -> None:
         try:
-            att = cv.onboard_from_msg(msg)
+            att = cv.onboard_from_msg(msg, norm=self.norm)
         except SampleRejected as exc:
             self._malformed(exc)
             return
@@ -259,7 +263,7 @@ class DeltaVNode(Node):
 
     def _on_truth(self, msg: QuaternionStamped) -> None:
         try:
-            stamp, q = cv.truth_attitude_from_msg(msg)
+            stamp, q = cv.truth_attitude_from_msg(msg, norm=self.norm)
         except SampleRejected as exc:
             self._malformed(exc)
             return
@@ -315,6 +319,7 @@ class DeltaVNode(Node):
             "increments_at_event": str(c.get("increments_at_event", 0)),
             "increments_revised": str(c.get("increments_revised", 0)),
             "rejected_total": str(rejected),
+            **checks.norm_diagnostics(self.norm),
         }
         for k in sorted(c):
             if k in (*(r.value for r in dv.RejectionKind), "malformed", "compute_failed"):

@@ -32,7 +32,7 @@ from gnc_replay.core import telemetry as tm
 from gnc_replay.core.spec import setting
 from gnc_replay.errors import SampleRejected
 from gnc_replay.io import checkpoint as ckpt
-from gnc_replay.nodes import cdr, checkpointing, common, flow, protocol
+from gnc_replay.nodes import cdr, checkpointing, checks, common, flow, protocol
 from gnc_replay.nodes import msgs as cv
 
 #: Sensor streams: reliable and deep enough for a burst of packets between spins.
@@ -61,6 +61,7 @@ class EkfNodeSettings(params.ResumableSettings):
     diagnostics_period_s: float = setting(
         description="/diagnostics period (node clock)", unit="s", low=0.01, high=3600.0
     )
+    quaternion_norm_tolerance: float = checks.norm_tolerance_setting()
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "calibration", str(self.calibration).lower())
@@ -87,6 +88,8 @@ class EkfNode(Node):
             self, mekf.MekfConfig, defaults, source=source, derived=self.settings.derived()
         )
         self.filter = mekf.Mekf(self.config)
+        #: the SRU fixes' unit-norm rule: counts the quantised fixes it renormalised
+        self.norm = tm.UnitNorm(self.settings.quaternion_norm_tolerance)
 
         self._est_seq = 0
         self._reacq_seq = 0
@@ -200,7 +203,7 @@ class EkfNode(Node):
     def _on_sru(self, data: bytes) -> None:
         stamp = cdr.stamp_raw(data) or 0
         try:
-            fix = cdr.sru_from_cdr(data)
+            fix = cdr.sru_from_cdr(data, norm=self.norm)
         except SampleRejected as exc:
             self._bad(mekf.BadInput(stamp, "fix_rejected", str(exc)))
             return
@@ -318,6 +321,7 @@ class EkfNode(Node):
             "resets": str(f.reset_count),
             "pending": str(f.pending),
             "bad_input_total": str(sum(counts.values())),
+            **checks.norm_diagnostics(self.norm),
         }
         for kind in sorted(counts):
             values[f"bad.{kind}"] = str(counts[kind])

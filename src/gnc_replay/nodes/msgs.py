@@ -94,11 +94,14 @@ def iru_to_msg(samples: tm.IruSamples, frame_id: str = "body") -> IruPacket:
     return msg
 
 
-def sru_from_msg(msg: SruFix, topic: str = "/sru/attitude") -> tm.SruFix:
+def sru_from_msg(
+    msg: SruFix, topic: str = "/sru/attitude", norm: tm.UnitNorm | None = None
+) -> tm.SruFix:
     """gnc_msgs/SruFix → :class:`SruFix`.
 
-    A valid fix must carry a unit quaternion (within tolerance; renormalized) and positive
-    finite sigmas; a status message (valid = false) is passed on as is.
+    A valid fix must carry a unit quaternion (within the tolerance of ``norm``, the
+    consumer's rule, or the strict one when None; renormalized) and positive finite sigmas;
+    a status message (valid = false) is passed on as is.
 
     Raises:
         SampleRejected: on an unknown star-ID state or a damaged valid fix.
@@ -114,6 +117,7 @@ def sru_from_msg(msg: SruFix, topic: str = "/sru/attitude") -> tm.SruFix:
         tuple(np.asarray(msg.sigma, dtype=np.float64).tolist()),
         msg.stars_identified,
         topic,
+        norm,
     )
 
 
@@ -132,8 +136,10 @@ def sru_to_msg(fix: tm.SruFix, frame_id: str = "body") -> SruFix:
     return msg
 
 
-def onboard_from_msg(msg: OnboardAttitude, topic: str = "/aacs/attitude") -> tm.OnboardAttitude:
-    """gnc_msgs/OnboardAttitude → :class:`OnboardAttitude`.
+def onboard_from_msg(
+    msg: OnboardAttitude, topic: str = "/aacs/attitude", norm: tm.UnitNorm | None = None
+) -> tm.OnboardAttitude:
+    """gnc_msgs/OnboardAttitude → :class:`OnboardAttitude` (``norm``: as :func:`sru_from_msg`).
 
     Raises:
         SampleRejected: on a non-unit quaternion, non-finite rate or unknown mode.
@@ -146,6 +152,7 @@ def onboard_from_msg(msg: OnboardAttitude, topic: str = "/aacs/attitude") -> tm.
         (w.x, w.y, w.z),
         msg.mode,
         topic,
+        norm,
     )
 
 
@@ -311,8 +318,11 @@ def estimate_to_msg(est: Any, seq: int = 0, frame_id: str = "body") -> Any:
     return msg
 
 
-def estimate_from_msg(msg: Any, topic: str = "/attitude/estimate") -> Any:
-    """gnc_msgs/AttitudeEstimate → :class:`gnc_replay.core.mekf.Estimate`.
+def estimate_from_msg(
+    msg: Any, topic: str = "/attitude/estimate", norm: tm.UnitNorm | None = None
+) -> Any:
+    """gnc_msgs/AttitudeEstimate → :class:`gnc_replay.core.mekf.Estimate` (``norm``: as
+    :func:`sru_from_msg`).
 
     ``time_since_fix`` < 0 (no fix yet) becomes inf.
 
@@ -322,7 +332,7 @@ def estimate_from_msg(msg: Any, topic: str = "/attitude/estimate") -> Any:
     from gnc_replay.core import mekf
 
     where = checks.locate(topic, msg.seq)
-    q = tm.check_unit_quaternion(quaternion_to_array(msg.attitude), where)
+    q = checks.unit_quaternion(quaternion_to_array(msg.attitude), where, norm)
     n = int(msg.n_states)
     cov = checks.float_array(msg.covariance)
     if cov.shape[0] != n * n:
@@ -365,8 +375,11 @@ def reacquisition_to_msg(r: Any, seq: int = 0) -> Any:
     return msg
 
 
-def reacquisition_from_msg(msg: Any, topic: str = "/attitude/reacquisition") -> Any:
-    """gnc_msgs/ReacquisitionEvent → :class:`gnc_replay.core.mekf.Reacquisition`.
+def reacquisition_from_msg(
+    msg: Any, topic: str = "/attitude/reacquisition", norm: tm.UnitNorm | None = None
+) -> Any:
+    """gnc_msgs/ReacquisitionEvent → :class:`gnc_replay.core.mekf.Reacquisition` (``norm``:
+    as :func:`sru_from_msg`).
 
     The message carries only the combined covariance; ``gyro_covariance`` and ``bias``
     come back as zeros.
@@ -389,10 +402,10 @@ def reacquisition_from_msg(msg: Any, topic: str = "/attitude/reacquisition") -> 
         error_body=theta,
         covariance=cov,
         gyro_covariance=np.zeros((3, 3)),
-        gyro_only_quaternion=tm.check_unit_quaternion(
-            quaternion_to_array(msg.gyro_only_attitude), where
+        gyro_only_quaternion=checks.unit_quaternion(
+            quaternion_to_array(msg.gyro_only_attitude), where, norm
         ),
-        fix_quaternion=tm.check_unit_quaternion(quaternion_to_array(msg.fix_attitude), where),
+        fix_quaternion=checks.unit_quaternion(quaternion_to_array(msg.fix_attitude), where, norm),
         bias=np.zeros(3),
     )
 
@@ -553,11 +566,12 @@ def dv_increment_to_msg(stamp_ns: int, dv_icrf: Any, frame_id: str = "icrf") -> 
     return msg
 
 
-def truth_attitude_from_msg(msg: Any) -> tuple[int, Array]:
-    """geometry_msgs/QuaternionStamped (/truth/attitude) → (stamp ns, (4,) unit quaternion).
+def truth_attitude_from_msg(msg: Any, norm: tm.UnitNorm | None = None) -> tuple[int, Array]:
+    """geometry_msgs/QuaternionStamped (/truth/attitude) → (stamp ns, (4,) unit quaternion)
+    (``norm``: as :func:`sru_from_msg`).
 
     Raises:
         SampleRejected: on a non-unit quaternion.
     """
-    q = tm.check_unit_quaternion(quaternion_to_array(msg.quaternion), "/truth/attitude")
+    q = checks.unit_quaternion(quaternion_to_array(msg.quaternion), "/truth/attitude", norm)
     return time_to_ns(msg.header.stamp), q

@@ -42,7 +42,7 @@ from gnc_replay.core.spec import setting
 from gnc_replay.errors import GncReplayError, SampleRejected
 from gnc_replay.io import checkpoint as ckpt
 from gnc_replay.io import ck
-from gnc_replay.nodes import cdr, checkpointing, common, flow, protocol
+from gnc_replay.nodes import cdr, checkpointing, checks, common, flow, protocol
 from gnc_replay.nodes import msgs as cv
 
 SENSOR_QOS = common.sensor_qos(500)
@@ -78,6 +78,7 @@ class ReacqNodeSettings(params.ResumableSettings):
     chunk_size: int = setting(
         description="samples per /attitude/corrected message", low=1, high=1000000
     )
+    quaternion_norm_tolerance: float = checks.norm_tolerance_setting()
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "source", str(self.source).lower())
@@ -99,6 +100,8 @@ class ReacquisitionNode(Node):
         self.gap_threshold = self.settings.gap_threshold or None
         self.chunk_size = self.settings.chunk_size
         self.pipeline = rq.ReacqPipeline(self.config)
+        #: the input streams' unit-norm rule: counts the quantised quaternions it renormalised
+        self.norm = tm.UnitNorm(self.settings.quaternion_norm_tolerance)
         self.products: list[rq.SuspendProduct] = []
         self.written: list[ck.CkProducts] = []
         self.rejected = 0
@@ -217,7 +220,7 @@ class ReacquisitionNode(Node):
 
     def _on_onboard(self, data: bytes) -> None:
         try:
-            att = cdr.onboard_from_cdr(data)
+            att = cdr.onboard_from_cdr(data, norm=self.norm)
         except SampleRejected as exc:
             self._reject(exc)
             return
@@ -227,7 +230,7 @@ class ReacquisitionNode(Node):
 
     def _on_estimate(self, msg: AttitudeEstimate) -> None:
         try:
-            est = cv.estimate_from_msg(msg)
+            est = cv.estimate_from_msg(msg, norm=self.norm)
         except SampleRejected as exc:
             self._reject(exc)
             return
@@ -248,7 +251,7 @@ class ReacquisitionNode(Node):
 
     def _on_sru(self, data: bytes) -> None:
         try:
-            fix = cdr.sru_from_cdr(data)
+            fix = cdr.sru_from_cdr(data, norm=self.norm)
         except SampleRejected as exc:
             self._reject(exc)
             return
@@ -257,7 +260,7 @@ class ReacquisitionNode(Node):
 
     def _on_event(self, msg: ReacquisitionEvent) -> None:
         try:
-            r: mekf.Reacquisition = cv.reacquisition_from_msg(msg)
+            r: mekf.Reacquisition = cv.reacquisition_from_msg(msg, norm=self.norm)
         except SampleRejected as exc:
             self._reject(exc)
             return
@@ -357,6 +360,12 @@ class ReacquisitionNode(Node):
         if self._flushed:
             return
         self._flushed = True
+        if self.norm.renormalised:
+            self.get_logger().info(
+                f"reacquisition: {self.norm.renormalised} quantised quaternion(s) renormalised "
+                f"(|q| - 1 up to {self.norm.largest_offset:.3g}, tolerance "
+                f"{self.norm.tolerance:.3g})"
+            )
         try:
             for product in self.pipeline.flush():
                 self._emit(product)

@@ -165,6 +165,15 @@ def import_add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("-o", "--output", type=Path, required=True, help="bag directory to create")
     parser.add_argument("--storage", choices=("sqlite3", "mcap"), default="mcap")
     parser.add_argument("--samples-per-packet", type=int, default=8)
+    parser.add_argument(
+        "--quaternion-tolerance",
+        type=float,
+        default=None,
+        metavar="TOL",
+        help="quaternions within TOL of unit norm are renormalised (and counted), beyond it "
+        "dropped (default: quaternion_norm_tolerance of config/ekf.yaml, the quantisation "
+        "bound of Cassini telemetry)",
+    )
 
 
 def import_run(args: argparse.Namespace) -> int:
@@ -172,7 +181,13 @@ def import_run(args: argparse.Namespace) -> int:
     from gnc_replay.sim.csvimport import import_csv
 
     try:
-        report = import_csv(args.table, args.output, args.storage, args.samples_per_packet)
+        report = import_csv(
+            args.table,
+            args.output,
+            args.storage,
+            args.samples_per_packet,
+            args.quaternion_tolerance,
+        )
     except GncReplayError as exc:
         print(f"gnc-replay import: {exc}", file=sys.stderr)
         return EXIT_FAILED

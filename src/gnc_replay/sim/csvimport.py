@@ -13,8 +13,11 @@ quaternions x y z w J2000 → body)::
 
 Blank lines and lines starting with ``#`` are ignored; so is a header line whose first
 field is ``stream``. A bad row (unparseable, NaN/inf, a quaternion whose norm differs from
-1 by more than 1e-6, time not after the stream's previous kept row, unknown stream) is
-reported with file and line and left out; the rest is imported.
+1 by more than the tolerance, time not after the stream's previous kept row, unknown
+stream) is reported with file and line and left out; the rest is imported. Quaternions
+within the tolerance (default: the ``ekf`` node's ``quaternion_norm_tolerance``, the
+quantisation bound of real telemetry derived in ``config/ekf.yaml``) are renormalised, and
+the summary says how many were.
 """
 
 from __future__ import annotations
@@ -28,14 +31,15 @@ from typing import Any
 
 import numpy as np
 
+from gnc_replay import config
 from gnc_replay.core.telemetry import (
-    UNIT_NORM_TOLERANCE,
     ControlMode,
     OnboardMode,
     Phase,
     SidState,
+    UnitNorm,
 )
-from gnc_replay.errors import InputError
+from gnc_replay.errors import ConfigError, InputError, SampleRejected
 from gnc_replay.sim import params
 from gnc_replay.sim.bagout import open_bag
 
@@ -54,13 +58,28 @@ class BadRow(Exception):
     """A row that is left out (the message says why)."""
 
 
+def default_quaternion_tolerance() -> float:
+    """The ``ekf`` node's ``quaternion_norm_tolerance`` (config/ekf.yaml, derivation there).
+
+    Raises:
+        ConfigError: when the file has no such number.
+    """
+    try:
+        value = config.load_yaml("ekf.yaml")["ekf"]["ros__parameters"]["quaternion_norm_tolerance"]
+        return float(value)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ConfigError(f"config/ekf.yaml: no quaternion_norm_tolerance ({exc})") from exc
+
+
 @dataclass
 class ImportReport:
-    """Kept and dropped rows per stream, and the problems (``file:line: reason``)."""
+    """Kept and dropped rows per stream, the problems (``file:line: reason``), and the
+    quaternion rule with what it renormalised."""
 
     kept: dict[str, int] = field(default_factory=lambda: dict.fromkeys(STREAMS, 0))
     dropped: dict[str, int] = field(default_factory=dict)
     problems: list[str] = field(default_factory=list)
+    norm: UnitNorm = field(default_factory=UnitNorm)
 
     @property
     def kept_total(self) -> int:
@@ -80,6 +99,11 @@ class ImportReport:
             f"{s}: kept {self.kept.get(s, 0)}, dropped {self.dropped.get(s, 0)}" for s in names
         ]
         lines.append(f"total: kept {self.kept_total}, dropped {self.dropped_total}")
+        n = self.norm
+        lines.append(
+            f"quaternions renormalised: {n.renormalised} (| |q| - 1 | up to "
+            f"{n.largest_offset:.3g}, tolerance {n.tolerance:.3g})"
+        )
         return "\n".join(lines)
 
 
@@ -93,14 +117,14 @@ def _num(text: str, what: str) -> float:
     return v
 
 
-def _quat(fields: list[str]) -> np.ndarray:
+def _quat(fields: list[str], norm: UnitNorm) -> np.ndarray:
     if len(fields) < 4:
         raise BadRow("quaternion needs 4 values")
     q = np.array([_num(f, "quaternion component") for f in fields[:4]])
-    norm = float(np.linalg.norm(q))
-    if abs(norm - 1.0) > UNIT_NORM_TOLERANCE:
-        raise BadRow(f"quaternion norm {norm:.9g} is not 1")
-    return q / norm
+    try:
+        return norm(q)
+    except SampleRejected as exc:
+        raise BadRow(str(exc)) from exc
 
 
 def _enum(text: str, enum: Any, what: str) -> int:
@@ -116,7 +140,7 @@ def _enum(text: str, enum: Any, what: str) -> int:
         raise BadRow(f"{what} {text!r} unknown") from exc
 
 
-def _parse(stream: str, f: list[str]) -> dict[str, Any]:
+def _parse(stream: str, f: list[str], norm: UnitNorm) -> dict[str, Any]:
     if stream == "iru":
         if len(f) not in (3, 6):
             raise BadRow("iru needs 3 rates (and optionally 3 delta angles)")
@@ -125,7 +149,7 @@ def _parse(stream: str, f: list[str]) -> dict[str, Any]:
     if stream in ("sru", "att"):
         if len(f) != 5:
             raise BadRow(f"{stream} needs qx qy qz qw and a state")
-        q = _quat(f)
+        q = _quat(f, norm)
         if stream == "sru":
             return {"q": q, "state": _enum(f[4], SidState, "sid_state")}
         return {"q": q, "mode": _enum(f[4], OnboardMode, "mode")}
@@ -190,13 +214,26 @@ def _split(line: str) -> list[str]:
     return next(csv.reader([line], delimiter=delimiter), [])
 
 
-def read_table(path: Path) -> tuple[dict[str, list[tuple[int, dict[str, Any]]]], ImportReport]:
+def read_table(
+    path: Path, quaternion_tolerance: float | None = None
+) -> tuple[dict[str, list[tuple[int, dict[str, Any]]]], ImportReport]:
     """Parse and validate the rows: ``{stream: [(stamp_ns, fields)]}`` and the report.
+
+    Args:
+        path: the table.
+        quaternion_tolerance: largest accepted | |q| − 1 | (None:
+            :func:`default_quaternion_tolerance`).
 
     Raises:
         InputError: when the file cannot be read.
+        ConfigError: on a tolerance out of range.
     """
-    report = ImportReport()
+    if quaternion_tolerance is None:
+        quaternion_tolerance = default_quaternion_tolerance()
+    try:
+        report = ImportReport(norm=UnitNorm(quaternion_tolerance))
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from exc
     rows: dict[str, list[tuple[int, dict[str, Any]]]] = {s: [] for s in STREAMS}
     last: dict[str, int] = {}
     try:
@@ -220,7 +257,7 @@ def read_table(path: Path) -> tuple[dict[str, list[tuple[int, dict[str, Any]]]],
             stamp = int(decimal.Decimal(fields[1].strip()) * 1_000_000_000)
             if stream in last and stamp <= last[stream]:
                 raise BadRow(f"time {fields[1]} is not after the previous {stream} row")
-            parsed = _parse(stream, [x.strip() for x in fields[2:]])
+            parsed = _parse(stream, [x.strip() for x in fields[2:]], report.norm)
         except BadRow as exc:
             report.problems.append(f"{path}:{lineno}: {exc}")
             report.dropped[stream] = report.dropped.get(stream, 0) + 1
@@ -232,10 +269,17 @@ def read_table(path: Path) -> tuple[dict[str, list[tuple[int, dict[str, Any]]]],
 
 
 def import_csv(
-    path: Path, output: Path, storage: str = "mcap", samples_per_packet: int = 8
+    path: Path,
+    output: Path,
+    storage: str = "mcap",
+    samples_per_packet: int = 8,
+    quaternion_tolerance: float | None = None,
 ) -> ImportReport:
-    """Import a telemetry table into a new bag (see the module doc); returns the report."""
-    rows, report = read_table(path)
+    """Import a telemetry table into a new bag (see the module doc); returns the report.
+
+    ``quaternion_tolerance``: as :func:`read_table`.
+    """
+    rows, report = read_table(path, quaternion_tolerance)
     if report.kept_total == 0:
         return report
     sru_cfg = params.sensors_config()["sru"]
