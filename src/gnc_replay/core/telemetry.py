@@ -49,6 +49,8 @@ class OnboardMode(IntEnum):
 
     STAR_AIDED = 0
     GYRO_ONLY = 1
+    #: not telemetered (an attitude history without modes, e.g. imported from a C-kernel)
+    UNKNOWN = 2
 
 
 class ControlMode(IntEnum):

@@ -6,7 +6,7 @@ quaternions x y z w J2000 → body)::
 
     iru,  t, rate_x, rate_y, rate_z [, dtheta_x, dtheta_y, dtheta_z]
     sru,  t, qx, qy, qz, qw, sid_state          (tracking | suspended | reacquired)
-    att,  t, qx, qy, qz, qw, mode               (star_aided | gyro_only)
+    att,  t, qx, qy, qz, qw, mode               (star_aided | gyro_only | unknown)
     thr,  t, interval, id, on_time [, id, on_time ...]
     acc,  t, interval, dn, engine_on [, z_pre_aim, delta_z]
     mode, t, control, phase [, event_id]        (rwa|rcs|main_engine; AacsMode phase name)
