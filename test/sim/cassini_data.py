@@ -20,7 +20,7 @@ CASSINI = (
         or Path(__file__).resolve().parents[2] / ".." / "shared" / "data"
     )
     / "cassini"
-)
+).resolve()  # no "..": a text kernel line holds at most 132 characters
 KERNELS = CASSINI / "kernels"
 CK = KERNELS / "13056_13057ra.bc"
 RECORDS = CASSINI / "records" / "13056_13057ra_raw.csv.gz"

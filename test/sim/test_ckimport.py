@@ -102,8 +102,8 @@ def test_a_meta_kernel_does_as_the_kernels(tmp_path: Path) -> None:
     k = cassini_data.KERNELS
     tm_file = tmp_path / "cassini.tm"
     tm_file.write_text(
-        "\\begindata\nKERNELS_TO_LOAD = ( "
-        f"'{k / 'cas00172.tsc'}' '{k / 'naif0012.tls'}' )\n\\begintext\n"
+        "\\begindata\nKERNELS_TO_LOAD = (\n"
+        f"  '{k / 'cas00172.tsc'}'\n  '{k / 'naif0012.tls'}'\n)\n\\begintext\n"
     )
     from gnc_replay.sim.ckimport import read_records
 
