@@ -60,9 +60,13 @@ def player_overrides(bags: list[Path], args: argparse.Namespace, ackers: int) ->
     }
     if getattr(args, "qos_profile_overrides_path", None):
         values["qos_overrides_path"] = str(args.qos_profile_overrides_path)
-    values.update(ackers=ackers, wait_for_ackers=True, ack_wait_timeout=60.0)
+    # The nodes ack in every mode, and the player holds its window at a rate too: a graph
+    # slower than the rate makes the replay fall behind instead of losing messages.
+    values.update(
+        ackers=ackers, wait_for_ackers=True, ack_wait_timeout=60.0, max_in_flight=MAX_IN_FLIGHT
+    )
     if args.rate is None:
-        values.update(max=True, max_in_flight=MAX_IN_FLIGHT)
+        values["max"] = True
     else:
         values["rate"] = float(args.rate)
     return [Parameter(k, value=v) for k, v in values.items()]

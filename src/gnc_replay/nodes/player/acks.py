@@ -9,7 +9,7 @@ no ROS: the node hands it each ack's fields and asks it whether a topic may go o
 from __future__ import annotations
 
 import threading
-from collections.abc import Callable, Collection, Mapping
+from collections.abc import Callable, Collection, Iterable, Mapping
 from typing import Any
 
 #: ``problem(message, where)``: records a problem that does not stop playback.
@@ -156,6 +156,10 @@ class AckLedger:
         self._stall_watch.pop(topic, None)
         self._set_floor(topic)
 
+    def ackers_names(self, topic: str) -> set[str]:
+        """The nodes that acknowledged bag topic ``topic`` so far."""
+        return set(self._acked.get(topic, {}))
+
     def ackers_of(self, topic: str) -> int:
         """How many nodes acknowledged bag topic ``topic`` so far."""
         return len(self._acked.get(topic, {}))
@@ -170,3 +174,35 @@ class AckLedger:
         for name, out_topic in self._outputs.items():
             out[out_topic] = (self.sent[name], dict(self._acked.get(name, {})))
         return out
+
+
+def plain_subscribers(endpoints: Iterable[Any], ackers: Collection[str]) -> list[Any]:
+    """The subscriptions of a topic whose node does not acknowledge it (``rclpy``
+    ``TopicEndpointInfo``: ``node_name``, ``node_namespace``, ``qos_profile``)."""
+    return [ep for ep in endpoints if _node_name(ep) not in ackers]
+
+
+def short_queues(endpoints: Iterable[Any], total: int) -> list[str]:
+    """Plain subscriptions that can lose messages inside their own process under ``--max``.
+
+    DDS acknowledges a sample once it is in the subscriber's cache, so a keep-last
+    subscription shallower than the topic's ``total`` messages drops the oldest unseen
+    ones when it falls behind, however the player paces. Discovery may not carry the
+    history (Fast DDS reports it UNKNOWN, depth 0): such a subscription is named too.
+
+    Returns:
+        One description per such subscription (node, history).
+    """
+    found = []
+    for ep in endpoints:
+        qos = ep.qos_profile
+        history = getattr(qos.history, "name", "UNKNOWN")
+        if history == "KEEP_ALL" or (history == "KEEP_LAST" and qos.depth >= total):
+            continue
+        shown = f"keep-last depth {qos.depth}" if history == "KEEP_LAST" else "history unknown"
+        found.append(f"{_node_name(ep)} ({shown})")
+    return found
+
+
+def _node_name(ep: Any) -> str:
+    return f"{ep.node_namespace.rstrip('/')}/{ep.node_name}"

@@ -40,6 +40,7 @@ from typing import Any
 from builtin_interfaces.msg import Time
 from gnc_msgs.msg import Ack, PlaybackState
 from gnc_msgs.srv import Burst, GetRate, IsPaused, PlayNext, Seek, SetRate
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.duration import Duration
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
@@ -53,7 +54,7 @@ from gnc_replay.io.bag import Bag, BagMessage, is_damage
 from gnc_replay.nodes import common
 from gnc_replay.nodes.common import events_executor, without_type_description
 from gnc_replay.nodes.flow import ACK_QOS
-from gnc_replay.nodes.player.acks import AckLedger
+from gnc_replay.nodes.player.acks import AckLedger, plain_subscribers, short_queues
 from gnc_replay.nodes.player.clock import NS_PER_S, PlaybackClock
 from gnc_replay.nodes.player.controls import Controls
 from gnc_replay.nodes.player.options import declare_options
@@ -71,6 +72,11 @@ from gnc_replay.params import node_defaults
 
 #: QoS of the latched state topic (reliable, transient local, the last one).
 STATE_QOS = common.event_qos(1)
+#: ``--max``, a topic with subscriptions that do not ack: messages DDS may have not yet
+#: acknowledged (well below the 5000 samples a Fast DDS keep-all history holds by default).
+DDS_WINDOW = 1000
+#: What discovery calls a node it has not named yet.
+UNNAMED = "_NODE_NAME_UNKNOWN_"
 CLOCK_QOS = QoSProfile(
     depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE
 )
@@ -102,6 +108,11 @@ class _Run:
         done_before: bag time of the segments finished, ns (for % done).
         stats: read-ahead counters of the readers closed.
         last_bag: bag of the last message published (-1 before).
+        late_s: at a rate, how late the last message went out (wall s after it was due).
+        warned_queues: ``--max`` topics already warned about for a short subscriber queue.
+        plain: ``--max`` topics with subscriptions that do not ack (held by DDS acks).
+        dds_mark: per plain topic, messages sent when DDS last had every one acknowledged.
+        dds_since: per plain topic held by DDS, since when (wall s).
     """
 
     seg_index: int
@@ -125,6 +136,11 @@ class _Run:
     done_before: int = 0
     stats: ReadAheadStats = field(default_factory=ReadAheadStats)
     last_bag: int = -1
+    late_s: float = 0.0
+    warned_queues: set[str] = field(default_factory=set)
+    plain: set[str] = field(default_factory=set)
+    dds_mark: dict[str, int] = field(default_factory=dict)
+    dds_since: dict[str, float] = field(default_factory=dict)
 
 
 def _stamp(ns: int) -> Time:
@@ -469,13 +485,28 @@ class PlayerNode(Node):
             return
         self.play_started = time.monotonic()
         self._loop()
-        # Let reliable delivery finish before anyone tears the process down.
+        self._drain()
+
+    def _drain(self) -> None:
+        """Let reliable delivery finish before anyone tears the process down (rosbag2's
+        ``--wait-for-all-acked``); a subscription still missing messages after
+        ``drain_timeout`` is a problem (they may be lost)."""
         deadline = time.monotonic() + self.options.drain_timeout
-        for pub in self._topic_pubs.values():
-            left = deadline - time.monotonic()
-            if left <= 0:
-                break
-            pub.wait_for_all_acked(Duration(seconds=left))
+        now = Duration(seconds=0)
+        for name, pub in self._topic_pubs.items():
+            if name in self.lossy:
+                continue
+            # Polled: a blocking wait holds the GIL, so a subscriber in this process
+            # could not take what fills its cache meanwhile.
+            while not pub.wait_for_all_acked(now) and time.monotonic() < deadline:
+                time.sleep(0.002)
+            if not pub.wait_for_all_acked(now):
+                self._problem(
+                    f"{self.outputs[name].output}: a reliable subscription had not received "
+                    f"every message {self.options.drain_timeout:.1f} s after the last one "
+                    "(drain_timeout): it may have lost some",
+                    "delivery",
+                )
 
     def _wait_to_start(self) -> None:
         """The ``delay``, then the waits for subscribers and ackers (each bounded)."""
@@ -512,6 +543,9 @@ class PlayerNode(Node):
         try:
             while not self._turn(run):
                 pass
+            if run.window:
+                self._watch_subscribers(run, final=True)
+            self._report_pace(run)
         finally:
             if not run.reader.closed:
                 run.stats = run.stats + run.reader.stats
@@ -531,7 +565,7 @@ class PlayerNode(Node):
         self.state = PlayState.PAUSED if paused else PlayState.PLAYING
         self._publish_clock(seg.start_ns)
         clock_period = 1.0 / opts.clock_hz if opts.clock_hz > 0 else math.inf
-        return _Run(
+        run = _Run(
             seg_index=0,
             seg=seg,
             reader=reader,
@@ -549,6 +583,9 @@ class PlayerNode(Node):
             progress=Progress(lambda: self.messages_sent, opts.progress, opts.progress_period),
             total_ns=sum(s.duration_ns for s in self.segments),
         )
+        if run.window:
+            self._watch_subscribers(run)
+        return run
 
     def _turn(self, run: _Run) -> bool:
         """Read the controls, then publish the next message or wait for it (its time, an
@@ -641,6 +678,8 @@ class PlayerNode(Node):
         if now >= run.next_state:
             self._report_problems()
             self._publish_state()
+            if run.window:
+                self._watch_subscribers(run)
             run.next_state = now + self.options.state_period
         run.progress.tick(
             now,
@@ -688,12 +727,17 @@ class PlayerNode(Node):
                     min(due, run.next_clock, run.next_state, run.progress.next_at) - now
                 )
                 return False
-        if run.window and not self._acks.is_open(nxt.topic):
+        # Acks hold the window in every mode: at a rate the graph may be slower than the
+        # schedule; the replay then falls behind instead of overrunning its queues.
+        if not self._acks.is_open(nxt.topic):
             self._acks.check_stall(nxt.topic, now)
             wake = min(run.next_clock, run.next_state, run.progress.next_at)
             if self.options.ack_stall_timeout > 0:
                 wake = min(wake, now + self.options.ack_stall_timeout)
             self._controls.wait(wake - now)
+            return False
+        if run.plain and nxt.topic in run.plain and not self._dds_open(run, nxt.topic):
+            self._controls.wait(0.0005)
             return False
         return True
 
@@ -717,7 +761,10 @@ class PlayerNode(Node):
                 f"into {self.bags[nxt.bag].info.path}"
             )
         run.last_bag = nxt.bag
-        self._topic_pubs[topic].publish(data)
+        if not self._send(topic, data):
+            return
+        if not run.window:
+            run.late_s = now - run.clock.due(nxt.timestamp)
         self._acks.sent[topic] += 1
         self.messages_sent += 1
         self.position_ns = nxt.timestamp
@@ -726,6 +773,105 @@ class PlayerNode(Node):
             run.next_clock = now + run.clock_period
         if run.steps > 0:
             self._count_step(run, nxt)
+
+    def _send(self, topic: str, data: bytes) -> bool:
+        """Publish ``data``; while a reliable subscriber's cache is full, keep trying.
+
+        Under ``--max`` the topics keep all history, so DDS blocks a publish (for its
+        ``max_blocking_time``, then fails) until every reliable subscription has room:
+        subscribers that do not ack slow the player instead of losing messages. Returns
+        False when playback stopped meanwhile, or when nothing was taken for
+        ``ack_stall_timeout`` s (the message is dropped and reported).
+        """
+        pub = self._topic_pubs[topic]
+        try:
+            pub.publish(data)
+            return True
+        except RCLError:
+            pass
+        since = time.monotonic()
+        timeout = self.options.ack_stall_timeout
+        while not self._controls.stopped:
+            try:
+                pub.publish(data)
+                return True
+            except RCLError:
+                if timeout > 0 and time.monotonic() - since > timeout:
+                    self._problem(
+                        f"{self.outputs[topic].output}: a reliable subscription took nothing "
+                        f"for {timeout:.0f} s (its cache stayed full): message dropped",
+                        "back-pressure",
+                    )
+                    return False
+                self._controls.wait(0.001)  # DDS blocked up to max_blocking_time already
+        return False
+
+    def _watch_subscribers(self, run: _Run, final: bool = False) -> None:
+        """Under ``--max``: which topics have subscriptions that do not ack (DDS
+        acknowledgements hold those), and a warning once per topic about the ones that can
+        lose messages in their own keep-last queue (put off while discovery has not named
+        their node yet, unless ``final``)."""
+        for name, out in self.outputs.items():
+            plain = plain_subscribers(
+                self.get_subscriptions_info_by_topic(out.output), self._acks.ackers_names(name)
+            )
+            if not plain or name in self.lossy or run.dds_since.get(name) == math.inf:
+                run.plain.discard(name)
+                continue
+            if name not in run.plain:
+                run.plain.add(name)
+                run.dds_mark[name] = self._acks.sent[name]
+            if name in run.warned_queues:
+                continue
+            total = sum(t.count for b in self.bags for t in b.info.topics if t.name == name)
+            short = short_queues(plain, total)
+            if short and (final or not any(UNNAMED in s for s in short)):
+                run.warned_queues.add(name)
+                self.get_logger().warning(
+                    f"{out.output}: {', '.join(short)}: a subscription that neither acks nor "
+                    f"keeps all (or {total}) messages loses them in its own queue when it "
+                    "falls behind under --max (DDS acknowledges on arrival)"
+                )
+
+    def _dds_open(self, run: _Run, topic: str) -> bool:
+        """A topic with plain subscribers may go on while fewer than :data:`DDS_WINDOW` of
+        its messages are not yet acknowledged by DDS (polled: a blocking wait would hold
+        the GIL, and a subscriber in this process could not take its messages)."""
+        sent = self._acks.sent[topic]
+        if sent - run.dds_mark.get(topic, 0) < DDS_WINDOW:
+            return True
+        if self._topic_pubs[topic].wait_for_all_acked(Duration(seconds=0)):
+            run.dds_mark[topic] = sent
+            run.dds_since.pop(topic, None)
+            return True
+        now = time.monotonic()
+        since = run.dds_since.setdefault(topic, now)
+        timeout = self.options.ack_stall_timeout
+        if timeout > 0 and now - since > timeout:
+            run.dds_since[topic] = math.inf  # left out for the rest of the replay
+            run.plain.discard(topic)
+            self._problem(
+                f"{self.outputs[topic].output}: a subscription that does not ack took nothing "
+                f"for {timeout:.0f} s: no longer waited for; what it misses is not counted",
+                "back-pressure",
+            )
+            return True
+        return False
+
+    def _report_pace(self, run: _Run) -> None:
+        """At a rate: say once, at the end, when the replay fell behind the schedule
+        (the graph could not keep up), with the rate achieved."""
+        finished = self.state == PlayState.FINISHED
+        if run.window or not finished or run.late_s < 0.25 or self.play_started is None:
+            return
+        wall = time.monotonic() - self.play_started
+        achieved = run.total_ns / NS_PER_S / wall if wall > 0 else math.inf
+        if achieved < 0.9 * run.rate:
+            self.get_logger().warning(
+                f"falling behind: the graph could not keep up with rate x{run.rate:g}; "
+                f"achieved x{achieved:.3g} ({run.total_ns / NS_PER_S:.1f} s of bag time in "
+                f"{wall:.1f} s); nothing was skipped for it"
+            )
 
     def _count_step(self, run: _Run, nxt: BagMessage) -> None:
         """One message of a ``play_next`` or ``burst`` went out."""

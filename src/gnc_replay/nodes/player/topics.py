@@ -192,7 +192,9 @@ def import_type(msgtype: str) -> Any:
 def adapt_qos(info: TopicInfo, opts: PlayerOptions) -> QoSProfile:
     """Reliable unless every recorded publisher was best effort; latched if all were.
 
-    Under ``max`` the history holds at least one window (``max_in_flight`` + 1).
+    Under ``max`` a reliable topic keeps all history: a publish blocks while a reliable
+    subscriber has not taken what was sent (DDS back-pressure, for subscribers that do not
+    ack); the depth then only sizes the initial allocation.
     """
     offered = info.offered_qos
     reliable = not offered or any(q.reliability != "best_effort" for q in offered)
@@ -200,9 +202,10 @@ def adapt_qos(info: TopicInfo, opts: PlayerOptions) -> QoSProfile:
     depth = opts.qos_depth
     if opts.max:
         depth = max(depth, opts.max_in_flight + 1)
+    keep_all = opts.max and reliable
     return QoSProfile(
         depth=depth,
-        history=HistoryPolicy.KEEP_LAST,
+        history=HistoryPolicy.KEEP_ALL if keep_all else HistoryPolicy.KEEP_LAST,
         reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
         durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
     )
