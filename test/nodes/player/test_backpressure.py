@@ -16,7 +16,7 @@ import pytest
 from test_player import player
 
 from gnc_replay.io.bags import open_writer
-from gnc_replay.testing import RosHarness
+from gnc_replay.testing import CliRun, RosHarness
 
 N = 4000
 SUBSCRIBER = """
@@ -122,3 +122,24 @@ def test_max_shallow_slow_subscriber_is_named_once(
     lines = [line for line in err.splitlines() if "loses them in its own queue" in line]
     assert len(lines) == 1, err
     assert "/iru/rates" in lines[0] and "plain_sub" in lines[0]
+
+
+def test_run_at_a_rate_faster_than_the_graph_falls_behind_and_loses_nothing(
+    tmp_path: Path,
+) -> None:
+    """Issue 20 item 12. Old code: ``run -r 3000`` lost 1,803 of 2,483 /aacs/attitude
+    messages at the reacquisition node and exited 3 blaming the input."""
+    bag = Path(__file__).resolve().parents[3] / "bags" / "me_maneuver_otm480"
+    if not bag.is_dir():
+        pytest.skip(f"shipped bag {bag} absent")
+    run = CliRun([str(bag), "-r", "3000", "-o", str(tmp_path), "--no-plots"])
+    try:
+        code = run.finish(timeout=240)
+    finally:
+        run.kill()
+    log = run.log()
+    assert code == 0, log[-3000:]
+    assert "lost" not in log
+    behind = [line for line in log.splitlines() if "falling behind" in line]
+    assert len(behind) == 1, log[-3000:]
+    assert "rate x3000" in behind[0] and "achieved x" in behind[0]
