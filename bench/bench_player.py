@@ -11,11 +11,13 @@ Cases, each in a fresh private ROS world, interleaved, medians of ``REPEATS`` ro
 
 Both executors (SingleThreadedExecutor, EventsExecutor) are measured. Prints msg/s and the
 ratio of the player to the smaller of its two limits (goal ≥ 0.70), and the read-ahead
-counters.
+counters. The goal line (EventsExecutor, the CLI's default) is the median of the ratios
+within each round: the machine's load changes between rounds more than within one.
 """
 
 from __future__ import annotations
 
+import statistics
 import sys
 import tempfile
 import time
@@ -25,8 +27,9 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from timing import interleaved, report_ratio
+from timing import report_ratio
 
+GOAL = 0.70
 N = 10_000
 WINDOW = 64
 ACK_EVERY = 16
@@ -176,7 +179,11 @@ def main() -> int:
             "bare events": lambda: run_bare(bag, "events"),
             "rosbags": lambda: run_rosbags(bag),
         }
-        med = interleaved(cases, repeats=REPEATS)
+        rounds: dict[str, list[float]] = {name: [] for name in cases}
+        for _ in range(REPEATS):
+            for name, case in cases.items():
+                rounds[name].append(case())
+    med = {name: statistics.median(values) for name, values in rounds.items()}
     print(
         f"IRU packets ({SAMPLES} samples each), {N} messages, "
         f"window {WINDOW}, ack every {ACK_EVERY}"
@@ -193,6 +200,18 @@ def main() -> int:
                 f"  read-ahead ({kind}): {s.messages} msgs in {s.batches} batches, "
                 f"playback waited for the reader {s.starved} time(s), {s.starved_s * 1e3:.1f} ms"
             )
+    ratios = [
+        p / min(b, r)
+        for p, b, r in zip(
+            rounds["player events"], rounds["bare events"], rounds["rosbags"], strict=True
+        )
+    ]
+    ratio = statistics.median(ratios)
+    print(
+        f"goal: player --max (events executor) >= {GOAL:.2f} of the smaller limit, per round: "
+        f"{' '.join(f'{x:.2f}' for x in ratios)}; median {ratio:.2f}: "
+        + ("met" if ratio >= GOAL else f"NOT met ({ratio / GOAL:.0%} of the goal)")
+    )
     return 0
 
 

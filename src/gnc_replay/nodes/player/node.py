@@ -75,6 +75,8 @@ STATE_QOS = common.event_qos(1)
 #: ``--max``, a topic with subscriptions that do not ack: messages DDS may have not yet
 #: acknowledged (well below the 5000 samples a Fast DDS keep-all history holds by default).
 DDS_WINDOW = 1000
+#: ``--max``: messages published in one go between two turns of the loop (see _burst).
+BURST = 32
 #: What discovery calls a node it has not named yet.
 UNNAMED = "_NODE_NAME_UNKNOWN_"
 CLOCK_QOS = QoSProfile(
@@ -610,7 +612,25 @@ class PlayerNode(Node):
             return self._next_segment(run)
         if self._may_publish(run, run.nxt, now):
             self._publish(run, run.nxt, now)
+            if run.window and not run.steps:
+                self._burst(run, now)
         return False
+
+    def _burst(self, run: _Run, now: float) -> None:
+        """``--max``: publish on from the batch in hand while the window is open, up to
+        :data:`BURST` messages, without a whole turn per message (the loop's own cost is
+        most of the playback thread's CPU, which the GIL takes from the subscribers).
+
+        Stops at anything a turn must see: a control, a topic held by DDS acks, the end of
+        the batch (the next turn reads the next one and reports reading errors), a closed
+        window. ``/clock``, ``~/state`` and the progress line wait at most one burst.
+        """
+        controls, acks, reader = self._controls, self._acks, run.reader
+        for _ in range(BURST):
+            nxt = reader.peek_ready()
+            if nxt is None or controls.dirty or run.plain or not acks.is_open(nxt.topic):
+                return
+            self._publish(run, nxt, now)
 
     def _peek(self, run: _Run) -> BagMessage | None:
         """The next message; a reading error becomes a problem (playback goes on)."""

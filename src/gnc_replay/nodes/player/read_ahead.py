@@ -145,6 +145,12 @@ class ReadAhead:
         self._stats["messages"] += len(item)
         return self._current[0]
 
+    def peek_ready(self) -> BagMessage | None:
+        """The next message when it is in the batch in hand, else None (never blocks)."""
+        if self._index < len(self._current):
+            return self._current[self._index]
+        return None
+
     def advance(self) -> None:
         """Consume the message :meth:`peek` returned."""
         self._index += 1
