@@ -196,6 +196,33 @@ def test_ack_cdr_is_what_rclpy_reads_back(life: int, node: str, topic: str, coun
     assert back.header.frame_id == ""
 
 
+@settings(max_examples=60, deadline=None)
+@given(
+    life=st.integers(0, 2**31 * 1_000_000_000 - 1),
+    frame=st.text(alphabet="abc_/xyz", max_size=9),
+    node=st.text(alphabet="abc_/xyzé", max_size=17),
+    topic=st.text(alphabet="abc_/xyz", max_size=23),
+    count=st.integers(0, 2**64 - 1),
+)
+def test_ack_from_cdr_reads_what_rclpy_writes(
+    life: int, frame: str, node: str, topic: str, count: int
+) -> None:
+    from gnc_msgs.msg import Ack
+
+    msg = Ack(node=node, topic=topic, count=count)
+    msg.header.frame_id = frame
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(life, 1_000_000_000)
+    assert cdr.ack_from_cdr(serialize_message(msg)) == (life, node, topic, count)
+    assert cdr.ack_from_cdr(cdr.ack_to_cdr(life, node, topic, count)) == (life, node, topic, count)
+
+
+def test_ack_from_cdr_refuses_a_truncated_buffer() -> None:
+    data = cdr.ack_to_cdr(1, "/ekf", "/iru/rates", 3)
+    for cut in (0, 10, 20, len(data) - 1):
+        with pytest.raises(ValueError):
+            cdr.ack_from_cdr(data[:cut])
+
+
 def test_a_consumers_norm_rule_counts_quantised_quaternions_on_either_path() -> None:
     """With a node's UnitNorm, 2e-5 off unit is renormalised and counted by the CDR and
     the message readers alike; 1e-3 off is rejected as with the strict rule."""

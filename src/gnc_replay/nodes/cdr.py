@@ -151,6 +151,39 @@ def ack_to_cdr(life_ns: int, node: str, topic: str, count: int) -> bytes:
     return bytes(out)
 
 
+_ACK_HEAD = struct.Struct("<iII")  # header stamp sec, nanosec, frame_id length
+_U32 = struct.Struct("<I")
+_U64 = struct.Struct("<Q")
+
+
+def ack_from_cdr(data: bytes) -> tuple[int, str, str, int]:
+    """A serialized little-endian gnc_msgs/Ack → (header stamp ns, node, topic, count),
+    without the message object (the player takes one per ``ack_every`` messages of every
+    acker and topic).
+
+    Raises:
+        ValueError: not little-endian CDR, or a truncated or malformed buffer.
+    """
+    if len(data) < 16 or data[1] != 1:
+        raise ValueError("not a little-endian CDR gnc_msgs/Ack")
+    try:
+        sec, nsec, n = _ACK_HEAD.unpack_from(data, 4)
+        pos = 16 + n
+        texts = []
+        for _ in range(2):
+            pos += -(pos - 4) % 4
+            (n,) = _U32.unpack_from(data, pos)
+            if n < 1 or pos + 4 + n > len(data):
+                raise ValueError("bad string length in gnc_msgs/Ack")
+            texts.append(data[pos + 4 : pos + 3 + n].decode())
+            pos += 4 + n
+        pos += -(pos - 4) % 8
+        (count,) = _U64.unpack_from(data, pos)
+    except (struct.error, UnicodeDecodeError) as exc:
+        raise ValueError(f"malformed gnc_msgs/Ack: {exc}") from exc
+    return sec * 1_000_000_000 + nsec, texts[0], texts[1], count
+
+
 def estimate_to_cdr(est: Any, seq: int = 0, frame_id: str = "body") -> bytes:
     """:class:`gnc_replay.core.mekf.Estimate` → serialized gnc_msgs/AttitudeEstimate.
 

@@ -74,6 +74,13 @@ class Controls:
             self.dirty = True
             self._cv.notify_all()
 
+    def notify(self) -> None:
+        """Wake the playback thread for news that is no request (an ack): ``dirty`` stays
+        as it is, so a ``--max`` burst goes on and the next turn does not take requests."""
+        with self._cv:
+            self._woken = True
+            self._cv.notify_all()
+
     @property
     def paused(self) -> bool:
         """Pause asked for."""

@@ -44,6 +44,7 @@ from rclpy.duration import Duration
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 from rclpy.task import Future
 from rosbag2_interfaces.srv import (
     Burst,
@@ -63,6 +64,7 @@ from rosgraph_msgs.msg import Clock
 from gnc_replay.errors import BagError
 from gnc_replay.io.bag import Bag, BagMessage, is_damage
 from gnc_replay.nodes import common
+from gnc_replay.nodes.cdr import ack_from_cdr
 from gnc_replay.nodes.common import events_executor, without_type_description
 from gnc_replay.nodes.flow import ACK_QOS
 from gnc_replay.nodes.player.acks import AckLedger, plain_subscribers, short_queues
@@ -300,7 +302,10 @@ class PlayerNode(Node):
         self._flow_exec = events_executor(self.context)
         self._flow_exec.add_node(self._flow)
         self.ack_topic = self.resolve_topic_name(self.options.ack_topic)
-        self._ack_sub = self._flow.create_subscription(Ack, self.ack_topic, self._on_ack, ACK_QOS)
+        # Raw: the ack's four fields are read from its CDR, without a message object.
+        self._ack_sub = self._flow.create_subscription(
+            Ack, self.ack_topic, self._on_ack, ACK_QOS, raw=True
+        )
 
     def _create_services(self) -> None:
         for srv, name, cb in (
@@ -330,10 +335,17 @@ class PlayerNode(Node):
 
     # --- flow control -------------------------------------------------------------------
 
-    def _on_ack(self, msg: Ack) -> None:
-        life = int(msg.header.stamp.sec) * NS_PER_S + int(msg.header.stamp.nanosec)
-        if self._acks.on_ack(msg.topic, msg.node, life, int(msg.count)):
-            self._wake()
+    def _on_ack(self, data: bytes) -> None:
+        try:
+            life, node, topic, count = ack_from_cdr(data)
+        except ValueError:  # not little-endian, or malformed: what rclpy makes of it
+            try:
+                msg = deserialize_message(data, Ack)
+            except Exception:  # a broken ack is one lost ack (the next one covers it)
+                return
+            life, node, topic, count = _ns(msg.header.stamp), msg.node, msg.topic, msg.count
+        if self._acks.on_ack(topic, node, life, int(count)):
+            self._controls.notify()
 
     def _incompatible_handler(self, name: str) -> Callable[[Any], None]:
         def on_event(event: Any) -> None:
