@@ -48,6 +48,26 @@ def test_a_typo_d_option_is_a_usage_error(
     assert "unrecognized arguments: --dashbaord" in capsys.readouterr().err
 
 
+def _longest_option(verb: str) -> str | None:
+    actions = _verb_parser(verb)._actions
+    longs = [o for a in actions for o in a.option_strings if o.startswith("--") and o != "--help"]
+    return max(longs, key=len, default=None)
+
+
+@pytest.mark.parametrize("verb", [v.name for v in cli.VERBS if _longest_option(v.name)])
+def test_an_abbreviated_option_is_a_usage_error(
+    verb: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    longest = _longest_option(verb)
+    assert longest is not None
+    afile = tmp_path / "f.csv"
+    afile.write_text("x\n")
+    args = [str(afile) if a == "FILE" else a for a in MINIMAL.get(verb, [])]
+    prefix = longest[: max(3, len(longest) - 2)]
+    assert cli.main([verb, *args, prefix]) == cli.EXIT_USAGE
+    assert f"unrecognized arguments: {prefix}" in capsys.readouterr().err
+
+
 @pytest.mark.parametrize("verb", [v.name for v in cli.VERBS])
 def test_every_option_has_help(verb: str) -> None:
     parser = _verb_parser(verb)

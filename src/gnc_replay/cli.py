@@ -92,16 +92,19 @@ def build_parser(selected: str | None = None) -> argparse.ArgumentParser:
     """The argument parser; only the selected verb's module is imported.
 
     Every verb's parser comes from here, so every verb (one added later too) is parsed the
-    same strict way by :func:`main`: an option it does not declare is a usage error.
+    same strict way by :func:`main`: an option it does not declare is a usage error, and so
+    is a prefix of one it does (``--dash`` is not ``--dashboard``: an abbreviation would change
+    meaning when a longer option is added).
     """
     parser = argparse.ArgumentParser(
         prog="gnc-replay",
         description="Replay recorded spacecraft GNC telemetry and reconstruct what it did.",
+        allow_abbrev=False,
     )
     parser.add_argument("--version", action="version", version=f"gnc_replay {__version__}")
     sub = parser.add_subparsers(dest="verb", metavar="VERB")
     for verb in VERBS:
-        p = sub.add_parser(verb.name, help=verb.help, description=verb.help)
+        p = sub.add_parser(verb.name, help=verb.help, description=verb.help, allow_abbrev=False)
         if verb.name == selected:
             _load(verb, "add_arguments")(p)
     return parser
