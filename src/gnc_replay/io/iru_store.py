@@ -14,15 +14,24 @@ one of its id), writes a temporary file and renames it over the store: two proce
 writing at once both keep their items, and a crash leaves the old store or the new one.
 A store that does not read (not JSON, another schema or version, a damaged item) is an
 error naming the file and is never overwritten.
+
+:meth:`IruStore.hold` keeps that lock over several reads and writes (the mission step of
+``gnc-replay batch``, :mod:`gnc_replay.mission`, holds it from its first read to its last
+write): any other writer (a run's ``iru_calibration`` node, another mission step) waits
+until it is released; the holder itself may wait a bounded time for it and is refused with
+a line naming the store when it stays busy. :meth:`IruStore.write_all` writes a new store
+holding exactly the items given (the per-run evidence file of the reacquisition node).
 """
 
 from __future__ import annotations
 
 import contextlib
+import errno
 import fcntl
 import json
 import os
-from collections.abc import Iterable, Iterator
+import time
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -47,6 +56,7 @@ class IruStore:
         self.lock_path = self.path.with_name(self.path.name + ".lock")
         #: the store's revision as last read or written (0: none yet)
         self.revision = 0
+        self._held_fd: int | None = None
 
     def load(self) -> list[Evidence]:
         """Every stored item ([] when there is no store yet).
@@ -56,6 +66,15 @@ class IruStore:
         """
         with self._locked():
             return self._read()
+
+    def read_finished(self) -> list[Evidence]:
+        """Every item, read without the lock (and without a lock file): for a file no one
+        writes any more, e.g. a finished run's ``iru_evidence.json``.
+
+        Raises:
+            StoreError: the file does not read.
+        """
+        return self._read()
 
     def merge(self, items: Iterable[Evidence]) -> list[Evidence]:
         """Add ``items`` to the store (each replaces the stored item of its id).
@@ -80,13 +99,90 @@ class IruStore:
                 self._write(merged, self.revision + 1)
             return merged
 
-    # ------------------------------------------------------------------ internals
+    def write_all(self, items: Iterable[Evidence]) -> None:
+        """Write a store of exactly ``items`` (by epoch then id; revision 1), whatever was
+        there: a run's own record of its evidence, not a store shared across runs (so no
+        lock and no lock file).
+
+        Raises:
+            StoreError: when it cannot be written (the old file is kept).
+        """
+        merged = {e.source_id: e for e in items}
+        self._write(sorted(merged.values(), key=lambda e: (e.epoch_ns, e.source_id)), 1)
+
     @contextlib.contextmanager
-    def _locked(self) -> Iterator[None]:
+    def hold(
+        self, wait_s: float | None = None, on_wait: Callable[[str], None] | None = None
+    ) -> Iterator[IruStore]:
+        """Hold the store's lock for a block of reads and writes (:meth:`load`,
+        :meth:`merge` inside it take no lock of their own); other writers wait meanwhile.
+
+        Args:
+            wait_s: how long to wait for another writer to release it (None: as long as
+                it takes; 0: not at all).
+            on_wait: called once with a line when the lock is busy (before waiting).
+
+        Raises:
+            StoreError: the lock stayed busy ``wait_s`` seconds (nothing was read or
+                written), or it cannot be taken.
+        """
+        if self._held_fd is not None:
+            yield self
+            return
+        fd = self._open_lock()
         try:
-            fd = os.open(self.lock_path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
+            self._acquire(fd, wait_s, on_wait)
+            self._held_fd = fd
+            yield self
+        finally:
+            self._held_fd = None
+            os.close(fd)  # releases the lock
+
+    # ------------------------------------------------------------------ internals
+    def _open_lock(self) -> int:
+        try:
+            return os.open(self.lock_path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
         except OSError as exc:
             raise StoreError(f"IRU store {self.path}: cannot lock ({exc})") from exc
+
+    def _acquire(
+        self, fd: int, wait_s: float | None, on_wait: Callable[[str], None] | None
+    ) -> None:
+        """Take the lock on ``fd``: at once, or after waiting (see :meth:`hold`)."""
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            return
+        except OSError as exc:
+            if exc.errno not in (errno.EWOULDBLOCK, errno.EAGAIN):
+                raise StoreError(f"IRU store {self.path}: cannot lock ({exc})") from exc
+        busy = f"IRU store {self.path} is being written by another process ({self.lock_path})"
+        if on_wait is not None:
+            how = "" if wait_s is None else f" up to {wait_s:g} s"
+            on_wait(f"{busy}: waiting{how}")
+        if wait_s is None:
+            fcntl.flock(fd, fcntl.LOCK_EX)
+            return
+        deadline = time.monotonic() + wait_s
+        while True:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                return
+            except OSError as exc:
+                if exc.errno not in (errno.EWOULDBLOCK, errno.EAGAIN):
+                    raise StoreError(f"IRU store {self.path}: cannot lock ({exc})") from exc
+            if time.monotonic() >= deadline:
+                raise StoreError(
+                    f"{busy} and stayed locked for {wait_s:g} s: nothing read or written "
+                    "(run again when that writer is done)"
+                )
+            time.sleep(0.1)
+
+    @contextlib.contextmanager
+    def _locked(self) -> Iterator[None]:
+        if self._held_fd is not None:  # inside hold(): the lock is ours already
+            yield
+            return
+        fd = self._open_lock()
         try:
             fcntl.flock(fd, fcntl.LOCK_EX)
             yield

@@ -8,18 +8,29 @@ knowledge's ``prior_for(reacquisition time, exclude=its information id)``, so th
 suspend's own information, once the ``iru_calibration`` node holds it, never counts twice
 and never changes its own prior (no refit of a suspend because of itself). A knowledge
 with no item other than the suspend's own is no calibration: the configured priors.
+
+The same functions serve the mission step (:mod:`gnc_replay.mission`), which refits
+without a replay: :meth:`CalibrationPriors.use` sets a knowledge directly,
+:func:`suspend_report` builds a version's JSON report as the node does, and
+:class:`EvidenceLog` is the run's record of what it heard about the IRU
+(``iru_evidence.json``, in the store's format). No ROS import at module level: the
+mission step imports this module in Dask workers and the driver.
 """
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 from gnc_replay.core import reacq as rq
+from gnc_replay.core.iru import Evidence, IruKnowledge
 from gnc_replay.errors import GncReplayError
-from gnc_replay.nodes import msgs as cv
+from gnc_replay.io.iru_store import IruStore
 
 #: The source a prior served from /iru/calibration is named by (products, CK comments).
 SOURCE = "iru_calibration"
+#: A run's record of the evidence on the IRU it heard or made, in its attitude directory.
+EVIDENCE_NAME = "iru_evidence.json"
 
 
 class CalibrationPriors:
@@ -43,12 +54,18 @@ class CalibrationPriors:
         Raises:
             SampleRejected: a damaged message (the one in use is kept).
         """
+        from gnc_replay.nodes import msgs as cv
+
         revision = int(msg.revision)
         if self.revision is not None and revision <= self.revision:
             return False
         knowledge = cv.iru_knowledge_from_msg(msg) if msg.valid else None
-        self.knowledge, self.revision = knowledge, revision
+        self.use(knowledge, revision)
         return True
+
+    def use(self, knowledge: IruKnowledge | None, revision: int | None) -> None:
+        """Serve priors from ``knowledge`` (None: the configured priors), of ``revision``."""
+        self.knowledge, self.revision = knowledge, revision
 
     def prior(self, info_id: str, epoch_ns: int) -> rq.GyroPrior | None:
         """The gyro prior of the suspend ``info_id`` (its information id, "" for none)
@@ -92,6 +109,45 @@ def report_entries(
         out["changes"] = product.changes
         out["versions"] = list(versions)
     return out
+
+
+def suspend_report(
+    product: rq.SuspendProduct,
+    extra: dict[str, Any],
+    revision: int | None,
+    versions: list[str],
+) -> dict[str, Any]:
+    """A version's JSON report: the fit's report, the node's ``extra`` entries (source,
+    the suspend's span, fixes left out, interruptions) and :func:`report_entries`."""
+    report = product.report.to_dict()
+    report.update(extra)
+    report.update(report_entries(product, revision, versions))
+    return report
+
+
+class EvidenceLog:
+    """What one run heard or made about the IRU: the EKF's calibration segments and each
+    suspend's information, written as ``iru_evidence.json`` (the store's format,
+    :meth:`gnc_replay.io.iru_store.IruStore.write_all`) for the mission step."""
+
+    def __init__(self) -> None:
+        self.items: dict[str, Evidence] = {}
+
+    def add(self, item: Evidence) -> None:
+        """Record ``item`` (a later item of its id replaces the earlier one)."""
+        self.items[item.source_id] = item
+
+    def write(self, directory: Path) -> Path | None:
+        """Write ``directory/iru_evidence.json`` (None: nothing to write).
+
+        Raises:
+            StoreError: when it cannot be written.
+        """
+        if not self.items:
+            return None
+        path = Path(directory) / EVIDENCE_NAME
+        IruStore(path).write_all(self.items.values())
+        return path
 
 
 def product_name(suspend_id: str, version: int) -> str:

@@ -22,6 +22,11 @@ information out; when the calibration's revision grows, every finished suspend w
 changed is refitted, republished and written as a new version (``<id>.v2.bc/.csv/.json``,
 ...) whose CK comment says what changed.
 
+For the mission step (:mod:`gnc_replay.mission`: refits without a replay) it also writes
+each finished suspend's refit input (``<id>.refit.bin``, :mod:`gnc_replay.io.refit_input`)
+and, at the end, ``iru_evidence.json``: the EKF's calibration segments it heard on
+``/attitude/calibration`` and every suspend's information it published.
+
 A suspend is finished ``reacq_window`` seconds of data time after its reacquisition, when
 the fixes that refine θ_reacq are in. On shutdown (:meth:`ReacquisitionNode.flush`) pending
 suspends are finished with the fixes so far and a suspend still in progress is flushed
@@ -40,6 +45,7 @@ from typing import Any
 from gnc_msgs.msg import (
     AttitudeEstimate,
     CorrectedAttitude,
+    EkfCalibration,
     GyroInformation,
     IruCalibration,
     IruPacket,
@@ -60,11 +66,16 @@ from gnc_replay.core.reacq.products import information
 from gnc_replay.core.spec import setting
 from gnc_replay.errors import GncReplayError, SampleRejected
 from gnc_replay.io import checkpoint as ckpt
-from gnc_replay.io import ck
+from gnc_replay.io import ck, refit_input
 from gnc_replay.nodes import cdr, checkpointing, checks, common, flow, ordered, protocol
 from gnc_replay.nodes import msgs as cv
 from gnc_replay.nodes.ck_writer import CkWriter
-from gnc_replay.nodes.reacq_calibration import CalibrationPriors, product_name, report_entries
+from gnc_replay.nodes.reacq_calibration import (
+    CalibrationPriors,
+    EvidenceLog,
+    product_name,
+    suspend_report,
+)
 
 SENSOR_QOS = common.sensor_qos(500)
 #: Events and fits are rare and matter: late joiners get them.
@@ -170,6 +181,8 @@ class ReacquisitionNode(Node):
         self._events_seen: dict[str, int] = {}  # suspend id -> reacquisition stamp, ns
         #: each suspend's CK files, by version (suspend id -> names)
         self._versions: dict[str, list[str]] = {}
+        #: the EKF's calibration segments and the suspends' information (iru_evidence.json)
+        self.evidence = EvidenceLog()
         #: the history, IRU and SRU streams in header-stamp order
         self.input = ordered.OrderedInput(
             self,
@@ -189,6 +202,9 @@ class ReacquisitionNode(Node):
         )
         self.create_subscription(
             IruCalibration, CALIBRATION_TOPIC, self._on_calibration, CALIBRATION_QOS
+        )
+        self.create_subscription(
+            EkfCalibration, "/attitude/calibration", self._on_ekf_calibration, INFORMATION_QOS
         )
         # Player topics only (the estimate comes from the EKF, not the player).
         acked = ["/iru/rates", "/sru/attitude"] + (["/aacs/attitude"] * (self.source == "onboard"))
@@ -429,6 +445,13 @@ class ReacquisitionNode(Node):
             self.get_logger().info(f"reacquisition: {product.fit.suspend_id}: {product.changes}")
             self._emit(product)
 
+    def _on_ekf_calibration(self, msg: EkfCalibration) -> None:
+        """An EKF calibration segment: recorded for ``iru_evidence.json``."""
+        try:
+            self.evidence.add(cv.ekf_calibration_from_msg(msg).evidence())
+        except (GncReplayError, ValueError) as exc:
+            self._reject(GncReplayError(f"/attitude/calibration: {exc}"))
+
     # ------------------------------------------------------------------ outputs
     def _advance(self) -> None:
         try:
@@ -479,20 +502,19 @@ class ReacquisitionNode(Node):
         if self.output_dir is None:
             self._publish(product, first)
             return
-        report = rep.to_dict()
-        report["source"] = self.source
+        extra: dict[str, Any] = {"source": self.source}
         if product.fallback:  # only then, so that the products of clean data keep their layout
-            report["source"] = "ekf"
-            report["source_fallback"] = product.fallback
-        report["suspend_start_ns"] = fit.start_ns
-        report["suspend_end_ns"] = fit.end_ns
+            extra["source"] = "ekf"
+            extra["source_fallback"] = product.fallback
+        extra["suspend_start_ns"] = fit.start_ns
+        extra["suspend_end_ns"] = fit.end_ns
         if left_out:  # only then, so that the products of clean data keep their layout
-            report["reacq_fixes_left_out_ns"] = list(left_out)
+            extra["reacq_fixes_left_out_ns"] = list(left_out)
         gaps = [
             g for g in self.resumes if g.resume_ns >= fit.start_ns and g.checkpoint_ns <= fit.end_ns
         ]
         if gaps:  # this node was restarted inside the suspend: its data there has a hole
-            report["interruptions"] = [
+            extra["interruptions"] = [
                 {
                     "node": "reacquisition",
                     "lost_from_ns": g.checkpoint_ns,
@@ -503,9 +525,20 @@ class ReacquisitionNode(Node):
         base = f"{fit.suspend_id}{suffix}"
         name = product_name(base, product.version)
         versions = [*self._versions.get(base, []), f"{name}.bc"]
-        report.update(report_entries(product, self.calibration.revision, versions))
+        report = suspend_report(product, extra, self.calibration.revision, versions)
         try:
             written = self.spice.write_suspend(name, cor, report, product.version)
+            if fit.reacq is not None and any(p is product for p in self.pipeline.finished):
+                refit_input.write(
+                    self.output_dir,
+                    product,
+                    self.config,
+                    versions=versions,
+                    report_extra=extra,
+                    clock=self.spice.clock,
+                    sources=self.spice.sources,
+                    gap_threshold=self.gap_threshold,
+                )
         except GncReplayError as exc:
             for part in self.output_dir.glob(f"{name}.*"):  # no half-written product stays
                 part.unlink(missing_ok=True)
@@ -530,8 +563,9 @@ class ReacquisitionNode(Node):
     def _publish(self, product: rq.SuspendProduct, information_too: bool = False) -> None:
         """Publish the corrected chunks and the fit (after the files: those come first),
         with ``information_too`` the suspend's information on the IRU state (once per
-        suspend: a refit does not change it)."""
+        suspend: a refit does not change it; recorded for ``iru_evidence.json`` too)."""
         fit, cor = product.fit, product.corrected
+        item = self._information(product) if information_too else None
         if not self.context.ok():
             return  # shutting down: the files are written, nobody is listening
         stamp = int(cor.stamp_ns[-1])
@@ -541,15 +575,24 @@ class ReacquisitionNode(Node):
         self._fit_seq += 1
         source = "ekf" if product.fallback else self.source
         self.pub_fit.publish(cv.reacq_fit_to_msg(fit, self._fit_seq, stamp, source))
-        if not (information_too and product.information_id):
-            return
+        if item is not None:
+            self.pub_information.publish(cv.gyro_information_to_msg(item))
+
+    def _information(self, product: rq.SuspendProduct) -> Any:
+        """The suspend's information on the IRU state, recorded (None: it did not end, it
+        has no information id, or the information cannot be computed)."""
+        if not product.information_id:
+            return None
         try:
             item = information(product, self.config)
         except GncReplayError as exc:
-            self.get_logger().warning(f"reacquisition: {fit.suspend_id}: no information: {exc}")
-            return
+            self.get_logger().warning(
+                f"reacquisition: {product.fit.suspend_id}: no information: {exc}"
+            )
+            return None
         if item is not None:  # None: the suspend did not end
-            self.pub_information.publish(cv.gyro_information_to_msg(item))
+            self.evidence.add(item)
+        return item
 
     def flush(self) -> None:
         """Finish everything (end of a replay): pending, unended and, if asked, joint fits."""
@@ -575,6 +618,11 @@ class ReacquisitionNode(Node):
         except GncReplayError as exc:
             self.get_logger().error(f"reacquisition: flush failed: {exc}")
         self.spice.finish()
+        if self.output_dir is not None:
+            try:
+                self.evidence.write(self.output_dir)
+            except GncReplayError as exc:
+                self._fail("output_failed", f"{exc}")
 
     # ------------------------------------------------------------------ graph protocol
     @property
