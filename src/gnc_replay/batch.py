@@ -17,8 +17,10 @@ Failures are told apart by who failed:
   child left behind by a dead worker is ended through its lifeline
   (:class:`~gnc_replay.graph.signals.Lifeline`) before the retry takes its directory.
 
-The mission-level step (refitting every suspend against the IRU calibration of the whole
-mission) needs the mission-level IRU knowledge and is not part of this module yet.
+Phase two, the mission step (:mod:`gnc_replay.mission`), runs on the same cluster once
+every bag is done: the IRU store updated from every run's evidence in the plan's order,
+then each suspend whose leave-one-out prior changed refitted as one cheap task (no
+replay) and republished as a new CK version (:func:`run_all`).
 """
 
 from __future__ import annotations
@@ -36,10 +38,13 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, TextIO
+from typing import TYPE_CHECKING, Any, TextIO
 
 from gnc_replay.errors import ConfigError, GncReplayError
 from gnc_replay.io.outdir import unique_names
+
+if TYPE_CHECKING:  # the mission step is imported when it runs
+    from gnc_replay.mission import MissionResult
 
 #: exit codes of ``gnc-replay run`` that are the bag's own outcome (never retried)
 BAG_CODES = {0: "ok", 1: "failed", 2: "refused", 3: "partial"}
@@ -199,6 +204,8 @@ class BatchPlan:
         workers: worker processes of the embedded cluster (ignored with a scheduler).
         scheduler: address of an existing Dask scheduler ("" : an embedded LocalCluster).
         retries: retries of a task whose worker failed (not of a bag that failed).
+        iru_store: the IRU store the mission step updates ("": no mission step).
+        lock_wait_s: how long the mission step waits for another writer of the store.
     """
 
     bags: tuple[str, ...]
@@ -207,10 +214,33 @@ class BatchPlan:
     workers: int = 2
     scheduler: str = ""
     retries: int = 2
+    iru_store: str = ""
+    lock_wait_s: float = 600.0
 
     def units(self) -> list[str]:
         """Each bag's directory name under OUT (unique)."""
         return unique_names([Path(b) for b in self.bags])
+
+    def unit_dirs(self, outcomes: Sequence[BagOutcome]) -> tuple[Path, ...]:
+        """The run directories (``OUT/<unit>/<unit>``) of the bags that gave products, in
+        the plan's order: the mission step's runs."""
+        good = {o.unit for o in outcomes if o.status in ("ok", "partial")}
+        return tuple(self.output / u / u for u in self.units() if u in good)
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """Both phases: each bag's outcome (plan order), and the mission step's.
+
+    Attributes:
+        outcomes: phase one.
+        mission: the mission step's result (None: not run, or it failed).
+        mission_error: why the mission step failed ("" when it did not).
+    """
+
+    outcomes: list[BagOutcome]
+    mission: MissionResult | None = None
+    mission_error: str = ""
 
 
 class Progress:
@@ -287,52 +317,96 @@ def run_batch(
     stream: TextIO = sys.stderr,
     on_submit: Callable[[Any], None] | None = None,
 ) -> list[BagOutcome]:
-    """Replay every bag of ``plan`` as one Dask task each; outcomes in the plan's order.
+    """Phase one alone (:func:`run_all`'s outcomes; the mission step runs when the plan
+    names a store)."""
+    return run_all(plan, stream, on_submit).outcomes
+
+
+def run_all(
+    plan: BatchPlan,
+    stream: TextIO = sys.stderr,
+    on_submit: Callable[[Any], None] | None = None,
+    on_phase_one: Callable[[list[BagOutcome]], None] | None = None,
+) -> BatchResult:
+    """Replay every bag of ``plan`` as one Dask task each, then (with ``plan.iru_store``)
+    the mission step on the same cluster.
 
     Args:
         plan: what to replay.
         stream: where the progress line and the cluster's address go.
         on_submit: called with the client once the tasks are submitted (tests use it to
             kill a worker mid-batch).
+        on_phase_one: called with the outcomes once every bag is done, before the mission
+            step (tests keep a copy of phase one's products).
     """
-    from distributed import as_completed
-
-    plan.output.mkdir(parents=True, exist_ok=True)
-    units = plan.units()
     client, cluster = _client(plan)
     try:
-        link = getattr(client, "dashboard_link", "") if plan.scheduler else ""
-        where = plan.scheduler or f"embedded LocalCluster, {plan.workers} worker(s)"
-        stream.write(f"[batch] {len(units)} bag(s) on {where}\n")
-        if link:
-            stream.write(f"[batch] Dask dashboard: {link}\n")
-        n_workers = len(client.scheduler_info().get("workers", {})) or plan.workers
-        progress = Progress(len(units), n_workers, stream)
-        progress.show()
-        futures = {}
-        for bag, unit in zip(plan.bags, units, strict=True):
-            fut = client.submit(
-                replay_bag,
-                str(bag),
-                str(plan.output / unit),
-                list(plan.run_args),
-                key=f"replay-{unit}",
-                retries=plan.retries,
-                pure=False,
-            )
-            futures[fut] = (bag, unit)
-        if on_submit is not None:
-            on_submit(client)
-        outcomes: dict[str, BagOutcome] = {}
-        for fut in as_completed(list(futures)):  # type: ignore[no-untyped-call]
-            bag, unit = futures[fut]
-            outcomes[unit] = _outcome(fut, bag, unit, plan)
-            progress.update(outcomes[unit].code == 0)
-        return [outcomes[u] for u in units]
+        outcomes = _phase_one(plan, client, stream, on_submit)
+        if on_phase_one is not None:
+            on_phase_one(outcomes)
+        if not plan.iru_store:
+            return BatchResult(outcomes)
+        return _mission(plan, outcomes, client, stream)
     finally:
         client.close()
         if cluster is not None:
             cluster.close()
+
+
+def _mission(
+    plan: BatchPlan, outcomes: list[BagOutcome], client: Any, stream: TextIO
+) -> BatchResult:
+    """Phase two on ``client``'s workers; a failure is reported, phase one stands."""
+    from gnc_replay import mission
+
+    units = plan.unit_dirs(outcomes)
+    if not units:
+        return BatchResult(outcomes, None, "no bag gave products: no mission step")
+    mplan = mission.MissionPlan(units, Path(plan.iru_store), plan.lock_wait_s)
+    try:
+        result = mission.run_mission(mplan, mission.dask_runner(client), stream)
+    except GncReplayError as exc:
+        stream.write(f"[mission] failed: {exc}\n")
+        return BatchResult(outcomes, None, str(exc))
+    return BatchResult(outcomes, result)
+
+
+def _phase_one(
+    plan: BatchPlan, client: Any, stream: TextIO, on_submit: Callable[[Any], None] | None
+) -> list[BagOutcome]:
+    """Every bag as one task; outcomes in the plan's order."""
+    from distributed import as_completed
+
+    plan.output.mkdir(parents=True, exist_ok=True)
+    units = plan.units()
+    link = getattr(client, "dashboard_link", "") if plan.scheduler else ""
+    where = plan.scheduler or f"embedded LocalCluster, {plan.workers} worker(s)"
+    stream.write(f"[batch] {len(units)} bag(s) on {where}\n")
+    if link:
+        stream.write(f"[batch] Dask dashboard: {link}\n")
+    n_workers = len(client.scheduler_info().get("workers", {})) or plan.workers
+    progress = Progress(len(units), n_workers, stream)
+    progress.show()
+    futures = {}
+    for bag, unit in zip(plan.bags, units, strict=True):
+        fut = client.submit(
+            replay_bag,
+            str(bag),
+            str(plan.output / unit),
+            list(plan.run_args),
+            key=f"replay-{unit}",
+            retries=plan.retries,
+            pure=False,
+        )
+        futures[fut] = (bag, unit)
+    if on_submit is not None:
+        on_submit(client)
+    outcomes: dict[str, BagOutcome] = {}
+    for fut in as_completed(list(futures)):  # type: ignore[no-untyped-call]
+        bag, unit = futures[fut]
+        outcomes[unit] = _outcome(fut, bag, unit, plan)
+        progress.update(outcomes[unit].code == 0)
+    return [outcomes[u] for u in units]
 
 
 def _outcome(fut: Any, bag: str, unit: str, plan: BatchPlan) -> BagOutcome:
@@ -351,19 +425,20 @@ def _outcome(fut: Any, bag: str, unit: str, plan: BatchPlan) -> BagOutcome:
     return BagOutcome(**data)
 
 
-def exit_code(outcomes: Sequence[BagOutcome]) -> int:
-    """``run``'s exit codes for a batch: 0 every bag clean; 1 no bag gave products; 3 else."""
+def exit_code(outcomes: Sequence[BagOutcome], mission_error: str = "") -> int:
+    """``run``'s exit codes for a batch: 0 every bag clean (and the mission step, when one
+    ran, done); 1 no bag gave products; 3 else (a mission step that failed included)."""
     if not outcomes:
         return 1
-    if all(o.code == 0 for o in outcomes):
-        return 0
     if all(o.status in ("failed", "refused", "lost") for o in outcomes):
         return 1
+    if all(o.code == 0 for o in outcomes) and not mission_error:
+        return 0
     return 3
 
 
-def summary_table(outcomes: Sequence[BagOutcome]) -> str:
-    """The table printed at the end: one row per bag."""
+def summary_table(outcomes: Sequence[BagOutcome], mission: MissionResult | None = None) -> str:
+    """The table printed at the end: one row per bag, then the mission step's rows."""
     rows = [
         f"{'bag':28s} {'status':8s} {'exit':>4s} {'wall s':>8s} {'cpu s':>8s} "
         f"{'peak MiB':>8s} {'tries':>5s}  reason"
@@ -373,11 +448,22 @@ def summary_table(outcomes: Sequence[BagOutcome]) -> str:
             f"{o.unit[:28]:28s} {o.status:8s} {o.code:4d} {o.wall_s:8.1f} {o.cpu_s:8.1f} "
             f"{o.peak_rss_mib:8.1f} {o.attempts:5d}  {o.reason[:100]}"
         )
+    if mission is not None:
+        from gnc_replay.mission import summary_lines
+
+        rows += summary_lines(mission)
     return "\n".join(rows)
 
 
-def write_summary(plan: BatchPlan, outcomes: Sequence[BagOutcome], wall_s: float) -> Path:
-    """``OUT/batch.json``: the plan, each bag's outcome, the exit code."""
+def write_summary(
+    plan: BatchPlan,
+    outcomes: Sequence[BagOutcome],
+    wall_s: float,
+    result: BatchResult | None = None,
+) -> Path:
+    """``OUT/batch.json``: the plan, each bag's outcome, the mission step's, the exit code."""
+    error = result.mission_error if result is not None else ""
+    mission = result.mission.as_dict() if result is not None and result.mission else None
     doc = {
         "bags": list(plan.bags),
         "run_args": list(plan.run_args),
@@ -385,8 +471,11 @@ def write_summary(plan: BatchPlan, outcomes: Sequence[BagOutcome], wall_s: float
         "scheduler": plan.scheduler or None,
         "retries": plan.retries,
         "wall_s": wall_s,
-        "exit_code": exit_code(outcomes),
+        "exit_code": exit_code(outcomes, error),
         "outcomes": [asdict(o) for o in outcomes],
+        "iru_store": plan.iru_store or None,
+        "mission": mission,
+        "mission_error": error or None,
     }
     path = plan.output / "batch.json"
     path.write_text(json.dumps(doc, indent=2, sort_keys=True) + "\n")
@@ -408,3 +497,6 @@ def check_plan(plan: BatchPlan) -> None:
         raise ConfigError(f"--workers {plan.workers}: at least 1")
     if plan.retries < 0:
         raise ConfigError(f"--retries {plan.retries}: 0 or more")
+    store_dir = Path(plan.iru_store).parent
+    if plan.iru_store and store_dir != plan.output and not store_dir.is_dir():
+        raise ConfigError(f"--iru-store {plan.iru_store}: its directory does not exist")

@@ -48,6 +48,7 @@ VERBS: tuple[Verb, ...] = (
     Verb("run", "run", "replay bags through the whole graph and write the products"),
     Verb("play", "play", "replay bags like ros2 bag play"),
     Verb("batch", "batch", "replay many bags in parallel on Dask, one run per bag"),
+    Verb("mission", "mission", "a finished batch's mission step alone, serially (IRU refits)"),
     Verb("node", "node", "start one node alone (the ros2 run stand-in)"),
     Verb("simulate", "simulate", "write a bag with simulated telemetry and truth from a scenario"),
     Verb("make-bags", "make_bags", "regenerate the shipped bags bit for bit"),

@@ -43,11 +43,37 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="retries of a bag whose worker failed (killed, lost; default 2); a bag that "
         "fails by itself (exit 1, 3) is never retried",
     )
+    parser.add_argument(
+        "--iru-store",
+        type=Path,
+        default=None,
+        metavar="PATH",
+        help="the IRU store the mission step updates from every run, then refits each "
+        "suspend whose prior changed against (default OUTDIR/iru_store.json)",
+    )
+    parser.add_argument(
+        "--no-mission",
+        action="store_true",
+        help="phase one only: no mission step (run it later with `gnc-replay mission OUTDIR`)",
+    )
+    add_lock_wait(parser)
     parser.add_argument("--no-plots", action="store_true", help="runs skip the PNG plots")
     parser.add_argument(
         "--processes", action="store_true", help="each run starts each node in its own process"
     )
     run_verb.add_node_parameters(parser, " for every run")
+
+
+def add_lock_wait(parser: argparse.ArgumentParser) -> None:
+    """``--lock-wait S`` (batch and mission)."""
+    parser.add_argument(
+        "--lock-wait",
+        type=float,
+        default=600.0,
+        metavar="S",
+        help="seconds the mission step waits for another writer of the IRU store before it "
+        "gives up (default 600; 0: refuse at once)",
+    )
 
 
 def run_args(args: argparse.Namespace) -> tuple[str, ...]:
@@ -69,13 +95,17 @@ def main(args: argparse.Namespace) -> int:
     from gnc_replay import batch
     from gnc_replay.errors import ConfigError
 
+    output = Path(args.output).absolute()
+    store = "" if args.no_mission else str(Path(args.iru_store or output / "iru_store.json"))
     plan = batch.BatchPlan(
         bags=tuple(str(Path(b).absolute()) for b in args.bags),
-        output=Path(args.output).absolute(),
+        output=output,
         run_args=run_args(args),
         workers=args.workers,
         scheduler=args.scheduler,
         retries=args.retries,
+        iru_store=str(Path(store).absolute()) if store else "",
+        lock_wait_s=args.lock_wait,
     )
     try:
         batch.check_plan(plan)
@@ -83,15 +113,18 @@ def main(args: argparse.Namespace) -> int:
         print(f"gnc-replay batch: {exc}", file=sys.stderr)
         return 2
     started = time.monotonic()
-    outcomes = batch.run_batch(plan)
+    result = batch.run_all(plan)
+    outcomes = result.outcomes
     wall = time.monotonic() - started
-    summary = batch.write_summary(plan, outcomes, wall)
-    print(batch.summary_table(outcomes))
+    summary = batch.write_summary(plan, outcomes, wall, result)
+    print(batch.summary_table(outcomes, result.mission))
     for o in outcomes:
         if o.code != 0:
             print(
                 f"gnc-replay batch: {o.unit}: {o.status} (exit {o.code}): {o.reason}",
                 file=sys.stderr,
             )
+    if result.mission_error:
+        print(f"gnc-replay batch: mission step: {result.mission_error}", file=sys.stderr)
     print(f"{len(outcomes)} bag(s) in {wall:.1f} s; summary: {summary}")
-    return batch.exit_code(outcomes)
+    return batch.exit_code(outcomes, result.mission_error)
