@@ -394,7 +394,7 @@ def summary_lines(result: MissionResult) -> list[str]:
 
 def units_of(out: Path) -> list[Path]:
     """The runs of a finished batch's ``OUT`` (``batch.json``'s bags that gave products,
-    in its order), or of a ``run``'s OUTDIR (every ``*/manifest.json``, by name).
+    in its order), or else every ``*/manifest.json`` and ``*/*/manifest.json``, by path.
 
     Raises:
         InputError: no run found.
@@ -405,8 +405,9 @@ def units_of(out: Path) -> list[Path]:
         units = [
             out / o["unit"] / o["unit"] for o in doc["outcomes"] if o["status"] in ("ok", "partial")
         ]
-    else:
-        units = sorted(p.parent for p in out.glob("*/manifest.json"))
+    else:  # a run's OUTDIR (<unit>/manifest.json) or a batch's (<unit>/<unit>/...)
+        found = [*out.glob("*/manifest.json"), *out.glob("*/*/manifest.json")]
+        units = sorted({p.parent for p in found})
     units = [u for u in units if (u / "manifest.json").is_file()]
     if not units:
         raise InputError(f"{out}: no finished run in it (no batch.json, no */manifest.json)")
