@@ -120,8 +120,11 @@ def batch_run(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, An
         iru_store=str(root / "out" / "iru_store.json"),
     )
     progress = io.StringIO()
+    digest = _digest_module().digest
+    phase_one: dict[str, dict[str, str]] = {}
 
     def keep_phase_one(_: list[batch.BagOutcome]) -> None:
+        phase_one.update({u: digest(root / "out" / u / u) for u in REFITTED})
         shutil.copytree(root / "out", root / "phase1")
 
     try:
@@ -138,14 +141,19 @@ def batch_run(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, An
     finally:
         mp.undo()
     outcomes = result.outcomes
-    shutil.copytree(root / "phase1", root / "serial_mission")
+    # the serial step on phase one's products at the same paths (so nothing but the
+    # step can differ): the cluster's moved aside, phase one's copy put back
+    on_dask = {u: digest(root / "out" / u / u) for u in REFITTED}
+    dask_store = (root / "out" / "iru_store.json").read_bytes()
+    shutil.move(root / "out", root / "out_dask")
+    shutil.copytree(root / "phase1", root / "out")
     assert [u.name for u in plan.unit_dirs(outcomes)] == list(REFITTED)
-    serial_plan = mission.MissionPlan(
-        tuple(root / "serial_mission" / u / u for u in REFITTED),
-        root / "serial_mission" / "iru_store.json",
-    )
+    serial_plan = mission.MissionPlan(plan.unit_dirs(outcomes), Path(plan.iru_store))
     serial_mission = mission.run_mission(serial_plan, stream=io.StringIO())
     yield {
+        "phase_one": phase_one,
+        "on_dask": on_dask,
+        "dask_store": dask_store,
         "plan": plan,
         "result": result,
         "serial_mission": serial_mission,
@@ -165,7 +173,7 @@ def test_phase_one_equals_serial_run_byte_for_byte(batch_run: dict[str, Any]) ->
         assert serial.returncode == 0, serial.stderr[-2000:]
         ref = digest(root / "serial" / unit / unit)
         assert len(ref) > 5
-        assert digest(root / "phase1" / unit / unit) == ref, unit
+        assert batch_run["phase_one"][unit] == ref, unit
         assert "attitude/s1.refit.bin" in ref and "attitude/iru_evidence.json" in ref
 
 
@@ -179,11 +187,10 @@ def test_the_mission_step_equals_the_serial_one_byte_for_byte(batch_run: dict[st
         (d.unit, d.ck, d.changes) for d in done.refits
     ]
     for unit in REFITTED:
-        after = digest(root / "out" / unit / unit)
-        assert after == digest(root / "serial_mission" / unit / unit), unit
-        assert after != digest(root / "phase1" / unit / unit), unit
-    store = (root / "out" / "iru_store.json").read_bytes()
-    assert store == (root / "serial_mission" / "iru_store.json").read_bytes()
+        after = batch_run["on_dask"][unit]
+        assert after == digest(root / "out" / unit / unit), unit
+        assert after != batch_run["phase_one"][unit], unit
+    assert batch_run["dask_store"] == (root / "out" / "iru_store.json").read_bytes()
     # clean and twin hold the same suspend: one item; later's is the other
     assert (done.revision, done.evidence, done.merged, done.suspends) == (1, 2, 3, 3)
 
@@ -290,7 +297,8 @@ def test_a_killed_worker_is_retried_and_a_failing_bag_is_not(batch_run: dict[str
 def test_progress_and_summary(batch_run: dict[str, Any]) -> None:
     text = batch_run["progress"]
     assert "embedded LocalCluster, 2 worker(s)" in text
-    assert text.rstrip().splitlines()[-1].startswith("[batch] [####")
+    batch_lines = [ln for ln in text.splitlines() if ln.startswith("[batch]")]
+    assert batch_lines[-1].startswith("[batch] [####")  # the bar's last, then the mission's
     assert "4/4 bags: 3 done, 0 running, 1 failed" in text
     assert "[mission] IRU store" in text and "3 of 3 suspend(s) to refit" in text
     outcomes = list(batch_run["outcomes"].values())
