@@ -17,6 +17,7 @@ from gnc_replay.io import outdir
 MINIMAL: dict[str, list[str]] = {
     "play": ["BAG"],
     "batch": ["BAG"],
+    "mission": ["OUTDIR"],
     "dashboard": ["OUTDIR"],
     "node": ["ekf"],
     "simulate": ["wheel_bias", "-o", "OUT"],

@@ -209,6 +209,7 @@ def test_node_corrects_a_suspend_and_writes_the_ck(ros: RosHarness, tmp_path: Pa
         "rev272.bc",
         "rev272.csv",
         "rev272.json",
+        "rev272.refit.bin",  # what the mission step needs to refit it without a replay
     ]
     written = node.written[0]
     t_csv, q_csv, _ = ck.read_csv(tmp_path / "rev272.csv")
