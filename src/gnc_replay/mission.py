@@ -3,7 +3,7 @@ against it and republished, without a replay (issue 25 items 2 and 5).
 
 Phase one (:mod:`gnc_replay.batch`) replays each bag alone with the configured priors; each
 run leaves, per finished suspend, its refit input (``<id>.refit.bin``,
-:mod:`gnc_replay.io.refit_input`) and, per run, ``iru_evidence.json`` (the EKF's calibration
+:mod:`gnc_replay.io.refit_input`) and, per run, ``iru_evidence.store`` (the EKF's calibration
 segments and every suspend's information). The mission step then, holding the IRU store's
 lock from its first read to its last write (:meth:`gnc_replay.io.iru_store.IruStore.hold`):
 
@@ -203,7 +203,7 @@ def refit_suspend(
 
 
 def gather_evidence(units: Sequence[Path]) -> list[iru.Evidence]:
-    """Every run's ``iru_evidence.json`` items, in the order of ``units`` (each run's by
+    """Every run's ``iru_evidence.store`` items, in the order of ``units`` (each run's by
     epoch then id).
 
     Raises:

@@ -174,7 +174,7 @@ def test_phase_one_equals_serial_run_byte_for_byte(batch_run: dict[str, Any]) ->
         ref = digest(root / "serial" / unit / unit)
         assert len(ref) > 5
         assert batch_run["phase_one"][unit] == ref, unit
-        assert "attitude/s1.refit.bin" in ref and "attitude/iru_evidence.json" in ref
+        assert "attitude/s1.refit.bin" in ref and "attitude/iru_evidence.store" in ref
 
 
 def test_the_mission_step_equals_the_serial_one_byte_for_byte(batch_run: dict[str, Any]) -> None:

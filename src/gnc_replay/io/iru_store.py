@@ -69,7 +69,7 @@ class IruStore:
 
     def read_finished(self) -> list[Evidence]:
         """Every item, read without the lock (and without a lock file): for a file no one
-        writes any more, e.g. a finished run's ``iru_evidence.json``.
+        writes any more, e.g. a finished run's ``iru_evidence.store``.
 
         Raises:
             StoreError: the file does not read.

@@ -13,8 +13,9 @@ The same functions serve the mission step (:mod:`gnc_replay.mission`), which ref
 without a replay: :meth:`CalibrationPriors.use` sets a knowledge directly,
 :func:`suspend_report` builds a version's JSON report as the node does, and
 :class:`EvidenceLog` is the run's record of what it heard about the IRU
-(``iru_evidence.json``, in the store's format). No ROS import at module level: the
-mission step imports this module in Dask workers and the driver.
+(``iru_evidence.store``: JSON in the store's format, not named ``.json`` so that no
+reader of the suspends' ``*.json`` reports takes it for one). No ROS import at module
+level: the mission step imports this module in Dask workers and the driver.
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ from gnc_replay.io.iru_store import IruStore
 #: The source a prior served from /iru/calibration is named by (products, CK comments).
 SOURCE = "iru_calibration"
 #: A run's record of the evidence on the IRU it heard or made, in its attitude directory.
-EVIDENCE_NAME = "iru_evidence.json"
+EVIDENCE_NAME = "iru_evidence.store"
 
 
 class CalibrationPriors:
@@ -127,7 +128,7 @@ def suspend_report(
 
 class EvidenceLog:
     """What one run heard or made about the IRU: the EKF's calibration segments and each
-    suspend's information, written as ``iru_evidence.json`` (the store's format,
+    suspend's information, written as ``iru_evidence.store`` (the store's format,
     :meth:`gnc_replay.io.iru_store.IruStore.write_all`) for the mission step."""
 
     def __init__(self) -> None:
@@ -138,7 +139,7 @@ class EvidenceLog:
         self.items[item.source_id] = item
 
     def write(self, directory: Path) -> Path | None:
-        """Write ``directory/iru_evidence.json`` (None: nothing to write).
+        """Write ``directory/iru_evidence.store`` (None: nothing to write).
 
         Raises:
             StoreError: when it cannot be written.

@@ -24,7 +24,7 @@ changed is refitted, republished and written as a new version (``<id>.v2.bc/.csv
 
 For the mission step (:mod:`gnc_replay.mission`: refits without a replay) it also writes
 each finished suspend's refit input (``<id>.refit.bin``, :mod:`gnc_replay.io.refit_input`)
-and, at the end, ``iru_evidence.json``: the EKF's calibration segments it heard on
+and, at the end, ``iru_evidence.store``: the EKF's calibration segments it heard on
 ``/attitude/calibration`` and every suspend's information it published.
 
 A suspend is finished ``reacq_window`` seconds of data time after its reacquisition, when
@@ -181,7 +181,7 @@ class ReacquisitionNode(Node):
         self._events_seen: dict[str, int] = {}  # suspend id -> reacquisition stamp, ns
         #: each suspend's CK files, by version (suspend id -> names)
         self._versions: dict[str, list[str]] = {}
-        #: the EKF's calibration segments and the suspends' information (iru_evidence.json)
+        #: the EKF's calibration segments and the suspends' information (iru_evidence.store)
         self.evidence = EvidenceLog()
         #: the history, IRU and SRU streams in header-stamp order
         self.input = ordered.OrderedInput(
@@ -446,7 +446,7 @@ class ReacquisitionNode(Node):
             self._emit(product)
 
     def _on_ekf_calibration(self, msg: EkfCalibration) -> None:
-        """An EKF calibration segment: recorded for ``iru_evidence.json``."""
+        """An EKF calibration segment: recorded for ``iru_evidence.store``."""
         try:
             self.evidence.add(cv.ekf_calibration_from_msg(msg).evidence())
         except (GncReplayError, ValueError) as exc:
@@ -563,7 +563,7 @@ class ReacquisitionNode(Node):
     def _publish(self, product: rq.SuspendProduct, information_too: bool = False) -> None:
         """Publish the corrected chunks and the fit (after the files: those come first),
         with ``information_too`` the suspend's information on the IRU state (once per
-        suspend: a refit does not change it; recorded for ``iru_evidence.json`` too)."""
+        suspend: a refit does not change it; recorded for ``iru_evidence.store`` too)."""
         fit, cor = product.fit, product.corrected
         item = self._information(product) if information_too else None
         if not self.context.ok():
