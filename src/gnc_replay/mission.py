@@ -16,9 +16,10 @@ lock from its first read to its last write (:meth:`gnc_replay.io.iru_store.IruSt
    Dask or in this process) with :func:`gnc_replay.core.reacq.refit` — the node's refit
    path — and writes its next version ``<id>.vN.bc/.csv/.json`` (the CK comment says what
    changed) and its refit input;
-4. per run, in the plan's order: rewrites ``history.bc/.csv/.json`` with the newest
-   versions, the meta-kernel ``gnc_replay.tm`` (the newest version is loaded last of its
-   suspend: it wins) and adds a ``mission`` entry to its ``manifest.json``.
+4. per run (one task each: a run's files are its own, :func:`finish_run`): rewrites
+   ``history.bc/.csv/.json`` with the newest versions, the meta-kernel ``gnc_replay.tm``
+   (the newest version is loaded last of its suspend: it wins) and adds a ``mission``
+   entry to its ``manifest.json``.
 
 A suspend's own information never enters its own prior, and a refit does not change that
 information: a second mission step over the same store refits nothing.
@@ -131,12 +132,12 @@ def serial_runner(fn: Callable[..., dict[str, Any]], args: list[tuple[Any, ...]]
     return [fn(*a) for a in args]
 
 
-def dask_runner(client: Any, prefix: str = "refit") -> Runner:
+def dask_runner(client: Any) -> Runner:
     """Run the tasks on ``client``'s workers; results in the order of the arguments."""
 
     def run(fn: Callable[..., dict[str, Any]], args: list[tuple[Any, ...]]) -> list[Any]:
         futures = [
-            client.submit(fn, *a, key=f"{prefix}-{k}-{Path(a[0]).stem}", pure=False)
+            client.submit(fn, *a, key=f"{fn.__name__}-{k}-{Path(a[0]).name}", pure=False)
             for k, a in enumerate(args)
         ]
         return list(client.gather(futures))
@@ -267,8 +268,13 @@ def run_mission(
             RefitDone(unit=owners[k].name, **{**r, "files": tuple(r["files"])})
             for k, r in enumerate(results)
         ]
-        for unit in plan.units:
-            finish_unit(unit, [d for d in done if d.unit == unit.name], store, revision)
+        finishing = [
+            (str(u), [asdict(d) for d in done if d.unit == u.name], str(store.path), revision)
+            for u in plan.units
+            if any(d.unit == u.name for d in done)
+        ]
+        if finishing:  # each run's files are its own: one task per run
+            runner(finish_run, finishing)
     result = MissionResult(
         store=str(store.path),
         revision=revision,
@@ -300,6 +306,13 @@ def _plan_refits(
             tasks.append((str(path), new.mean, new.covariance, new.source, new.epoch_ns, revision))
             owners.append(unit)
     return tasks, owners, count
+
+
+def finish_run(unit: str, done: list[dict[str, Any]], store: str, revision: int) -> dict[str, Any]:
+    """The task of :func:`finish_unit` (plain arguments: what crosses the scheduler)."""
+    refits = [RefitDone(**{**d, "files": tuple(d["files"])}) for d in done]
+    finish_unit(Path(unit), refits, IruStore(store), revision)
+    return {"unit": Path(unit).name, "refits": len(refits)}
 
 
 def finish_unit(unit: Path, done: Sequence[RefitDone], store: IruStore, revision: int) -> None:
