@@ -149,12 +149,8 @@ class IruStore:
         self, fd: int, wait_s: float | None, on_wait: Callable[[str], None] | None
     ) -> None:
         """Take the lock on ``fd``: at once, or after waiting (see :meth:`hold`)."""
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        if self._try_lock(fd):
             return
-        except OSError as exc:
-            if exc.errno not in (errno.EWOULDBLOCK, errno.EAGAIN):
-                raise StoreError(f"IRU store {self.path}: cannot lock ({exc})") from exc
         busy = f"IRU store {self.path} is being written by another process ({self.lock_path})"
         if on_wait is not None:
             how = "" if wait_s is None else f" up to {wait_s:g} s"
@@ -163,19 +159,23 @@ class IruStore:
             fcntl.flock(fd, fcntl.LOCK_EX)
             return
         deadline = time.monotonic() + wait_s
-        while True:
-            try:
-                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-                return
-            except OSError as exc:
-                if exc.errno not in (errno.EWOULDBLOCK, errno.EAGAIN):
-                    raise StoreError(f"IRU store {self.path}: cannot lock ({exc})") from exc
+        while not self._try_lock(fd):
             if time.monotonic() >= deadline:
                 raise StoreError(
                     f"{busy} and stayed locked for {wait_s:g} s: nothing read or written "
                     "(run again when that writer is done)"
                 )
             time.sleep(0.1)
+
+    def _try_lock(self, fd: int) -> bool:
+        """Whether the lock on ``fd`` was free (now ours)."""
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as exc:
+            if exc.errno not in (errno.EWOULDBLOCK, errno.EAGAIN):
+                raise StoreError(f"IRU store {self.path}: cannot lock ({exc})") from exc
+            return False
+        return True
 
     @contextlib.contextmanager
     def _locked(self) -> Iterator[None]:
