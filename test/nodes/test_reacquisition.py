@@ -20,8 +20,10 @@ from test_params import assert_declared_as_in_yaml
 
 from gnc_replay.core import frames
 from gnc_replay.core import telemetry as tm
+from gnc_replay.core.reacq import GyroPrior
+from gnc_replay.core.reacq import refit as rq_refit
 from gnc_replay.errors import ConfigError
-from gnc_replay.io import ck
+from gnc_replay.io import ck, refit_input
 from gnc_replay.nodes import msgs as cv
 from gnc_replay.nodes.reacquisition import EVENT_QOS, ReacquisitionNode
 from gnc_replay.testing import RosHarness
@@ -217,6 +219,16 @@ def test_node_corrects_a_suspend_and_writes_the_ck(ros: RosHarness, tmp_path: Pa
     cmat, _, found = ck.read_ck(written, t_csv[::25])
     assert np.all(found)
     assert_allclose(cmat, frames.to_matrix(q_csv[::25]), atol=1e-12)
+    # the mission step's refit from the refit input is the node's own refit, to the bit
+    inp = refit_input.read(tmp_path / "rev272.refit.bin")
+    gyro = GyroPrior(
+        np.r_[node.config.scale_factor_mean, np.zeros(6)], np.diag(np.full(9, 1e-10)), "t", 1
+    )
+    ours = rq_refit(inp.product(), gyro, inp.config)
+    theirs = node.pipeline.refit("rev272", gyro)
+    assert ours.corrected.attitude.tobytes() == theirs.corrected.attitude.tobytes()
+    assert ours.corrected.sigma.tobytes() == theirs.corrected.sigma.tobytes()
+    assert (ours.changes, ours.version) == (theirs.changes, 2)
 
 
 def test_node_flushes_a_suspend_that_never_ended(ros: RosHarness, tmp_path: Path) -> None:
