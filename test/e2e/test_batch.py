@@ -334,3 +334,28 @@ def test_the_verb_refuses_a_missing_bag(tmp_path: Path) -> None:
         proc.stderr.strip().splitlines()[-1]
         == f"gnc-replay batch: no such bag: {tmp_path / 'nope'}"
     )
+
+
+def test_the_store_takes_every_run_in_the_plan_order(tmp_path: Path) -> None:
+    """The EKF's calibration segments and the suspends' items of every run; an id two runs
+    hold differently is the later run's in the plan (never the first task to finish)."""
+
+    def item(source: str, value: float, kind: str = iru.KIND_SUSPEND) -> iru.Evidence:
+        return iru.Evidence(source, 10, np.eye(9) * value, np.full(9, value), kind)
+
+    runs = {}
+    for name, items in (
+        ("a", [item("ekf-calibration-1", 1.0, iru.KIND_EKF), item("suspend@5", 2.0)]),
+        ("b", [item("suspend@5", 3.0)]),
+    ):
+        (tmp_path / name / "attitude").mkdir(parents=True)
+        IruStore(tmp_path / name / "attitude" / "iru_evidence.store").write_all(items)
+        runs[name] = tmp_path / name
+    for order, kept in ((("a", "b"), 3.0), (("b", "a"), 2.0)):
+        store = tmp_path / f"store-{''.join(order)}.json"
+        plan = mission.MissionPlan(tuple(runs[n] for n in order), store)
+        result = mission.run_mission(plan, stream=io.StringIO())
+        assert (result.merged, result.evidence, result.refits) == (3, 2, ())
+        held = {e.source_id: e for e in IruStore(store).load()}
+        assert held["ekf-calibration-1"].kind == iru.KIND_EKF
+        assert held["suspend@5"].vector[0] == kept
