@@ -8,6 +8,7 @@ no ROS: the node hands it each ack's fields and asks it whether a topic may go o
 
 from __future__ import annotations
 
+import sys
 import threading
 from collections.abc import Callable, Collection, Iterable, Mapping
 from typing import Any
@@ -130,6 +131,14 @@ class AckLedger:
             return True
         floor = self._floor.get(topic)
         return floor is None or self.sent[topic] - floor < self._max_in_flight
+
+    def room(self, topic: str) -> int:
+        """How many more messages of bag topic ``topic`` may be sent now (``sys.maxsize``
+        when nothing holds it); positive exactly when :meth:`is_open`."""
+        floor = self._floor.get(topic)
+        if topic in self._lossy or floor is None:
+            return sys.maxsize
+        return self._max_in_flight - (self.sent[topic] - floor)
 
     def check_stall(self, topic: str, now: float) -> None:
         """Called while ``topic``'s window is closed (``now``: wall s): leave out the ackers

@@ -213,6 +213,8 @@ class PlayerNode(Node):
             self._problem,
             lambda name: PublisherEventCallbacks(incompatible_qos=self._incompatible_handler(name)),
         )
+        #: per topic, the publisher's handle (``_burst`` publishes the bag's bytes on it)
+        self._handles = {name: pub.handle for name, pub in self._topic_pubs.items()}
         #: Best-effort topics: delivery can lose them, so --max does not wait for their acks
         #: (a lost message is never acknowledged); what each acker lost is in :meth:`delivery`.
         self.lossy = {
@@ -794,27 +796,75 @@ class PlayerNode(Node):
 
     def _burst(self, run: _Run, now: float, limit: int = BURST) -> bool:
         """``--max``: publish on from the batch in hand while the window is open, up to
-        ``limit`` messages, without a whole turn per message (the loop's own cost is
-        most of the playback thread's CPU, which the GIL takes from the subscribers).
+        ``limit`` messages, without a whole turn per message.
 
         Stops at anything a turn must see: a control, a topic held by DDS acks, the end of
         what the read-ahead has ready (the next turn waits for it and reports reading
         errors), a message DDS refused, a closed window. ``/clock``, ``~/state`` and the
         progress line wait at most one burst.
 
+        This loop is the player's cost per message under ``--max`` (run on the executor's
+        thread beside the subscribers, see :meth:`_pump`), so the usual message (bytes, of
+        the bag played last, no ``/clock`` to send) is published here in a few lines, each
+        topic's window is read once per burst, and the rest goes through :meth:`_publish`:
+        one function, longer than the guide, to keep those calls out of it.
+
         Returns:
             True when a turn is needed next (anything but a closed window stopped it).
         """
-        controls, acks, reader = self._controls, self._acks, run.reader
-        for _ in range(limit):
-            nxt = reader.peek_ready()
-            if nxt is None or controls.dirty or run.plain:
+        controls, reader, sent, room = self._controls, run.reader, self._acks.sent, self._acks.room
+        headers, check, handles = run.headers, self._stamps.check, self._handles
+        special, clock = self._clock_topics, self._clock_pub is not None
+        executor = threading.current_thread() is not self._thread
+        free: dict[str, int] = {}
+        while limit > 0:
+            batch, k = reader.ready()
+            if not batch:
                 return True
-            if not acks.is_open(nxt.topic):
-                return False
-            self._publish(run, nxt, now)
-            if run.unsent is not None:
-                return True
+            end = min(len(batch), k + limit)
+            limit -= end - k
+            try:
+                while k < end:
+                    nxt = batch[k]
+                    if controls.dirty or run.plain:
+                        return True
+                    topic, data = nxt.topic, nxt.data
+                    left = free.get(topic)
+                    if left is None:
+                        left = room(topic)
+                    if left <= 0:
+                        return False
+                    free[topic] = left - 1
+                    k += 1
+                    if (
+                        nxt.bag != run.last_bag
+                        or type(data) is not bytes
+                        or len(data) < 4
+                        or topic in special
+                        or (clock and now >= run.next_clock)
+                    ):
+                        reader.consumed_to(k - 1)
+                        self._publish(run, nxt, now)
+                        if run.unsent is not None:
+                            return True
+                        continue
+                    if topic in headers and (step := check(topic, data)) is not None:
+                        self._report_backwards(nxt, step)
+                    handle = handles[topic]
+                    try:
+                        with handle:
+                            handle.publish_raw(data)
+                    except RCLError:
+                        if executor:
+                            run.unsent = nxt  # the playback thread keeps trying (_turn)
+                            return True
+                        if not self._send(topic, data):
+                            continue
+                    sent[topic] += 1
+                    self.messages_sent += 1
+                    self.position_ns = nxt.timestamp
+            finally:
+                reader.consumed_to(k)
         return True
 
     def _peek(self, run: _Run) -> BagMessage | None:
@@ -1121,8 +1171,11 @@ class PlayerNode(Node):
         """Report the first header stamp per topic earlier than the topic's previous one
         (the others are counted and summed up at the end of playback)."""
         step = self._stamps.check(msg.topic, msg.data)
-        if step is None:
-            return
+        if step is not None:
+            self._report_backwards(msg, step)
+
+    def _report_backwards(self, msg: BagMessage, step: int) -> None:
+        """The first header stamp of a topic that ran backwards, by ``step`` ns."""
         where = (
             f"{self.bags[msg.bag].info.path}: {msg.topic} message #{msg.position} "
             f"(t={msg.timestamp} ns)"

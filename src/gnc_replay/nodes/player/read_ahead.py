@@ -165,6 +165,18 @@ class ReadAhead:
         """Consume the message :meth:`peek` returned."""
         self._index += 1
 
+    def ready(self) -> tuple[list[BagMessage], int]:
+        """The batch in hand and the index of its next message, the next queued batch taken
+        when this one is used up; ``([], 0)`` when none is ready (never blocks; also at the
+        end). Consume with :meth:`consumed_to`."""
+        if self._index >= len(self._current) and self.peek_ready() is None:
+            return [], 0
+        return self._current, self._index
+
+    def consumed_to(self, index: int) -> None:
+        """The batch :meth:`ready` returned is consumed up to ``index`` (exclusive)."""
+        self._index = index
+
     def close(self) -> None:
         """Stop the reader thread and wait for it (idempotent)."""
         if self.closed:
