@@ -11,20 +11,26 @@ Cases, each in a fresh private ROS world, interleaved, medians of ``REPEATS`` ro
   spin until all arrived, repeat);
 * ``rosbags``: the storage limit — rosbags read + deserialize of the same bag.
 
-Both executors (SingleThreadedExecutor, EventsExecutor) are measured. Prints msg/s and the
-ratio of the player to the smaller of its two limits (goal ≥ 0.70), the read-ahead
-counters, and the process CPU time from the first to the last message received per case
-(what the machine's load moves much less than wall time: on 2 cores the GIL serializes
-the Python threads, so CPU per message is what the player costs beside the bare loop).
+Both cases spin the executor with the same loop (:func:`spin_until`). Both executors
+(SingleThreadedExecutor, EventsExecutor) are measured (``--events-only``: the
+EventsExecutor alone; ``--repeats N``). Prints msg/s and the ratio of the player to the
+smaller of its two limits (goal ≥ 0.70), the read-ahead counters, the process CPU time
+from the first to the last message received per case (what the machine's load moves much
+less than wall time: on 2 cores the GIL serializes the Python threads, so CPU per message
+is what the player costs beside the bare loop), and that CPU split per thread (the
+executor's, the player's playback and read-ahead threads, the native DDS/rcl ones).
 The goal line (EventsExecutor, the CLI's default) is the median of the ratios
 within each round: the machine's load changes between rounds more than within one.
 """
 
 from __future__ import annotations
 
+import contextlib
+import os
 import statistics
 import sys
 import tempfile
+import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -110,24 +116,68 @@ def sub_qos() -> Any:
 LAST_STATS: dict[str, Any] = {}
 #: per case: process CPU s from the first to the last message received, one per round
 CPU: dict[str, list[float]] = {}
+#: per case: that CPU per group of threads (:func:`thread_group`), one dict per round
+SPLIT: dict[str, list[dict[str, float]]] = {}
+
+
+def thread_cpu() -> dict[int, tuple[str, float]]:
+    """Every thread of this process: its group (:func:`thread_group`) and CPU time, s
+    (``/proc/self/task/*/schedstat``, ns)."""
+    names = {t.native_id: t.name for t in threading.enumerate()}
+    out = {}
+    for tid in os.listdir("/proc/self/task"):
+        with contextlib.suppress(OSError, ValueError):
+            ns = int(Path(f"/proc/self/task/{tid}/schedstat").read_text().split()[0])
+            out[int(tid)] = (thread_group(int(tid), names), ns / 1e9)
+    return out
+
+
+def thread_group(tid: int, names: dict[int | None, str]) -> str:
+    """``executor`` (the main thread, which spins), ``player`` (its playback thread),
+    ``read-ahead``, another Python thread by name, or ``dds/rcl`` (native threads)."""
+    if tid == threading.main_thread().native_id:
+        return "executor"
+    name = names.get(tid, "dds/rcl")
+    return "read-ahead" if name == "player-read-ahead" else name
 
 
 class Window:
-    """Receive stamps (wall) and the process CPU time at the first and the last message."""
+    """Receive stamps (wall), the process CPU time and each thread's at the first and the
+    last message."""
 
     def __init__(self) -> None:
         self.stamps: list[float] = []
         self.cpu = [0.0, 0.0]
+        self.threads: list[dict[int, tuple[str, float]]] = [{}, {}]
 
     def hit(self) -> None:
         self.stamps.append(time.perf_counter())
         n = len(self.stamps)
         if n in (1, N):
+            self.threads[n > 1] = thread_cpu()
             self.cpu[n > 1] = time.process_time()
 
     def rate(self, case: str) -> float:
         CPU.setdefault(case, []).append(self.cpu[1] - self.cpu[0])
+        split: dict[str, float] = {}
+        first, last = self.threads
+        for tid, (group, t) in last.items():
+            split[group] = split.get(group, 0.0) + t - first.get(tid, (group, 0.0))[1]
+        # A thread that ended inside the window (the read-ahead, once it read the bag) is
+        # gone from /proc: what the process spent beyond the threads still there.
+        split["ended"] = max(0.0, self.cpu[1] - self.cpu[0] - sum(split.values()))
+        SPLIT.setdefault(case, []).append(split)
         return (N - 1) / (self.stamps[-1] - self.stamps[0])
+
+
+def spin_until(ros: Any, done: Callable[[], bool], timeout: float = 300.0) -> None:
+    """Spin until ``done()``: the one loop of both cases (the same cost per spin)."""
+    deadline = time.monotonic() + timeout
+    spin = ros.executor.spin_once
+    while not done():
+        spin(timeout_sec=1.0)
+        if time.monotonic() > deadline:
+            raise SystemExit(f"no end within {timeout:.0f} s")
 
 
 def run_player(bag: Path, kind: str) -> float:
@@ -161,7 +211,8 @@ def run_player(bag: Path, kind: str) -> float:
         )
         ros.add(node)
         PLAYER_QOS[:] = [node.outputs["/iru/rates"].qos]
-        ros.spin_until(lambda: len(stamps) >= N and node.done.is_set(), timeout=300)
+        spin_until(ros, lambda: len(stamps) >= N)
+        ros.spin_until(node.done.is_set, timeout=60)
         if len(stamps) != N:
             raise SystemExit(f"player lost messages: {len(stamps)} of {N}")
         LAST_STATS[kind] = node.read_ahead_stats
@@ -193,8 +244,7 @@ def run_bare(bag: Path, kind: str) -> float:
             for data in payloads[sent : sent + WINDOW]:
                 pub.publish(data)
             sent = min(N, sent + WINDOW)
-            while got[0] < sent:
-                ros.executor.spin_once(timeout_sec=1.0)
+            spin_until(ros, lambda s=sent: got[0] >= s)
         return window.rate(f"bare {kind}")
 
 
@@ -224,23 +274,28 @@ def _load() -> str:
         return "?"
 
 
-def main() -> int:
+def main(argv: list[str]) -> int:
+    import argparse
+
     from gnc_replay import rosenv
 
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=REPEATS, help="interleaved rounds")
+    ap.add_argument("--events-only", action="store_true", help="the EventsExecutor alone")
+    args = ap.parse_args(argv)
+    kinds = ("events",) if args.events_only else ("single", "events")
     rosenv.configure()
     load = [_load()]
     with tempfile.TemporaryDirectory() as tmp:
         bag = Path(tmp) / "iru"
         write_bag(bag)
-        cases = {
-            "player single": lambda: run_player(bag, "single"),
-            "bare single": lambda: run_bare(bag, "single"),
-            "player events": lambda: run_player(bag, "events"),
-            "bare events": lambda: run_bare(bag, "events"),
-            "rosbags": lambda: run_rosbags(bag),
-        }
+        cases: dict[str, Callable[[], float]] = {}
+        for kind in kinds:
+            cases[f"player {kind}"] = lambda k=kind: run_player(bag, k)
+            cases[f"bare {kind}"] = lambda k=kind: run_bare(bag, k)
+        cases["rosbags"] = lambda: run_rosbags(bag)
         rounds: dict[str, list[float]] = {name: [] for name in cases}
-        for _ in range(REPEATS):
+        for _ in range(args.repeats):
             for name, case in cases.items():
                 rounds[name].append(case())
     med = {name: statistics.median(values) for name, values in rounds.items()}
@@ -255,11 +310,18 @@ def main() -> int:
         f"subscriber QoS ({describe(sub_qos())}), on the same executor kind, in one process"
     )
     print(f"load average before / after: {load[0]} / {_load()}")
-    print(f"medians of {REPEATS} interleaved repeats, msg/s, and process CPU ms per {N} msgs:")
+    print(f"medians of {args.repeats} interleaved repeats, msg/s, and process CPU ms per {N} msgs:")
     for name, value in med.items():
         cpu = f"{statistics.median(CPU[name]) * 1e3:8.0f}" if name in CPU else ""
         print(f"  {name:16s} {value:10.0f} {cpu}")
-    for kind in ("single", "events"):
+    print("CPU ms per group of threads, medians (executor: the main thread, which spins):")
+    for name, splits in SPLIT.items():
+        groups = sorted({g for s in splits for g in s}, key=lambda g: -splits[0].get(g, 0.0))
+        parts = [
+            f"{g} {statistics.median(s.get(g, 0.0) for s in splits) * 1e3:.0f}" for g in groups
+        ]
+        print(f"  {name:16s} {', '.join(parts)}")
+    for kind in kinds:
         limit = min(med[f"bare {kind}"], med["rosbags"])
         report_ratio(f"player --max ({kind} executor)", med[f"player {kind}"], limit, ">= 0.70")
         s = LAST_STATS.get(kind)
@@ -290,4 +352,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(main(sys.argv[1:]))

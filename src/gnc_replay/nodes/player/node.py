@@ -96,6 +96,9 @@ STATE_QOS = common.event_qos(1)
 DDS_WINDOW = 1000
 #: ``--max``: messages published in one go between two turns of the loop (see _burst).
 BURST = 32
+#: ``--max``: how long an ack's callback waits for the playback thread's turn to end, s
+#: (a turn publishes at most a burst; one that waits for DDS or the storage takes longer).
+PUMP_WAIT_S = 0.01
 #: What discovery calls a node it has not named yet.
 UNNAMED = "_NODE_NAME_UNKNOWN_"
 CLOCK_QOS = QoSProfile(
@@ -373,13 +376,18 @@ class PlayerNode(Node):
     def _pump(self) -> None:
         """An ack counted: under ``--max``, publish on from here (the executor's thread)
         while the window is open, as :meth:`_burst` does, instead of waking the playback
-        thread (a hand-off per ack costs more CPU than the publishing). Only when the
-        playback thread is asleep (the turn lock is free at once) and nothing but "the next
-        message" is to be done; otherwise, or when a turn is needed after (the end of the
-        batch in hand, a control, a topic held by DDS acks), the playback thread is woken.
+        thread (a hand-off per ack costs more CPU than the publishing). Only when nothing
+        but "the next message" is to be done; otherwise, or when a turn is needed after (the
+        end of the batch in hand, a control, a topic held by DDS acks), the playback thread
+        is woken.
+
+        When the playback thread is in a turn, this waits for the turn's end (up to
+        :data:`PUMP_WAIT_S`, then it is woken instead): waking it for every ack that finds
+        it busy kept it publishing, beside the executor, as long as acks kept coming (on
+        two idle cores the two threads then pass the GIL back and forth per message).
         """
         run = self._pump_run
-        if run is None or not self._turn_lock.acquire(blocking=False):
+        if run is None or not self._turn_lock.acquire(timeout=PUMP_WAIT_S):
             self._controls.notify()
             return
         try:
