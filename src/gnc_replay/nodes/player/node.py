@@ -649,12 +649,21 @@ class PlayerNode(Node):
         return True
 
     def _play(self) -> None:
-        self._wait_to_start()
         if not self.segments:
+            self._wait_to_start()
             self.state = PlayState.FINISHED
             return
+        # Reading starts before the waits (as rosbag2 fills its queue before playing): the
+        # first batches are in hand when the first message goes.
+        first = self.segments[0]
+        reader = self._read_ahead(first, first.start_ns)
+        try:
+            self._wait_to_start()
+        except BaseException:
+            reader.close()
+            raise
         self.play_started = time.monotonic()
-        self._loop()
+        self._loop(reader)
         self._drain()
 
     def _drain(self) -> None:
@@ -714,9 +723,14 @@ class PlayerNode(Node):
 
     # --- the playback loop: one turn per message sent or wait -------------------------
 
-    def _loop(self) -> None:
-        """Play the segments until the end (or a stop); one :meth:`_turn` at a time."""
-        run = self._start_run()
+    def _loop(self, reader: ReadAhead) -> None:
+        """Play the segments until the end (or a stop) from ``reader`` (the first
+        segment's); one :meth:`_turn` at a time."""
+        try:
+            run = self._start_run(reader)
+        except BaseException:
+            reader.close()
+            raise
         self._turn_lock.acquire()
         if run.window:
             self._pump_run = run
@@ -736,11 +750,11 @@ class PlayerNode(Node):
                 run.reader.close()
             self.read_ahead_stats = run.stats
 
-    def _start_run(self) -> _Run:
-        """The loop's state at the start of the first segment (clock, reader, schedule)."""
+    def _start_run(self, reader: ReadAhead) -> _Run:
+        """The loop's state at the start of the first segment, read by ``reader`` (clock,
+        schedule)."""
         opts = self.options
         seg = self.segments[0]
-        reader = self._read_ahead(seg, seg.start_ns)
         paused, rate = self._controls.paused, self._controls.rate
         # Under --max the rate may be 0: the clock then runs at 1 and paces nothing.
         clock = PlaybackClock(seg.start_ns, rate if rate > 0 else 1.0, paused)
