@@ -55,6 +55,15 @@ def test_a_late_joiner_starts_where_it_joined_and_a_restart_is_skipped() -> None
     assert acks.is_open("/a")  # what the restart lost is skipped, not waited for
 
 
+def test_room_counts_what_the_window_still_takes() -> None:
+    acks, _p, _w = ledger(lossy=("/b",))
+    assert acks.room("/a") > 10**9 and acks.room("/b") > 10**9  # nobody acks / lossy
+    acks.on_ack("/out/a", "/ekf", 1, 0)
+    for sent, room in ((0, 4), (3, 1), (4, 0), (6, -2)):
+        acks.sent["/a"] = sent
+        assert acks.room("/a") == room and acks.is_open("/a") == (room > 0)
+
+
 def test_lossy_topics_never_wait() -> None:
     acks, _p, _w = ledger(lossy=("/a",))
     acks.on_ack("/out/a", "/ekf", 1, 0)

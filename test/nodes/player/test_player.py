@@ -474,12 +474,18 @@ def test_unknown_type_is_skipped_and_reported(ros: RosHarness, tmp_path: Path) -
     assert exit_code(node) == 3
 
 
-def test_header_stamp_backwards_is_reported(ros: RosHarness, tmp_path: Path) -> None:
-    with open_writer(tmp_path / "bag", "sqlite3") as bag:
+def stamped_bag(path: Path, stamps_s: list[int]) -> Path:
+    """A bag of ``/h`` PointStamped messages with these header stamps (s), 1 ms apart."""
+    with open_writer(path, "sqlite3") as bag:
         bag.add_topic("/h", "geometry_msgs/msg/PointStamped")
-        for i, stamp_s in enumerate([10, 11, 9, 12]):
+        for i, stamp_s in enumerate(stamps_s):
             msg = PointStamped(header=Header(stamp=Time(sec=stamp_s)))
             bag.write_raw("/h", T0 + i * MS, serialize_message(msg))
+    return path
+
+
+def test_header_stamp_backwards_is_reported(ros: RosHarness, tmp_path: Path) -> None:
+    stamped_bag(tmp_path / "bag", [10, 11, 9, 12])
     got: list[PointStamped] = []
     ros.probe.create_subscription(PointStamped, "/h", got.append, qos(10))
     node = player(ros, [tmp_path / "bag"], rate=50.0)
@@ -487,6 +493,29 @@ def test_header_stamp_backwards_is_reported(ros: RosHarness, tmp_path: Path) -> 
     problems = [str(p) for p in node.problems]
     assert any("runs backwards by 2.0" in p and "/h message #2" in p for p in problems)
     assert exit_code(node) == 3
+
+
+def test_header_stamp_backwards_is_reported_under_max_from_the_ack_callback(
+    ros: RosHarness, tmp_path: Path
+) -> None:
+    """A window of 1: every message after the first goes out from the ack's callback
+    (``_pump`` → ``_burst``'s inline publishing), stamps checked there too."""
+    stamped_bag(tmp_path / "bag", [10, 11, 9, 12, 8])
+    got: list[int] = []
+    acker = Acknowledger(ros.probe, ["/h"], every=1)
+
+    def on_msg(m: PointStamped) -> None:
+        got.append(m.header.stamp.sec)
+        acker.processed("/h")
+
+    ros.probe.create_subscription(PointStamped, "/h", on_msg, qos(10))
+    node = player(ros, [tmp_path / "bag"], max=True, max_in_flight=1)
+    ros.spin_until(lambda: finished(node) and len(got) == 5)
+    assert got == [10, 11, 9, 12, 8]
+    assert node.delivery()["/h"] == (5, {ros.probe.get_fully_qualified_name(): 5})
+    problems = [str(p) for p in node.problems]
+    assert any("runs backwards by 2.0" in p and "/h message #2" in p for p in problems)
+    assert any("runs backwards 2 times on /h" in p for p in problems)
 
 
 def test_cli_exit_codes(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
