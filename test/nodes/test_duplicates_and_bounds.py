@@ -96,3 +96,14 @@ def test_the_delta_v_node_counts_a_pulse_once(ros: RosHarness) -> None:
     assert node.pipeline.buffered() + node.input.held == 1  # held in its reorder window
     assert node.rejections() == {"duplicate /thrusters/pulses": 1}
     assert "/thrusters/pulses seq 4" in node.last_rejection()
+
+
+def test_the_spacing_rule_looks_at_rising_steps_only() -> None:
+    """Equal or falling stamps are the filters' to drop, not the spacing rule's; a close
+    rising step is refused beside them (the packet's least step alone is not the rule)."""
+    bounds = tm.IruBounds(max_samples=4096, min_spacing_s=1e-3)
+    bounds.check_spacing(np.array([T0, T0, T0 + DT_NS, T0 - DT_NS], dtype=np.int64))
+    bounds.check_spacing(np.array([T0], dtype=np.int64))
+    close = np.array([T0, T0 - DT_NS, T0 - DT_NS + 10, T0 + DT_NS], dtype=np.int64)
+    with pytest.raises(SampleRejected, match=r"10 ns apart"):
+        bounds.check_spacing(close)

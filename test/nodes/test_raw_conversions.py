@@ -11,6 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from rclpy.serialization import deserialize_message, serialize_message
 
+from gnc_replay.core import telemetry as tm
 from gnc_replay.errors import SampleRejected
 from gnc_replay.nodes import cdr
 from gnc_replay.nodes import msgs as conv
@@ -228,8 +229,6 @@ def test_a_consumers_norm_rule_counts_quantised_quaternions_on_either_path() -> 
     the message readers alike; 1e-3 off is rejected as with the strict rule."""
     from gnc_msgs.msg import OnboardAttitude
 
-    from gnc_replay.core import telemetry as tm
-
     norm = tm.UnitNorm(3.2e-5)
     for off in (2e-5, 1e-3):
         msg = OnboardAttitude()
@@ -301,3 +300,43 @@ def test_estimate_from_cdr_rejects_what_the_message_path_rejects() -> None:
         cdr.estimate_from_cdr(serialize_message(bad_mode))
     with pytest.raises(SampleRejected):
         cdr.estimate_from_cdr(serialize_message(bad_mode)[:-9])
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    q=st.tuples(*[st.floats(-1.0, 1.0)] * 4).filter(lambda v: sum(x * x for x in v) > 0.1),
+    n=st.sampled_from([0, 6, 15]),
+    mode=st.sampled_from([0, 1]),
+    seed=st.integers(0, 2**16),
+)
+def test_estimate_history_from_cdr_is_estimate_from_cdr(
+    q: tuple[float, ...], n: int, mode: int, seed: int
+) -> None:
+    """The onboard-mode reader's stamp, attitude, mode and covariance are the full reader's."""
+    rng = np.random.default_rng(seed)
+    unit = np.asarray(q) / np.linalg.norm(q) * (1.0 + 1e-6)
+    msg = AttitudeEstimate(n_states=n, covariance=rng.normal(size=n * n).tolist(), seq=5)
+    msg.header.stamp.sec, msg.header.stamp.nanosec = 1_500_000_000, 77
+    msg.attitude.x, msg.attitude.y, msg.attitude.z, msg.attitude.w = unit.tolist()
+    msg.mode = mode
+    data = serialize_message(msg)
+    full = cdr.estimate_from_cdr(data, norm=tm.UnitNorm(1e-4))
+    stamp, got_q, got_mode, cov = cdr.estimate_history_from_cdr(data, norm=tm.UnitNorm(1e-4))
+    assert stamp == full.stamp_ns and got_mode == int(full.mode)
+    np.testing.assert_array_equal(got_q, full.quaternion)
+    np.testing.assert_array_equal(cov, full.covariance)
+
+
+def test_estimate_history_from_cdr_rejects_what_estimate_from_cdr_rejects() -> None:
+    bad_cov = AttitudeEstimate(n_states=6, covariance=[0.0] * 35, seq=3)
+    bad_cov.attitude.w = 1.0
+    with pytest.raises(SampleRejected, match="35 values for 6 states"):
+        cdr.estimate_history_from_cdr(serialize_message(bad_cov))
+    bad_mode = AttitudeEstimate(n_states=0, mode=7, seq=4)
+    bad_mode.attitude.w = 1.0
+    with pytest.raises(SampleRejected, match="unknown estimator mode 7"):
+        cdr.estimate_history_from_cdr(serialize_message(bad_mode))
+    not_unit = AttitudeEstimate(n_states=0, seq=6)
+    not_unit.attitude.w = 2.0
+    with pytest.raises(SampleRejected, match="seq 6"):
+        cdr.estimate_history_from_cdr(serialize_message(not_unit))

@@ -78,6 +78,10 @@ class _Group(Generic[T]):
     released: int | None = None  # stamp of the last message released
 
 
+def _entry_key(entry: tuple[int, int, Any]) -> tuple[int, int]:
+    return entry[0], entry[1]
+
+
 class StampOrder(Generic[T]):
     """Messages of several streams, released in header-stamp order within a window.
 
@@ -108,6 +112,10 @@ class StampOrder(Generic[T]):
         #: messages stamped beyond the window that no other confirmed (held), per stream
         self.outliers: dict[str, int] = {}
         self._stream_newest: dict[str, int] = {}
+        #: the least stamp held in any group (None: nothing held): a push that moves the
+        #: release point to below it releases nothing, without a look at every group
+        self._least: int | None = None
+        self._late_total = 0
 
     @property
     def held(self) -> int:
@@ -117,7 +125,7 @@ class StampOrder(Generic[T]):
     @property
     def late_count(self) -> int:
         """Messages dropped as late, all streams."""
-        return sum(v.count for v in self.late.values())
+        return self._late_total
 
     def push(self, stamp_ns: int, stream: str, item: T, group: str = "") -> list[T]:
         """Add one message; returns the messages now due, in stamp order (may be empty).
@@ -129,29 +137,47 @@ class StampOrder(Generic[T]):
             group: the buffer it shares ("": the stream's own).
         """
         stamp = int(stamp_ns)
-        self._note(stamp, stream)
+        newest = self._stream_newest
+        before = newest.get(stream)
+        if before is not None and stamp < before:
+            self.reordered[stream] = self.reordered.get(stream, 0) + 1
+        else:
+            newest[stream] = stamp
         if self.window_ns == 0 or self._drained:
             return [item]
-        g = self._groups.setdefault(group or stream, _Group())
+        key = group or stream
+        g = self._groups.get(key)
+        if g is None:
+            g = self._groups[key] = _Group()
         if g.released is not None and stamp < g.released:
             self._late(stream, stamp, g.released - stamp)
             return []
         clock = self._clock
+        self._order += 1
+        entry = (stamp, self._order, item)
         if clock is not None and stamp > clock + self.window_ns:
             jump, self._jump = self._jump, (stamp, stream)
             if jump is None or abs(stamp - jump[0]) > self.window_ns:
                 self.outliers[stream] = self.outliers.get(stream, 0) + 1
-                self._order += 1  # alone so far: held, and the clock stays
-                heapq.heappush(g.held, (stamp, self._order, item))
+                self._hold(g, entry)  # alone so far: held, and the clock stays
                 return []
             self.outliers[jump[1]] -= 1  # confirmed: the data jumped forward
             if not self.outliers[jump[1]]:
                 del self.outliers[jump[1]]
             self._jump = None
-        self._order += 1
-        heapq.heappush(g.held, (stamp, self._order, item))
-        self._clock = stamp if clock is None else max(clock, stamp)
-        return self._release(self._clock - self.window_ns)
+        self._hold(g, entry)
+        if clock is None or stamp > clock:
+            self._clock = clock = stamp
+        upto = clock - self.window_ns
+        least = self._least
+        if least is None or upto < least:
+            return []
+        return self._release(upto)
+
+    def _hold(self, g: _Group[T], entry: tuple[int, int, T]) -> None:
+        heapq.heappush(g.held, entry)
+        if self._least is None or entry[0] < self._least:
+            self._least = entry[0]
 
     def drain(self) -> list[T]:
         """Every held message, in stamp order (the end of the data).
@@ -164,24 +190,22 @@ class StampOrder(Generic[T]):
 
     def _release(self, upto_ns: int | None) -> list[T]:
         due: list[tuple[int, int, T]] = []
+        least: int | None = None
         for g in self._groups.values():
             held = g.held
-            while held and (upto_ns is None or held[0][0] <= upto_ns):
-                entry = heapq.heappop(held)
-                g.released = entry[0]
-                due.append(entry)
-        if len(self._groups) > 1:
-            due.sort(key=lambda e: (e[0], e[1]))
-        return [item for _, _, item in due]
-
-    def _note(self, stamp: int, stream: str) -> None:
-        before = self._stream_newest.get(stream)
-        if before is not None and stamp < before:
-            self.reordered[stream] = self.reordered.get(stream, 0) + 1
-        else:
-            self._stream_newest[stream] = stamp
+            if held and (upto_ns is None or held[0][0] <= upto_ns):
+                while held and (upto_ns is None or held[0][0] <= upto_ns):
+                    due.append(heapq.heappop(held))
+                g.released = due[-1][0]
+            if held and (least is None or held[0][0] < least):
+                least = held[0][0]
+        self._least = least
+        if len(due) > 1 and len(self._groups) > 1:
+            due.sort(key=_entry_key)
+        return [entry[2] for entry in due]
 
     def _late(self, stream: str, stamp: int, lag: int) -> None:
+        self._late_total += 1
         late = self.late.get(stream)
         if late is None:
             self.late[stream] = Late(stream, 1, stamp, lag)

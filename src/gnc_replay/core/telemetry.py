@@ -188,7 +188,9 @@ class IruBounds:
         :attr:`min_spacing_s` (equal or falling ones are the filters' to drop)."""
         if stamp_ns.shape[0] < 2:
             return
-        step = np.diff(stamp_ns)
+        step = stamp_ns[1:] - stamp_ns[:-1]
+        if step.min() >= self.min_spacing_s * NS_PER_S:
+            return  # the usual packet: every step rising and wide enough
         rising = step[step > 0]
         least = int(rising.min()) if rising.size else 0
         if rising.size and least < self.min_spacing_s * NS_PER_S:

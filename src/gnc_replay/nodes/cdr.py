@@ -272,6 +272,35 @@ def estimate_attitude_raw(
     return stamp, checks.unit_quaternion(q, checks.locate(topic, seq), norm)
 
 
+#: gnc_msgs/AttitudeEstimate MODE_* values (core.mekf.FilterMode)
+_FILTER_MODES = (0, 1)
+
+
+def estimate_history_from_cdr(
+    data: bytes, topic: str = "/attitude/estimate", norm: tm.UnitNorm | None = None
+) -> tuple[int, Array, int, Array]:
+    """Serialized gnc_msgs/AttitudeEstimate → (stamp_ns, q J2000→body, mode, covariance
+    n × n): what the reacquisition node keeps of every estimate, with the checks of
+    :func:`estimate_from_cdr` (the same rejections) but no other field decoded. The
+    covariance is a read-only view of ``data``.
+
+    Raises:
+        SampleRejected: as :func:`estimate_from_cdr`.
+    """
+    stamp, q_at, n, count, cov_at, mode = estimate_layout(data)
+    seq = int.from_bytes(data[q_at - 8 : q_at], "little")
+    where = checks.locate(topic, seq)
+    q = checks.unit_quaternion(
+        np.frombuffer(data, dtype="<f8", count=4, offset=q_at).astype(np.float64), where, norm
+    )
+    if count != n * n:
+        raise SampleRejected(f"covariance has {count} values for {n} states", where)
+    if mode not in _FILTER_MODES:
+        raise SampleRejected(f"unknown estimator mode {mode}", where)
+    cov = np.frombuffer(data, dtype="<f8", count=count, offset=cov_at).reshape(n, n)
+    return stamp, q, mode, cov
+
+
 def estimate_from_cdr(
     data: bytes, topic: str = "/attitude/estimate", norm: tm.UnitNorm | None = None
 ) -> Any:

@@ -69,11 +69,12 @@ class CkWriter:
             ]
         return self._sources
 
-    def add_estimate(self, est: Any, gyro_only: bool) -> None:
-        """Record one EKF estimate (1σ from its attitude covariance)."""
-        cov = np.asarray(est.covariance, dtype=np.float64)
+    def add_estimate(self, stamp_ns: int, q: Any, covariance: Any, gyro_only: bool) -> None:
+        """Record one EKF estimate: stamp (UTC POSIX ns), q J2000→body and its n × n
+        covariance (the 1σ from its attitude block, rad)."""
+        cov = np.asarray(covariance, dtype=np.float64)
         sigma = np.sqrt(np.clip(np.diag(cov)[:3], 0.0, None)) if cov.size >= 9 else None
-        self.ekf.add(est.stamp_ns, est.quaternion, sigma, aided=not gyro_only)
+        self.ekf.add(stamp_ns, q, sigma, aided=not gyro_only)
 
     def write_suspend(
         self, name: str, cor: rq.CorrectedHistory, report: dict[str, Any], version: int = 1

@@ -66,11 +66,13 @@ class OrderedInput:
             payload: the converted message.
             group: the buffer it shares with other topics ("": its own).
         """
-        late = self.order.late
-        n = late[topic].count if topic in late else 0
-        for h, p in self.order.push(stamp_ns, topic, (handle, payload), group):
+        order = self.order
+        dropped = order.late_count
+        for h, p in order.push(stamp_ns, topic, (handle, payload), group):
             h(p)
-        if topic in late and late[topic].count != n:
+        if order.late_count != dropped:
+            late = order.late
+            n = late[topic].count - 1
             self.last_late = late[topic].describe(self.window_s)
             if self._on_late is not None:
                 self._on_late(topic, stamp_ns)

@@ -67,6 +67,7 @@ from gnc_replay.nodes.ck_writer import CkWriter
 from gnc_replay.nodes.reacq_calibration import CalibrationPriors, product_name, report_entries
 
 SENSOR_QOS = common.sensor_qos(500)
+_GYRO_ONLY = int(AttitudeEstimate.MODE_GYRO_ONLY)
 #: Events and fits are rare and matter: late joiners get them.
 EVENT_QOS = common.event_qos(50)
 CORRECTED_QOS = common.event_qos(1000)
@@ -339,20 +340,20 @@ class ReacquisitionNode(Node):
             self._reject(exc)
             return
         gyro = int(est.mode) == AttitudeEstimate.MODE_GYRO_ONLY
-        self.spice.add_estimate(est, gyro)
+        self.spice.add_estimate(est.stamp_ns, est.quaternion, est.covariance, gyro)
         # with its [dtheta, db] covariance: the start priors of a suspend of this history
         history = (est.stamp_ns, est.quaternion, gyro, est.covariance[:6, :6])
         self.input.feed(est.stamp_ns, "/attitude/estimate", self._take_history, history)
 
     def _on_fallback(self, data: bytes) -> None:
         try:
-            est = cdr.estimate_from_cdr(data, norm=self.norm)
+            stamp, q, mode, cov = cdr.estimate_history_from_cdr(data, norm=self.norm)
         except SampleRejected as exc:
             self._reject(exc)
             return
-        gyro = int(est.mode) == AttitudeEstimate.MODE_GYRO_ONLY
-        self.spice.add_estimate(est, gyro)  # the continuous history's star-aided parts
-        self.pipeline.add_fallback(est.stamp_ns, est.quaternion, gyro, est.covariance[:6, :6])
+        gyro = mode == _GYRO_ONLY
+        self.spice.add_estimate(stamp, q, cov, gyro)  # the continuous history's star-aided parts
+        self.pipeline.add_fallback(stamp, q, gyro, cov[:6, :6])
 
     def _on_iru(self, data: bytes) -> None:
         try:
