@@ -22,6 +22,14 @@ directory and are not summarized (``report.summarize`` and plots are not timed).
 
 ``--quick``: only rev273_group_b, 3 repeats in-process, 1 multi-process (about 2 minutes
 on 2 cores once the graph meets its goal).
+
+``--calibration``: the cost of the mission-level IRU knowledge node (issue 23: the
+``iru_calibration`` node adds < 5 % to the graph's replay time). Per bag (default
+rev273_group_b, the 5-h suspend, and gyro_calibration_rev282, whose calibration segment
+and suspend both feed the node), interleaved rounds of the in-process graph without and
+with ``--iru-store`` (a fresh store each round, so every round merges the same items);
+prints the median wall times and their ratio, and the ratio of the medians of the
+per-round ratios.
 """
 
 from __future__ import annotations
@@ -47,6 +55,8 @@ from timing import interleaved
 REPO = Path(__file__).resolve().parents[1]
 SUITE = ("rev27*", "rev28*")
 SUSPEND_BAG = "rev273_group_b"
+CALIBRATION_BAGS = (SUSPEND_BAG, "gyro_calibration_rev282")
+GOAL_CALIBRATION = 0.05
 GOAL_FRACTION = 0.30
 GOAL_SUSPEND_S = 30.0
 GOAL_SPEED = 600.0
@@ -85,13 +95,19 @@ def graph_args(extra: list[str]) -> argparse.Namespace:
     return parser.parse_args([*extra, "--no-plots"])
 
 
-def run_graph(bag: Path, processes: bool, domain_id: int, out: Path) -> Figure:
-    """The graph as ``gnc-replay run`` runs it (without the summary and plots)."""
+def run_graph(
+    bag: Path, processes: bool, domain_id: int, out: Path, iru_store: Path | None = None
+) -> Figure:
+    """The graph as ``gnc-replay run`` runs it (without the summary and plots); with
+    ``iru_store``, ``--iru-store`` too (the ``iru_calibration`` node)."""
     from gnc_replay.graph.in_process import replay_in_process
     from gnc_replay.graph.outcome import ReplayUnit
     from gnc_replay.graph.processes import replay_processes
 
-    args = graph_args(["--processes"] if processes else [])
+    extra = ["--processes"] if processes else []
+    if iru_store is not None:
+        extra += ["--iru-store", str(iru_store)]
+    args = graph_args(extra)
     unit = ReplayUnit(bag.name, (bag,), out / bag.name)
     result = (replay_processes if processes else replay_in_process)(unit, args, domain_id)
     if result.problems or result.rejected:
@@ -261,11 +277,23 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--no-processes", action="store_true", help="skip the multi-process case")
     parser.add_argument("--bag", action="append", type=Path, help="bags instead of the suite")
+    parser.add_argument(
+        "--calibration",
+        action="store_true",
+        help="the iru_calibration node's cost: the graph without and with --iru-store",
+    )
     opts = parser.parse_args(argv)
 
     from gnc_replay import rosenv
 
     env = rosenv.configure()
+    if opts.calibration:
+        bags = (
+            [Path(b) for b in opts.bag]
+            if opts.bag
+            else [REPO / "bags" / b for b in CALIBRATION_BAGS]
+        )
+        return calibration_cost(bags, opts.repeats or 5, env.domain_id)
     bags = [Path(b) for b in opts.bag] if opts.bag else suite_bags()
     if opts.quick and not opts.bag:
         bags = [b for b in bags if b.name == SUSPEND_BAG] or bags[:1]
@@ -365,6 +393,43 @@ def summary(results: dict[str, dict[str, Figure]]) -> None:
                     f"(goal < {GOAL_SUSPEND_S:.0f} s, >= {GOAL_SPEED:.0f} x): "
                     f"{f.wall_s / GOAL_SUSPEND_S:.2f} of the limit {ok}"
                 )
+
+
+def calibration_cost(bags: list[Path], repeats: int, domain_id: int) -> int:
+    """The ``--calibration`` arm (module doc): interleaved rounds without / with the node."""
+    print(
+        f"bags: {', '.join(b.name for b in bags)}; {repeats} interleaved rounds of the "
+        "in-process graph without and with --iru-store (a fresh store each round)"
+    )
+    t_all = time.monotonic()
+    lines = []
+    with tempfile.TemporaryDirectory(prefix="bench_graph_cal_") as tmp:
+        out = Path(tmp)
+        for bag in bags:
+            walls: dict[str, list[float]] = {"without": [], "with": []}
+            for k in range(repeats):
+                for name in ("without", "with") if k % 2 == 0 else ("with", "without"):
+                    store = out / f"{bag.name}-{k}.json" if name == "with" else None
+                    f = run_graph(bag, False, domain_id, out, store)
+                    walls[name].append(f.wall_s)
+                    print(
+                        f"  round {k + 1}: {bag.name} {name:7s} the node: {f.wall_s:.2f} s",
+                        flush=True,
+                    )
+            base, cal = (statistics.median(walls[n]) for n in ("without", "with"))
+            per_round = statistics.median(
+                c / b for b, c in zip(walls["without"], walls["with"], strict=True)
+            )
+            ok = "ok" if cal / base - 1.0 < GOAL_CALIBRATION else "MISSED"
+            lines.append(
+                f"  {bag.name:24s}: {base:6.2f} s without, {cal:6.2f} s with the node: "
+                f"+{(cal / base - 1) * 100:5.1f} % (median of per-round ratios "
+                f"+{(per_round - 1) * 100:5.1f} %; goal < {GOAL_CALIBRATION * 100:.0f} %) {ok}"
+            )
+    print(f"\nbenchmark wall time {time.monotonic() - t_all:.0f} s")
+    print("\nthe iru_calibration node's cost (medians):")
+    print("\n".join(lines))
+    return 0
 
 
 if __name__ == "__main__":
