@@ -34,11 +34,16 @@ iru_calibration:
     prior_misalignment_sigma: 1.3e-5
 
     # --- random walk (aging between calibrations) ---------------------------------------
-    # Scale-factor walk, 1/sqrt(s): 0.00075 %/month (7.5e-6 per mean month of 2629746 s)
+    # Z scale-factor walk, 1/sqrt(s): 0.00075 %/month (7.5e-6 per mean month of 2629746 s)
     # of 1-sigma growth, from [Burk17 sec. III-V] Z moving 0.0215 % (Sept 2016 calibration)
-    # -> 0.027-0.028 % (Group B, mid 2017); ASSUMPTION: the same for X and Y.
-    # 7.5e-6 / sqrt(2629746) = 4.6249e-9.
+    # -> 0.027-0.028 % (Group B, mid 2017; Fig. 3: "a small but continuing change in the
+    # physical prime IRU scale factor"). 7.5e-6 / sqrt(2629746) = 4.6249e-9.
     scale_factor_walk: 4.6249e-9
+    # X and Y scale-factor walk, 1/sqrt(s): 0. [Burk17 sec. III] the scale factors "have
+    # exhibited good stability since ... 2007" and the only trend the seeds show is Z's
+    # (sec. III-V); the Grand Finale campaign's truth ages Z only
+    # (config/scenarios/campaigns/grand_finale_iru.yaml aging_pct_per_month [0, 0, Z]).
+    scale_factor_walk_xy: 0.0
     # Misalignment walk, rad/sqrt(s). ASSUMPTION: 2 urad of 1-sigma growth per year
     # (31556952 s): Burk gives no misalignment trend (sec. IV: no systematic X/Y error over
     # long Z rolls); a yearly calibration leaving 2-5 urad (issue 23's covariance analysis)

@@ -696,7 +696,7 @@ def iru_knowledge_from_msg(msg: Any, topic: str = "/iru/calibration") -> Any:
     mean = _floats(msg.prior_mean, 9, "prior_mean", topic)
     sigma = np.sqrt(np.diag(p0))
     off = np.count_nonzero(p0 - np.diag(np.diag(p0))) + np.count_nonzero(mean[3:])
-    if off or np.ptp(sigma[3:]) or np.ptp(walk[:3]) or np.ptp(walk[3:]):
+    if off or np.ptp(sigma[3:]) or np.ptp(walk[:2]) or np.ptp(walk[3:]):
         raise SampleRejected(f"{topic}: prior or walk not of the iru_calibration form")
     try:
         cfg = IruConfig(
@@ -704,7 +704,8 @@ def iru_knowledge_from_msg(msg: Any, topic: str = "/iru/calibration") -> Any:
             prior_scale_factor_mean=mean[:3],
             prior_scale_factor_sigma=sigma[:3],
             prior_misalignment_sigma=float(sigma[3]),
-            scale_factor_walk=float(walk[0]),
+            scale_factor_walk=float(walk[2]),
+            scale_factor_walk_xy=float(walk[0]),
             misalignment_walk=float(walk[3]),
         )
     except ConfigError as exc:

@@ -46,7 +46,9 @@ class IruConfig:
         prior_scale_factor_mean: (3,) prior mean of ε, fractions, body X Y Z.
         prior_scale_factor_sigma: (3,) prior 1σ of ε, fractions.
         prior_misalignment_sigma: prior 1σ of each misalignment, rad (mean 0).
-        scale_factor_walk: random-walk rate q of each ε, 1/√s.
+        scale_factor_walk: random-walk rate q of ε_z, 1/√s.
+        scale_factor_walk_xy: random-walk rate q of ε_x and ε_y, 1/√s (the class default
+            is ``scale_factor_walk``'s; ``config/iru_calibration.yaml`` sets its own).
         misalignment_walk: random-walk rate q of each misalignment, rad/√s.
     """
 
@@ -79,7 +81,7 @@ class IruConfig:
     )
     scale_factor_walk: float = setting(
         4.6249e-9,  # 7.5e-6 / sqrt(MONTH_S): 0.00075 % per month
-        "random-walk rate of each scale factor",
+        "random-walk rate of the Z scale factor",
         unit="1/sqrt(s)",
         low=0.0,
         high=1e-3,
@@ -88,6 +90,14 @@ class IruConfig:
         3.5603e-10,  # 2e-6 / sqrt(YEAR_S): 2 µrad per year
         "random-walk rate of each misalignment",
         unit="rad/sqrt(s)",
+        low=0.0,
+        high=1e-3,
+    )
+
+    scale_factor_walk_xy: float = setting(
+        4.6249e-9,
+        "random-walk rate of the X and Y scale factors",
+        unit="1/sqrt(s)",
         low=0.0,
         high=1e-3,
     )
@@ -121,6 +131,6 @@ class IruConfig:
     @property
     def walk_variance(self) -> Array:
         """(9,) variance rate of the walk per entry, per s."""
-        return np.concatenate(
-            (np.full(3, self.scale_factor_walk**2), np.full(6, self.misalignment_walk**2))
-        )
+        xy, z = self.scale_factor_walk_xy, self.scale_factor_walk
+        sf = np.array([xy, xy, z])
+        return np.concatenate((sf**2, np.full(6, self.misalignment_walk**2)))
