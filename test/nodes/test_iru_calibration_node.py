@@ -65,6 +65,7 @@ def test_node_fuses_stores_and_serves_leave_one_out_priors(ros: RosHarness, tmp_
     assert last.valid and last.revision == 4  # the new store, then one write per item
     # a subscriber rebuilds the node's knowledge and takes a suspend's prior without it
     seen = cv.iru_knowledge_from_msg(last)
+    np.testing.assert_array_equal(seen.config.walk_variance, node.config.walk_variance)
     direct = iru.IruKnowledge(node.config, [*items, ekf_segment().evidence()])
     for item in items:
         got = seen.prior_for(item.epoch_ns, exclude=item.source_id)

@@ -116,6 +116,21 @@ def test_walk_rates_are_burks_aging() -> None:
     assert cfg.misalignment_walk * (365.2425 * 86_400) ** 0.5 == pytest.approx(2e-6, rel=1e-4)
 
 
+def test_the_configured_walk_ages_the_axes_the_campaign_truth_ages() -> None:
+    """config/iru_calibration.yaml walks ε_z at Burk's 0.00075 %/month and ε_x, ε_y not
+    at all, as the Grand Finale campaign's truth ages Z only (before session 11 X and Y
+    walked at Z's rate: the calibration's X band was too wide, X coverage 0.75)."""
+    from gnc_replay.params import node_defaults
+    from gnc_replay.sim import campaign
+
+    q = IruConfig.from_mapping(node_defaults("iru_calibration")).walk_variance[:3]
+    month = 30.436875 * 86_400
+    assert q[0] == q[1] == 0.0
+    assert np.sqrt(q[2] * month) == pytest.approx(7.5e-6, rel=1e-4)
+    aging = np.asarray(campaign.load("grand_finale_iru").aging_pct_per_month)
+    np.testing.assert_array_equal(aging != 0.0, q > 0.0)
+
+
 def test_posterior_information_less_prior_is_the_data_information() -> None:
     rng = np.random.default_rng(5)
     h = rng.normal(size=(6, 9))  # 6 rows: three directions unseen
