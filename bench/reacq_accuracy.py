@@ -33,7 +33,10 @@ derivation of the onboard-filter priors (start attitude error, bias-estimate err
 other priors (what the goal of 40 µrad would take), and each estimator's floor with one
 prior term known. ``--monte-carlo N`` (``reacq_montecarlo.py``, issue 23 item 6): N draws
 of the campaign with the truth drawn from the fit's priors, three estimators (per-suspend,
-joint, a calibration ``--calibration-age`` days old), the goals met or not; ~40 s per draw.
+joint, a calibration ``--calibration-age`` days old, the mission's one store), the goals
+met or not; ~40 s per draw. ``--arw-bridges N --revs 273 284``: the gyro's own ARW bridge
+over each suspend for the noise seeds of the Monte Carlo's first N draws and of 285 more
+(no simulation), its mean square against the band's and its ±σ coverage.
 """
 
 from __future__ import annotations
@@ -348,6 +351,13 @@ def main(argv: list[str] | None = None) -> int:
         help="N draws of the campaign with the truth drawn from the priors (15: 210 suspends)",
     )
     parser.add_argument(
+        "--arw-bridges",
+        type=int,
+        default=0,
+        metavar="N",
+        help="the ARW bridges of the Monte Carlo's first N draws' noise beside 285 more draws",
+    )
+    parser.add_argument(
         "--calibration-age",
         type=float,
         default=30.0,
@@ -365,6 +375,11 @@ def main(argv: list[str] | None = None) -> int:
 
         floor_study(paths, config)
         mc.print_floor_split(mc.floor_split(paths, config, mc.calibration(args.calibration_age)))
+        return 0
+    if args.arw_bridges:
+        import reacq_montecarlo as mc
+
+        mc.print_arw_bridges(paths, args.arw_bridges, 285)
         return 0
     if args.monte_carlo:
         import reacq_montecarlo as mc

@@ -17,7 +17,13 @@ at each suspend start), simulates every scenario and grades three estimators:
   (computed once by running the EKF on the ``gyro_calibration`` macro of
   ``config/scenarios/gyro_calibration_rev282.yaml``), centred on a draw from its own error
   distribution about the truth at the calibration's epoch, fused and aged to the suspend's
-  start by :class:`~gnc_replay.core.iru.IruKnowledge` (``config/iru_calibration.yaml``).
+  start by :class:`~gnc_replay.core.iru.IruKnowledge` (``config/iru_calibration.yaml``);
+* ``mission``: the campaign replayed with one IRU store, as the shipped graph does it
+  (``gnc-replay run --iru-store`` over the campaign's bags): each suspend fitted against
+  what the store serves at its start, its own item left out — the campaign's one
+  calibration at its stated epoch (:data:`CALIBRATION_EPOCH_S` into
+  ``gyro_calibration_rev282.yaml``, 2017-07-06: before some suspends, after others) and
+  every other slewing suspend's information (:func:`gnc_replay.core.reacq.products.information`).
 
 Reported per suspend and per group: the noise floor (ARW bridge + θ_reacq error), the
 information floor (RMS magnitude of the fit's 1σ band, labelled with the information it
@@ -43,11 +49,13 @@ from gnc_replay.core.reacq.fit import prior as fit_prior
 from gnc_replay.params import node_defaults
 from gnc_replay.sim import campaign, scenario, simulate
 
-ESTIMATORS = ("per-suspend", "joint", "calibration")
+ESTIMATORS = ("per-suspend", "joint", "calibration", "mission")
 CAMPAIGN = "grand_finale_iru"
 CALIBRATION_SCENARIO = ra.SCENARIOS / "gyro_calibration_rev282.yaml"
 #: Seed of the truth draws (draw d uses ``default_rng([MC_SEED, d])``).
 MC_SEED = 23
+#: Start of the gyro_calibration macro in ``gyro_calibration_rev282.yaml``, s after its epoch.
+CALIBRATION_EPOCH_S = 300.0
 NS_PER_DAY = 86_400 * 1_000_000_000
 #: A fitted value whose posterior σ is at least this fraction of its prior σ is "(prior)".
 PRIOR_LEFT = 0.95
@@ -136,16 +144,22 @@ class Calibration:
         """The information the fits used, for the tables."""
         return f"calibration, age {self.age_days:g} days"
 
+    def evidence(
+        self, truth: campaign.IruTruth, epoch_ns: int, rng: np.random.Generator
+    ) -> iru.Evidence:
+        """The calibration at ``epoch_ns``: its estimate the truth there plus a draw of its
+        own error."""
+        lam = self.information
+        error = np.linalg.cholesky(np.linalg.inv(lam)) @ rng.standard_normal(iru.N_STATES)
+        estimate = truth_state(truth, epoch_ns) + error
+        return iru.Evidence("calibration", int(epoch_ns), lam, lam @ estimate, iru.KIND_EKF)
+
     def prior(
         self, truth: campaign.IruTruth, start_ns: int, rng: np.random.Generator
     ) -> rq.GyroPrior:
-        """The prior served at ``start_ns``: the calibration at ``start_ns − age``, its
-        estimate the truth there plus a draw of its own error, aged by the walk."""
-        epoch = int(start_ns - round(self.age_days * NS_PER_DAY))
-        lam = self.information
-        error = np.linalg.cholesky(np.linalg.inv(lam)) @ rng.standard_normal(iru.N_STATES)
-        estimate = truth_state(truth, epoch) + error
-        item = iru.Evidence("calibration", epoch, lam, lam @ estimate, iru.KIND_EKF)
+        """The prior served at ``start_ns``: the calibration at ``start_ns − age``, aged by
+        the walk."""
+        item = self.evidence(truth, int(start_ns - round(self.age_days * NS_PER_DAY)), rng)
         mean, cov = iru.IruKnowledge(self.knowledge, [item]).prior_for(int(start_ns))
         return rq.GyroPrior(mean, cov, source=self.label, epoch_ns=int(start_ns))
 
@@ -241,6 +255,48 @@ def run_draw(
         cor = rq.correct(p.model, fit, config, priors)
         cp = rq.SuspendProduct(fit, cor, rq.summarize(fit, cor, config), p.model)
         out.append(_graded(draw, "calibration", calibration.label, res, cp, config, priors, truth))
+    out += _mission(draw, sims, products, config, calibration, truth)
+    return out
+
+
+def calibration_epoch_ns() -> int:
+    """UTC POSIX ns of the campaign's calibration (:data:`CALIBRATION_EPOCH_S`)."""
+    data = yaml.safe_load(CALIBRATION_SCENARIO.read_text())
+    epoch = scenario.parse_epoch(data["epoch_utc"], str(CALIBRATION_SCENARIO))
+    return int(epoch + round(CALIBRATION_EPOCH_S * 1e9))
+
+
+def _mission(
+    draw: int,
+    sims: Sequence[simulate.SimResult],
+    products: Sequence[rq.SuspendProduct],
+    config: rq.ReacqConfig,
+    calibration: Calibration,
+    truth: campaign.IruTruth,
+) -> list[Graded]:
+    """The ``mission`` estimator (module doc): one store over the draw's campaign."""
+    from gnc_replay.core.reacq import products as rp
+
+    rng = np.random.default_rng([MC_SEED, draw, 2])
+    items = [calibration.evidence(truth, calibration_epoch_ns(), rng)]
+    ids = [rp.information_id(int(p.model.history.stamp_ns[0])) for p in products]
+    for p, name in zip(products, ids, strict=True):
+        info = rp.information(dataclasses.replace(p, information_id=name), config)
+        if info is not None:
+            items.append(info)
+    knowledge = iru.IruKnowledge(calibration.knowledge, items)
+    n_items = len(items) - 1
+    day = np.datetime64(calibration_epoch_ns(), "ns").astype("datetime64[D]")
+    label = f"mission: calibration {day} + {n_items} suspends"
+    out = []
+    for res, p, name in zip(sims, products, ids, strict=True):
+        start = int(p.model.history.stamp_ns[0])
+        mean, cov = knowledge.prior_for(start, exclude=name)
+        priors = rq.Priors(gyro=rq.GyroPrior(mean, cov, source="mission", epoch_ns=start))
+        fit = rq.fit_suspend(p.model, p.fit.reacq, config, priors=priors)
+        cor = rq.correct(p.model, fit, config, priors)
+        mp = rq.SuspendProduct(fit, cor, rq.summarize(fit, cor, config), p.model)
+        out.append(_graded(draw, "mission", label, res, mp, config, priors, truth))
     return out
 
 
@@ -287,6 +343,7 @@ class Stats:
     information_floor: float
     realised: float
     coverage: np.ndarray
+    coverage_se: np.ndarray
     ratio2: float
     ratio2_se: float
 
@@ -309,6 +366,7 @@ def stats(items: Sequence[Graded]) -> Stats:
         information_floor=_rms([r.model_floor for r in rows]),
         realised=_rms([r.corrected_rms for r in rows]),
         coverage=ra.coverage(rows),
+        coverage_se=np.std([r.within for r in rows], axis=0) / np.sqrt(len(rows)),
         ratio2=float(np.mean(r2)),
         ratio2_se=float(np.std(r2) / np.sqrt(len(r2))),
     )
@@ -334,8 +392,11 @@ def _u(x: float) -> str:
     return f"{x * 1e6:.1f}"
 
 
-def _cov(c: np.ndarray) -> str:
-    return " ".join(f"{v:.2f}" for v in c)
+def _cov(c: np.ndarray, se: np.ndarray | None = None) -> str:
+    """Coverage per axis; with ``se``, each ± its standard error over the suspends."""
+    if se is None:
+        return " ".join(f"{v:.2f}" for v in c)
+    return " ".join(f"{v:.2f} ± {e:.2f}" for v, e in zip(c, se, strict=True))
 
 
 def print_suspends(items: Sequence[Graded]) -> None:
@@ -376,11 +437,11 @@ def print_groups(items: Sequence[Graded]) -> None:
             print(
                 f"| {'A+D' if grp == 'AD' else grp} | {est} | {s.label} | {s.n} "
                 f"| {_u(s.noise_floor)} | {_u(s.information_floor)} | {_u(s.realised)} "
-                f"| {s.ratio2:.2f} ± {s.ratio2_se:.2f} | {_cov(s.coverage)} |"
+                f"| {s.ratio2:.2f} ± {s.ratio2_se:.2f} | {_cov(s.coverage, s.coverage_se)} |"
             )
     for est in ESTIMATORS:
         s = stats(select(items, est))
-        print(f"\nPooled 1σ coverage, {est}: {_cov(s.coverage)} over {s.n} suspends")
+        print(f"\nPooled 1σ coverage, {est}: {_cov(s.coverage, s.coverage_se)} over {s.n} suspends")
 
 
 def goals(items: Sequence[Graded], age_days: float) -> list[tuple[str, str, bool | None]]:
@@ -417,6 +478,7 @@ def goals(items: Sequence[Graded], age_days: float) -> list[tuple[str, str, bool
     each("calibration", "A", 45e-6)
     for grp in ("AD", "A", "D"):
         group("joint", grp, 45e-6)
+    group("mission", "B", 35e-6)
     group("per-suspend", "B", 35e-6)
     group("per-suspend", "C", 30e-6)
     for est in ESTIMATORS:
@@ -435,9 +497,15 @@ def goals(items: Sequence[Graded], age_days: float) -> list[tuple[str, str, bool
     for est in ESTIMATORS:
         sel = select(items, est)
         if sel:
-            c = stats(sel).coverage
-            ok = bool(np.all(np.abs(c - 0.68) <= 0.05))
-            out.append((f"1σ coverage 0.68 ± 0.05 per axis, {est}", _cov(c), ok))
+            st = stats(sel)
+            ok = bool(np.all(np.abs(st.coverage - 0.68) <= 0.05))
+            out.append(
+                (
+                    f"1σ coverage 0.68 ± 0.05 per axis, {est}",
+                    _cov(st.coverage, st.coverage_se),
+                    ok,
+                )
+            )
     return out
 
 
@@ -544,9 +612,10 @@ def floor_split(
             1.0,
         ),
     }
-    out: dict[str, dict[str, dict[str, float]]] = {e: {} for e in ESTIMATORS}
+    split_of = ESTIMATORS[:3]  # the mission estimator needs a whole campaign
+    out: dict[str, dict[str, dict[str, float]]] = {e: {} for e in split_of}
     for name, (cfg, gyro_scale) in cases.items():
-        floors: dict[str, list[tuple[str, float]]] = {e: [] for e in ESTIMATORS}
+        floors: dict[str, list[tuple[str, float]]] = {e: [] for e in split_of}
         models = [
             rq.build_model(p.model.history, cfg.n_gyro, cfg.scale_factor_mean) for _, p in products
         ]
@@ -581,3 +650,54 @@ def print_floor_split(split: dict[str, dict[str, dict[str, float]]]) -> None:
     for est, cases in split.items():
         for name, vals in cases.items():
             print(f"| {est} | {name} | " + " | ".join(f"{vals[g]:.1f}" for g in groups) + " |")
+
+
+# --------------------------------------------------------------------------- ARW bridges
+def arw_bridges(
+    paths: Sequence[Path], draws: Sequence[int], period_s: float = 2.0
+) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """The gyro's own angle-random-walk bridge over each suspend of the draws' noise seeds.
+
+    The IRU noise of draw d is the first stream of ``SeedSequence(scenario seed + 1000 (d +
+    1))`` (:func:`gnc_replay.sim.simulate.run`); over a suspend of T s, its accumulated body
+    ARW minus the straight line to its end, sampled every ``period_s`` (the history's
+    period), is the term the band's σ_arw² τ (T − τ)/T stands for. No simulation is run: the
+    noise alone is drawn. On a roll about body Z (Group B) the Z bridge stays on one inertial
+    axis, so it is the whole roll-axis error left after the correction.
+
+    Returns:
+        suspend id → ((3,) mean over the draws of the bridge's mean square / the band's,
+        (3,) pooled fraction of samples inside the band's ±σ), per body axis.
+    """
+    from gnc_replay.sim import sensors
+
+    out: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    for path in paths:
+        scn = scenario.load(path)
+        model = sensors.IruModel.from_config(scn.config["iru"])
+        dt = scn.dt
+        for sus in scn.suspends:
+            ka, kb = round(sus.start_s / dt), round(sus.end_s / dt)
+            every = max(1, round(period_s / dt))
+            ms, within = [], []
+            for d in draws:
+                stream = np.random.SeedSequence(scn.seed + 1000 * (d + 1)).spawn(6)[0]
+                noise = sensors.draw_noise(model, kb + 1, dt, np.random.default_rng(stream))
+                cum = np.vstack((np.zeros(3), np.cumsum(noise.arw[ka:kb], axis=0)))[::every]
+                tau = np.arange(cum.shape[0]) * every * dt
+                bridge = cum - (tau / tau[-1])[:, None] * cum[-1]
+                var = model.angle_random_walk**2 * tau * (tau[-1] - tau) / tau[-1]
+                ms.append(np.mean(bridge**2, axis=0) / np.mean(var))
+                within.append(np.mean(np.abs(bridge) <= np.sqrt(var)[:, None], axis=0))
+            out[sus.suspend_id] = (np.mean(ms, axis=0), np.mean(within, axis=0))
+    return out
+
+
+def print_arw_bridges(paths: Sequence[Path], n_draws: int, more: int) -> None:
+    """The ARW bridges of the Monte Carlo's draws beside those of ``more`` further draws."""
+    print("\n#### The gyro's ARW bridge over each suspend (no simulation: the noise alone)\n")
+    print("| suspend | draws | bridge mean square / σ_arw²T/6, x y z | inside ±σ, x y z |")
+    print("|---|---|---|---|")
+    for lo, hi in ((0, n_draws), (n_draws, n_draws + more)):
+        for sid, (ms, within) in arw_bridges(paths, range(lo, hi)).items():
+            print(f"| {sid} | {lo}–{hi - 1} | {_cov(ms)} | {_cov(within)} |")

@@ -235,3 +235,14 @@ def test_calibration_beats_per_suspend_fits_on_a_and_d(monte_carlo: list) -> Non
     assert cal.realised < 0.6 * single.realised, (cal.realised, single.realised)
     assert cal.information_floor < 0.5 * single.information_floor
     assert {g.label for g in mc.select(monte_carlo, "calibration")} == {"calibration, age 30 days"}
+
+
+def test_mission_fits_take_the_store_with_their_own_item_left_out(monte_carlo: list) -> None:
+    """The ``mission`` estimator (the campaign with one IRU store): the calibration plus
+    the other suspend's information, never a suspend's own (its floor then equals the
+    calibration-only floor of a suspend fitted alone beside it, not below it)."""
+    mission = mc.select(monte_carlo, "mission")
+    assert len(mission) == 4
+    assert {g.label for g in mission} == {"mission: calibration 2017-07-06 + 2 suspends"}
+    single = mc.stats(mc.select(monte_carlo, "per-suspend", "AD"))
+    assert mc.stats(mission).information_floor < 0.5 * single.information_floor
