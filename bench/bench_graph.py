@@ -396,7 +396,12 @@ def summary(results: dict[str, dict[str, Figure]]) -> None:
 
 
 def calibration_cost(bags: list[Path], repeats: int, domain_id: int) -> int:
-    """The ``--calibration`` arm (module doc): interleaved rounds without / with the node."""
+    """The ``--calibration`` arm (module doc): interleaved rounds without / with the node.
+
+    Besides the wall time, the process's CPU time over each replay (every node runs in this
+    process, so the difference is the node's own work; far less sensitive than the wall
+    time to what else loads the machine).
+    """
     print(
         f"bags: {', '.join(b.name for b in bags)}; {repeats} interleaved rounds of the "
         "in-process graph without and with --iru-store (a fresh store each round)"
@@ -407,29 +412,79 @@ def calibration_cost(bags: list[Path], repeats: int, domain_id: int) -> int:
         out = Path(tmp)
         for bag in bags:
             walls: dict[str, list[float]] = {"without": [], "with": []}
+            cpus: dict[str, list[float]] = {"without": [], "with": []}
             for k in range(repeats):
                 for name in ("without", "with") if k % 2 == 0 else ("with", "without"):
                     store = out / f"{bag.name}-{k}.json" if name == "with" else None
+                    cpu0 = time.process_time()
                     f = run_graph(bag, False, domain_id, out, store)
+                    cpus[name].append(time.process_time() - cpu0)
                     walls[name].append(f.wall_s)
                     print(
-                        f"  round {k + 1}: {bag.name} {name:7s} the node: {f.wall_s:.2f} s",
+                        f"  round {k + 1}: {bag.name} {name:7s} the node: {f.wall_s:.2f} s wall, "
+                        f"{cpus[name][-1]:.2f} s CPU",
                         flush=True,
                     )
-            base, cal = (statistics.median(walls[n]) for n in ("without", "with"))
-            per_round = statistics.median(
-                c / b for b, c in zip(walls["without"], walls["with"], strict=True)
-            )
-            ok = "ok" if cal / base - 1.0 < GOAL_CALIBRATION else "MISSED"
-            lines.append(
-                f"  {bag.name:24s}: {base:6.2f} s without, {cal:6.2f} s with the node: "
-                f"+{(cal / base - 1) * 100:5.1f} % (median of per-round ratios "
-                f"+{(per_round - 1) * 100:5.1f} %; goal < {GOAL_CALIBRATION * 100:.0f} %) {ok}"
-            )
+            lines.append(_cost_line(bag.name, walls, cpus))
     print(f"\nbenchmark wall time {time.monotonic() - t_all:.0f} s")
     print("\nthe iru_calibration node's cost (medians):")
     print("\n".join(lines))
+    per_item = node_work_per_item()
+    print(
+        f"  the node's own work per item of evidence, alone (store merge under its lock, "
+        f"knowledge, message): {per_item * 1e3:.2f} ms (median of 20)"
+    )
     return 0
+
+
+def node_work_per_item(repeats: int = 20) -> float:
+    """Median wall time of what the node does per item (``IruCalibrationNode.take``
+    without the publish call): merge into a fresh store, rebuild the knowledge, build the
+    ``/iru/calibration`` message over the prior and one item. Load-robust beside the
+    replay's wall time: it is the part of the difference that is the node's own."""
+    import numpy as np
+
+    from gnc_replay.core import iru
+    from gnc_replay.io.iru_store import IruStore
+    from gnc_replay.nodes import msgs as cv
+    from gnc_replay.params import node_defaults
+
+    cfg = iru.IruConfig.from_mapping(node_defaults("iru_calibration"))
+    lam = np.eye(iru.N_STATES) * 1e10
+    item = iru.Evidence(
+        "suspend@1", cfg.prior_epoch_ns, lam, lam @ cfg.prior_mean, iru.KIND_SUSPEND
+    )
+    times = []
+    with tempfile.TemporaryDirectory(prefix="bench_graph_item_") as tmp:
+        for k in range(repeats):
+            store = IruStore(Path(tmp) / f"{k}.json")
+            store.merge([])
+            t0 = time.perf_counter()
+            knowledge = iru.IruKnowledge(cfg, store.merge([item]))
+            cv.iru_calibration_to_msg(knowledge)
+            times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def _cost_line(name: str, walls: dict[str, list[float]], cpus: dict[str, list[float]]) -> str:
+    """One bag's medians and ratios, with the verdict on the wall-time ratio."""
+
+    def ratios(values: dict[str, list[float]]) -> tuple[float, float, float, float]:
+        base, cal = (statistics.median(values[n]) for n in ("without", "with"))
+        per_round = statistics.median(
+            c / b for b, c in zip(values["without"], values["with"], strict=True)
+        )
+        return base, cal, cal / base - 1.0, per_round - 1.0
+
+    wb, wc, wr, wp = ratios(walls)
+    cb, cc, cr, cp = ratios(cpus)
+    ok = "ok" if wr < GOAL_CALIBRATION else "MISSED"
+    return (
+        f"  {name:24s}: wall {wb:6.2f} s without, {wc:6.2f} s with: {wr * 100:+5.1f} % "
+        f"(per-round median {wp * 100:+5.1f} %; goal < {GOAL_CALIBRATION * 100:.0f} %) {ok}; "
+        f"CPU {cb:6.2f} s without, {cc:6.2f} s with: {cr * 100:+5.1f} % "
+        f"(per-round median {cp * 100:+5.1f} %)"
+    )
 
 
 if __name__ == "__main__":

@@ -42,7 +42,7 @@ import numpy as np
 import yaml
 
 import reacq_accuracy as ra
-from gnc_replay.core import iru, mekf
+from gnc_replay.core import frames, iru, mekf
 from gnc_replay.core import reacq as rq
 from gnc_replay.core import telemetry as tm
 from gnc_replay.core.reacq.fit import prior as fit_prior
@@ -177,6 +177,9 @@ class Graded:
         fitted, sigma, prior_sigma: (12,) ε (fractions), misalignments (rad), J2000 drift
             (rad/s): posterior mean, posterior 1σ and prior 1σ.
         truth: (12,) the same parameters' truth (drift as drawn).
+        bridge: (2,) the gyro's own ARW bridge over the suspend, rad²: the mean over the
+            history's samples of its squared magnitude as simulated
+            (:func:`arw_bridge`), and its expectation 3 σ_arw² τ (T − τ)/T.
     """
 
     draw: int
@@ -187,6 +190,32 @@ class Graded:
     sigma: np.ndarray
     prior_sigma: np.ndarray
     truth: np.ndarray
+    bridge: np.ndarray
+
+
+def arw_bridge(res: simulate.SimResult, product: rq.SuspendProduct) -> np.ndarray:
+    """(2,) rad²: the simulated ARW bridge's mean squared magnitude over the suspend's
+    history samples, and its expectation (``Graded.bridge``).
+
+    The IRU noise is the first of the six streams of ``SeedSequence(res.seed)``
+    (:func:`gnc_replay.sim.simulate.run`); its body ARW, accumulated in J2000 along the
+    true attitude from the suspend start, less the straight line to the reacquisition, is
+    the error the band's σ_arw² τ (T − τ)/T stands for.
+    """
+    from gnc_replay.sim import sensors
+
+    stream = np.random.SeedSequence(res.seed).spawn(6)[0]
+    tl = res.timeline
+    noise = sensors.draw_noise(res.iru, tl.n, tl.dt, np.random.default_rng(stream))
+    stamps = res.stamp_ns(np.arange(tl.n + 1))
+    k = np.searchsorted(stamps, product.corrected.stamp_ns)
+    ka, kb = int(k[0]), int(k[-1])
+    arw = frames.rotate_to_j2000(res.q_true[ka + 1 : kb + 1], noise.arw[ka:kb])
+    cum = np.vstack((np.zeros(3), np.cumsum(arw, axis=0)))[k - ka]
+    tau = (k - ka) * tl.dt
+    bridge = cum - (tau / tau[-1])[:, None] * cum[-1]
+    expected = 3.0 * res.iru.angle_random_walk**2 * tau * (tau[-1] - tau) / tau[-1]
+    return np.array([np.mean(np.sum(bridge**2, axis=1)), np.mean(expected)])
 
 
 def _graded(
@@ -215,6 +244,7 @@ def _graded(
         sigma=fit.sigma[keep],
         prior_sigma=np.sqrt(np.sum(root**2, axis=1))[keep],
         truth=np.concatenate((truth_state(truth, start)[:n_g], drift)),
+        bridge=arw_bridge(res, product),
     )
 
 
@@ -346,6 +376,10 @@ class Stats:
     coverage_se: np.ndarray
     ratio2: float
     ratio2_se: float
+    bridge: float
+    bridge_expected: float
+    ratio2_bridge: float
+    ratio2_bridge_se: float
 
     @property
     def ratio_goal(self) -> float:
@@ -357,6 +391,14 @@ def stats(items: Sequence[Graded]) -> Stats:
     """RMS of each figure over ``items``, pooled coverage, realised²/floor² (mean ± s.e.)."""
     rows = [g.row for g in items]
     r2 = np.array([r.corrected_rms**2 / r.model_floor**2 for r in rows])
+    # the same with each suspend's simulated ARW bridge replaced by its expectation
+    br = np.array([g.bridge for g in items])
+    r2b = np.array(
+        [
+            (r.corrected_rms**2 - b[0] + b[1]) / r.model_floor**2
+            for r, b in zip(rows, br, strict=True)
+        ]
+    )
     labels = sorted({g.label for g in items})
     return Stats(
         n=len(rows),
@@ -369,6 +411,10 @@ def stats(items: Sequence[Graded]) -> Stats:
         coverage_se=np.std([r.within for r in rows], axis=0) / np.sqrt(len(rows)),
         ratio2=float(np.mean(r2)),
         ratio2_se=float(np.std(r2) / np.sqrt(len(r2))),
+        bridge=float(np.sqrt(np.mean(br[:, 0]))),
+        bridge_expected=float(np.sqrt(np.mean(br[:, 1]))),
+        ratio2_bridge=float(np.mean(r2b)),
+        ratio2_bridge_se=float(np.std(r2b) / np.sqrt(len(r2b))),
     )
 
 
@@ -425,9 +471,10 @@ def print_groups(items: Sequence[Graded]) -> None:
     print("\n#### Per group (RMS over the group's suspends and draws, µrad)\n")
     print(
         "| group | estimator | information floor uses | suspends | noise floor "
-        "| information floor | realised | realised²/floor² | 1σ coverage x y z |"
+        "| information floor | realised | realised²/floor² | ARW bridge simulated / expected "
+        "| realised²/floor², bridge at its expectation | 1σ coverage x y z |"
     )
-    print("|" + "---|" * 9)
+    print("|" + "---|" * 11)
     for grp in ("A", "B", "C", "D", "AD"):
         for est in ESTIMATORS:
             sel = select(items, est, grp)
@@ -437,7 +484,9 @@ def print_groups(items: Sequence[Graded]) -> None:
             print(
                 f"| {'A+D' if grp == 'AD' else grp} | {est} | {s.label} | {s.n} "
                 f"| {_u(s.noise_floor)} | {_u(s.information_floor)} | {_u(s.realised)} "
-                f"| {s.ratio2:.2f} ± {s.ratio2_se:.2f} | {_cov(s.coverage, s.coverage_se)} |"
+                f"| {s.ratio2:.2f} ± {s.ratio2_se:.2f} | {_u(s.bridge)} / {_u(s.bridge_expected)} "
+                f"| {s.ratio2_bridge:.2f} ± {s.ratio2_bridge_se:.2f} "
+                f"| {_cov(s.coverage, s.coverage_se)} |"
             )
     for est in ESTIMATORS:
         s = stats(select(items, est))

@@ -14,7 +14,7 @@ DAY_NS = 86_400 * 1_000_000_000
 
 def config() -> IruConfig:
     """Walk rates raised so that months between items matter in the tests."""
-    return IruConfig(scale_factor_walk=2e-8, misalignment_walk=2e-9)
+    return IruConfig(scale_factor_walk=2e-8, scale_factor_walk_xy=2e-8, misalignment_walk=2e-9)
 
 
 def problem(seed: int = 7, n: int = 6) -> list[Evidence]:

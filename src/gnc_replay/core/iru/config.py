@@ -47,8 +47,7 @@ class IruConfig:
         prior_scale_factor_sigma: (3,) prior 1σ of ε, fractions.
         prior_misalignment_sigma: prior 1σ of each misalignment, rad (mean 0).
         scale_factor_walk: random-walk rate q of ε_z, 1/√s.
-        scale_factor_walk_xy: random-walk rate q of ε_x and ε_y, 1/√s (the class default
-            is ``scale_factor_walk``'s; ``config/iru_calibration.yaml`` sets its own).
+        scale_factor_walk_xy: random-walk rate q of ε_x and ε_y, 1/√s.
         misalignment_walk: random-walk rate q of each misalignment, rad/√s.
     """
 
@@ -95,7 +94,7 @@ class IruConfig:
     )
 
     scale_factor_walk_xy: float = setting(
-        4.6249e-9,
+        0.0,  # Burk gives no X or Y trend; the campaign truth ages Z only
         "random-walk rate of the X and Y scale factors",
         unit="1/sqrt(s)",
         low=0.0,
