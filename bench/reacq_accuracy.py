@@ -355,7 +355,7 @@ def main(argv: list[str] | None = None) -> int:
         type=int,
         default=0,
         metavar="N",
-        help="the ARW bridges of the Monte Carlo's first N draws' noise beside 285 more draws",
+        help="the ARW bridges (reacq_floors.py) of the Monte Carlo's first N draws' noise beside 285 more draws",
     )
     parser.add_argument(
         "--calibration-age",
@@ -371,15 +371,16 @@ def main(argv: list[str] | None = None) -> int:
         onboard_loop_priors()
         return 0
     if args.floors:
+        import reacq_floors as rf
         import reacq_montecarlo as mc
 
         floor_study(paths, config)
-        mc.print_floor_split(mc.floor_split(paths, config, mc.calibration(args.calibration_age)))
+        rf.print_floor_split(rf.floor_split(paths, config, mc.calibration(args.calibration_age)))
         return 0
     if args.arw_bridges:
-        import reacq_montecarlo as mc
+        import reacq_floors as rf
 
-        mc.print_arw_bridges(paths, args.arw_bridges, 285)
+        rf.print_arw_bridges(paths, args.arw_bridges, 285)
         return 0
     if args.monte_carlo:
         import reacq_montecarlo as mc
