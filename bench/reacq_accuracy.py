@@ -355,7 +355,7 @@ def main(argv: list[str] | None = None) -> int:
         type=int,
         default=0,
         metavar="N",
-        help="the ARW bridges (reacq_floors.py) of the Monte Carlo's first N draws' noise beside 285 more draws",
+        help="ARW bridges (reacq_floors.py) of the first N draws' noise seeds and 285 more",
     )
     parser.add_argument(
         "--calibration-age",
