@@ -17,7 +17,13 @@ at each suspend start), simulates every scenario and grades three estimators:
   (computed once by running the EKF on the ``gyro_calibration`` macro of
   ``config/scenarios/gyro_calibration_rev282.yaml``), centred on a draw from its own error
   distribution about the truth at the calibration's epoch, fused and aged to the suspend's
-  start by :class:`~gnc_replay.core.iru.IruKnowledge` (``config/iru_calibration.yaml``).
+  start by :class:`~gnc_replay.core.iru.IruKnowledge` (``config/iru_calibration.yaml``);
+* ``mission``: the campaign replayed with one IRU store, as the shipped graph does it
+  (``gnc-replay run --iru-store`` over the campaign's bags): each suspend fitted against
+  what the store serves at its start, its own item left out — the campaign's one
+  calibration at its stated epoch (:data:`CALIBRATION_EPOCH_S` into
+  ``gyro_calibration_rev282.yaml``, 2017-07-06: before some suspends, after others) and
+  every other slewing suspend's information (:func:`gnc_replay.core.reacq.products.information`).
 
 Reported per suspend and per group: the noise floor (ARW bridge + θ_reacq error), the
 information floor (RMS magnitude of the fit's 1σ band, labelled with the information it
@@ -36,18 +42,20 @@ import numpy as np
 import yaml
 
 import reacq_accuracy as ra
-from gnc_replay.core import iru, mekf
+from gnc_replay.core import frames, iru, mekf
 from gnc_replay.core import reacq as rq
 from gnc_replay.core import telemetry as tm
 from gnc_replay.core.reacq.fit import prior as fit_prior
 from gnc_replay.params import node_defaults
 from gnc_replay.sim import campaign, scenario, simulate
 
-ESTIMATORS = ("per-suspend", "joint", "calibration")
+ESTIMATORS = ("per-suspend", "joint", "calibration", "mission")
 CAMPAIGN = "grand_finale_iru"
 CALIBRATION_SCENARIO = ra.SCENARIOS / "gyro_calibration_rev282.yaml"
 #: Seed of the truth draws (draw d uses ``default_rng([MC_SEED, d])``).
 MC_SEED = 23
+#: Start of the gyro_calibration macro in ``gyro_calibration_rev282.yaml``, s after its epoch.
+CALIBRATION_EPOCH_S = 300.0
 NS_PER_DAY = 86_400 * 1_000_000_000
 #: A fitted value whose posterior σ is at least this fraction of its prior σ is "(prior)".
 PRIOR_LEFT = 0.95
@@ -136,16 +144,22 @@ class Calibration:
         """The information the fits used, for the tables."""
         return f"calibration, age {self.age_days:g} days"
 
+    def evidence(
+        self, truth: campaign.IruTruth, epoch_ns: int, rng: np.random.Generator
+    ) -> iru.Evidence:
+        """The calibration at ``epoch_ns``: its estimate the truth there plus a draw of its
+        own error."""
+        lam = self.information
+        error = np.linalg.cholesky(np.linalg.inv(lam)) @ rng.standard_normal(iru.N_STATES)
+        estimate = truth_state(truth, epoch_ns) + error
+        return iru.Evidence("calibration", int(epoch_ns), lam, lam @ estimate, iru.KIND_EKF)
+
     def prior(
         self, truth: campaign.IruTruth, start_ns: int, rng: np.random.Generator
     ) -> rq.GyroPrior:
-        """The prior served at ``start_ns``: the calibration at ``start_ns − age``, its
-        estimate the truth there plus a draw of its own error, aged by the walk."""
-        epoch = int(start_ns - round(self.age_days * NS_PER_DAY))
-        lam = self.information
-        error = np.linalg.cholesky(np.linalg.inv(lam)) @ rng.standard_normal(iru.N_STATES)
-        estimate = truth_state(truth, epoch) + error
-        item = iru.Evidence("calibration", epoch, lam, lam @ estimate, iru.KIND_EKF)
+        """The prior served at ``start_ns``: the calibration at ``start_ns − age``, aged by
+        the walk."""
+        item = self.evidence(truth, int(start_ns - round(self.age_days * NS_PER_DAY)), rng)
         mean, cov = iru.IruKnowledge(self.knowledge, [item]).prior_for(int(start_ns))
         return rq.GyroPrior(mean, cov, source=self.label, epoch_ns=int(start_ns))
 
@@ -163,6 +177,9 @@ class Graded:
         fitted, sigma, prior_sigma: (12,) ε (fractions), misalignments (rad), J2000 drift
             (rad/s): posterior mean, posterior 1σ and prior 1σ.
         truth: (12,) the same parameters' truth (drift as drawn).
+        bridge: (2,) the gyro's own ARW bridge over the suspend, rad²: the mean over the
+            history's samples of its squared magnitude as simulated
+            (:func:`arw_bridge`), and its expectation 3 σ_arw² τ (T − τ)/T.
     """
 
     draw: int
@@ -173,6 +190,32 @@ class Graded:
     sigma: np.ndarray
     prior_sigma: np.ndarray
     truth: np.ndarray
+    bridge: np.ndarray
+
+
+def arw_bridge(res: simulate.SimResult, product: rq.SuspendProduct) -> np.ndarray:
+    """(2,) rad²: the simulated ARW bridge's mean squared magnitude over the suspend's
+    history samples, and its expectation (``Graded.bridge``).
+
+    The IRU noise is the first of the six streams of ``SeedSequence(res.seed)``
+    (:func:`gnc_replay.sim.simulate.run`); its body ARW, accumulated in J2000 along the
+    true attitude from the suspend start, less the straight line to the reacquisition, is
+    the error the band's σ_arw² τ (T − τ)/T stands for.
+    """
+    from gnc_replay.sim import sensors
+
+    stream = np.random.SeedSequence(res.seed).spawn(6)[0]
+    tl = res.timeline
+    noise = sensors.draw_noise(res.iru, tl.n, tl.dt, np.random.default_rng(stream))
+    stamps = res.stamp_ns(np.arange(tl.n + 1))
+    k = np.searchsorted(stamps, product.corrected.stamp_ns)
+    ka, kb = int(k[0]), int(k[-1])
+    arw = frames.rotate_to_j2000(res.q_true[ka + 1 : kb + 1], noise.arw[ka:kb])
+    cum = np.vstack((np.zeros(3), np.cumsum(arw, axis=0)))[k - ka]
+    tau = (k - ka) * tl.dt
+    bridge = cum - (tau / tau[-1])[:, None] * cum[-1]
+    expected = 3.0 * res.iru.angle_random_walk**2 * tau * (tau[-1] - tau) / tau[-1]
+    return np.array([np.mean(np.sum(bridge**2, axis=1)), np.mean(expected)])
 
 
 def _graded(
@@ -201,6 +244,7 @@ def _graded(
         sigma=fit.sigma[keep],
         prior_sigma=np.sqrt(np.sum(root**2, axis=1))[keep],
         truth=np.concatenate((truth_state(truth, start)[:n_g], drift)),
+        bridge=arw_bridge(res, product),
     )
 
 
@@ -241,6 +285,48 @@ def run_draw(
         cor = rq.correct(p.model, fit, config, priors)
         cp = rq.SuspendProduct(fit, cor, rq.summarize(fit, cor, config), p.model)
         out.append(_graded(draw, "calibration", calibration.label, res, cp, config, priors, truth))
+    out += _mission(draw, sims, products, config, calibration, truth)
+    return out
+
+
+def calibration_epoch_ns() -> int:
+    """UTC POSIX ns of the campaign's calibration (:data:`CALIBRATION_EPOCH_S`)."""
+    data = yaml.safe_load(CALIBRATION_SCENARIO.read_text())
+    epoch = scenario.parse_epoch(data["epoch_utc"], str(CALIBRATION_SCENARIO))
+    return int(epoch + round(CALIBRATION_EPOCH_S * 1e9))
+
+
+def _mission(
+    draw: int,
+    sims: Sequence[simulate.SimResult],
+    products: Sequence[rq.SuspendProduct],
+    config: rq.ReacqConfig,
+    calibration: Calibration,
+    truth: campaign.IruTruth,
+) -> list[Graded]:
+    """The ``mission`` estimator (module doc): one store over the draw's campaign."""
+    from gnc_replay.core.reacq import products as rp
+
+    rng = np.random.default_rng([MC_SEED, draw, 2])
+    items = [calibration.evidence(truth, calibration_epoch_ns(), rng)]
+    ids = [rp.information_id(int(p.model.history.stamp_ns[0])) for p in products]
+    for p, name in zip(products, ids, strict=True):
+        info = rp.information(dataclasses.replace(p, information_id=name), config)
+        if info is not None:
+            items.append(info)
+    knowledge = iru.IruKnowledge(calibration.knowledge, items)
+    n_items = len(items) - 1
+    day = np.datetime64(calibration_epoch_ns(), "ns").astype("datetime64[D]")
+    label = f"mission: calibration {day} + {n_items} suspends"
+    out = []
+    for res, p, name in zip(sims, products, ids, strict=True):
+        start = int(p.model.history.stamp_ns[0])
+        mean, cov = knowledge.prior_for(start, exclude=name)
+        priors = rq.Priors(gyro=rq.GyroPrior(mean, cov, source="mission", epoch_ns=start))
+        fit = rq.fit_suspend(p.model, p.fit.reacq, config, priors=priors)
+        cor = rq.correct(p.model, fit, config, priors)
+        mp = rq.SuspendProduct(fit, cor, rq.summarize(fit, cor, config), p.model)
+        out.append(_graded(draw, "mission", label, res, mp, config, priors, truth))
     return out
 
 
@@ -287,8 +373,13 @@ class Stats:
     information_floor: float
     realised: float
     coverage: np.ndarray
+    coverage_se: np.ndarray
     ratio2: float
     ratio2_se: float
+    bridge: float
+    bridge_expected: float
+    ratio2_bridge: float
+    ratio2_bridge_se: float
 
     @property
     def ratio_goal(self) -> float:
@@ -300,6 +391,14 @@ def stats(items: Sequence[Graded]) -> Stats:
     """RMS of each figure over ``items``, pooled coverage, realised²/floor² (mean ± s.e.)."""
     rows = [g.row for g in items]
     r2 = np.array([r.corrected_rms**2 / r.model_floor**2 for r in rows])
+    # the same with each suspend's simulated ARW bridge replaced by its expectation
+    br = np.array([g.bridge for g in items])
+    r2b = np.array(
+        [
+            (r.corrected_rms**2 - b[0] + b[1]) / r.model_floor**2
+            for r, b in zip(rows, br, strict=True)
+        ]
+    )
     labels = sorted({g.label for g in items})
     return Stats(
         n=len(rows),
@@ -309,8 +408,13 @@ def stats(items: Sequence[Graded]) -> Stats:
         information_floor=_rms([r.model_floor for r in rows]),
         realised=_rms([r.corrected_rms for r in rows]),
         coverage=ra.coverage(rows),
+        coverage_se=np.std([r.within for r in rows], axis=0) / np.sqrt(len(rows)),
         ratio2=float(np.mean(r2)),
         ratio2_se=float(np.std(r2) / np.sqrt(len(r2))),
+        bridge=float(np.sqrt(np.mean(br[:, 0]))),
+        bridge_expected=float(np.sqrt(np.mean(br[:, 1]))),
+        ratio2_bridge=float(np.mean(r2b)),
+        ratio2_bridge_se=float(np.std(r2b) / np.sqrt(len(r2b))),
     )
 
 
@@ -334,8 +438,11 @@ def _u(x: float) -> str:
     return f"{x * 1e6:.1f}"
 
 
-def _cov(c: np.ndarray) -> str:
-    return " ".join(f"{v:.2f}" for v in c)
+def _cov(c: np.ndarray, se: np.ndarray | None = None) -> str:
+    """Coverage per axis; with ``se``, each ± its standard error over the suspends."""
+    if se is None:
+        return " ".join(f"{v:.2f}" for v in c)
+    return " ".join(f"{v:.2f} ± {e:.2f}" for v, e in zip(c, se, strict=True))
 
 
 def print_suspends(items: Sequence[Graded]) -> None:
@@ -364,9 +471,10 @@ def print_groups(items: Sequence[Graded]) -> None:
     print("\n#### Per group (RMS over the group's suspends and draws, µrad)\n")
     print(
         "| group | estimator | information floor uses | suspends | noise floor "
-        "| information floor | realised | realised²/floor² | 1σ coverage x y z |"
+        "| information floor | realised | realised²/floor² | ARW bridge simulated / expected "
+        "| realised²/floor², bridge at its expectation | 1σ coverage x y z |"
     )
-    print("|" + "---|" * 9)
+    print("|" + "---|" * 11)
     for grp in ("A", "B", "C", "D", "AD"):
         for est in ESTIMATORS:
             sel = select(items, est, grp)
@@ -376,11 +484,13 @@ def print_groups(items: Sequence[Graded]) -> None:
             print(
                 f"| {'A+D' if grp == 'AD' else grp} | {est} | {s.label} | {s.n} "
                 f"| {_u(s.noise_floor)} | {_u(s.information_floor)} | {_u(s.realised)} "
-                f"| {s.ratio2:.2f} ± {s.ratio2_se:.2f} | {_cov(s.coverage)} |"
+                f"| {s.ratio2:.2f} ± {s.ratio2_se:.2f} | {_u(s.bridge)} / {_u(s.bridge_expected)} "
+                f"| {s.ratio2_bridge:.2f} ± {s.ratio2_bridge_se:.2f} "
+                f"| {_cov(s.coverage, s.coverage_se)} |"
             )
     for est in ESTIMATORS:
         s = stats(select(items, est))
-        print(f"\nPooled 1σ coverage, {est}: {_cov(s.coverage)} over {s.n} suspends")
+        print(f"\nPooled 1σ coverage, {est}: {_cov(s.coverage, s.coverage_se)} over {s.n} suspends")
 
 
 def goals(items: Sequence[Graded], age_days: float) -> list[tuple[str, str, bool | None]]:
@@ -417,6 +527,7 @@ def goals(items: Sequence[Graded], age_days: float) -> list[tuple[str, str, bool
     each("calibration", "A", 45e-6)
     for grp in ("AD", "A", "D"):
         group("joint", grp, 45e-6)
+    group("mission", "B", 35e-6)
     group("per-suspend", "B", 35e-6)
     group("per-suspend", "C", 30e-6)
     for est in ESTIMATORS:
@@ -435,9 +546,15 @@ def goals(items: Sequence[Graded], age_days: float) -> list[tuple[str, str, bool
     for est in ESTIMATORS:
         sel = select(items, est)
         if sel:
-            c = stats(sel).coverage
-            ok = bool(np.all(np.abs(c - 0.68) <= 0.05))
-            out.append((f"1σ coverage 0.68 ± 0.05 per axis, {est}", _cov(c), ok))
+            st = stats(sel)
+            ok = bool(np.all(np.abs(st.coverage - 0.68) <= 0.05))
+            out.append(
+                (
+                    f"1σ coverage 0.68 ± 0.05 per axis, {est}",
+                    _cov(st.coverage, st.coverage_se),
+                    ok,
+                )
+            )
     return out
 
 
@@ -497,87 +614,3 @@ def report(items: Sequence[Graded], age_days: float) -> None:
     print_goals(items, age_days)
     print_suspends(items)
     print_fitted(items)
-
-
-# --------------------------------------------------------------------------- floor split
-def _floor(
-    product: rq.SuspendProduct, fit: rq.SuspendFit, config: rq.ReacqConfig, priors: Any
-) -> float:
-    cor = rq.correct(product.model, fit, config, priors)
-    return float(np.sqrt(np.mean(np.sum(cor.sigma**2, axis=1))))
-
-
-def floor_split(
-    paths: Sequence[Path], config: rq.ReacqConfig, calibration: Calibration
-) -> dict[str, dict[str, dict[str, float]]]:
-    """Information floor (µrad, RMS over each group's suspends) of each estimator with one
-    prior term made known (its σ / 1000): which term dominates the floor.
-
-    One simulation per scenario (default truth and seed: the floor depends on the motion
-    and the priors, hardly on the truth). Returns estimator → case → group → floor.
-    """
-    truth = campaign.load(CAMPAIGN)
-    products = []
-    for path in paths:
-        res = simulate.run(scenario.load(path))
-        products += [
-            (res.scenario.group, p) for p in ra.run_pipeline(res, config) if p.fit.suspend_ended
-        ]
-    small = 1e-3
-    cases = {
-        "as configured": (config, 1.0),
-        "drift known": (dataclasses.replace(config, drift_sigma=config.drift_sigma * small), 1.0),
-        "ε, misalignments known": (
-            dataclasses.replace(
-                config,
-                scale_factor_sigma=config.scale_factor_sigma * small,
-                misalignment_sigma=config.misalignment_sigma * small,
-            ),
-            small**2,
-        ),
-        "start and bias error known": (
-            dataclasses.replace(
-                config,
-                start_attitude_sigma=config.start_attitude_sigma * small,
-                bias_error_sigma=config.bias_error_sigma * small,
-            ),
-            1.0,
-        ),
-    }
-    out: dict[str, dict[str, dict[str, float]]] = {e: {} for e in ESTIMATORS}
-    for name, (cfg, gyro_scale) in cases.items():
-        floors: dict[str, list[tuple[str, float]]] = {e: [] for e in ESTIMATORS}
-        models = [
-            rq.build_model(p.model.history, cfg.n_gyro, cfg.scale_factor_mean) for _, p in products
-        ]
-        reacqs = [p.fit.reacq for _, p in products]
-        joint = rq.fit_joint(models, reacqs, cfg)
-        for (grp, p), model, jfit in zip(products, models, joint, strict=True):
-            single = rq.fit_suspend(model, p.fit.reacq, cfg)
-            g = calibration.prior(truth, int(model.history.stamp_ns[0]), np.random.default_rng(0))
-            pri = rq.Priors(
-                gyro=rq.GyroPrior(g.mean, g.covariance * gyro_scale, g.source, g.epoch_ns)
-            )
-            cal = rq.fit_suspend(model, p.fit.reacq, cfg, priors=pri)
-            prod = dataclasses.replace(p, model=model)
-            floors["per-suspend"].append((grp, _floor(prod, single, cfg, None)))
-            floors["joint"].append((grp, _floor(prod, jfit, cfg, None)))
-            floors["calibration"].append((grp, _floor(prod, cal, cfg, pri)))
-        for est, vals in floors.items():
-            out[est][name] = {
-                grp: _rms([v for g_, v in vals if g_ in grp]) * 1e6
-                for grp in ("A", "B", "D", "AD")
-                if any(g_ in grp for g_, _ in vals)
-            }
-    return out
-
-
-def print_floor_split(split: dict[str, dict[str, dict[str, float]]]) -> None:
-    """The floor split as a table (µrad)."""
-    print("\n#### Information floor with one prior term known (µrad, default truth and seeds)\n")
-    groups = next(iter(next(iter(split.values())).values())).keys()
-    print("| estimator | case | " + " | ".join("A+D" if g == "AD" else g for g in groups) + " |")
-    print("|---|---|" + "---|" * len(groups))
-    for est, cases in split.items():
-        for name, vals in cases.items():
-            print(f"| {est} | {name} | " + " | ".join(f"{vals[g]:.1f}" for g in groups) + " |")
