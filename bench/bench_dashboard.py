@@ -15,6 +15,7 @@ Run: ``.venv/bin/python bench/bench_dashboard.py [--bag bags/rev273_group_b] [--
 from __future__ import annotations
 
 import argparse
+import os
 import re
 import subprocess
 import sys
@@ -22,6 +23,7 @@ import tempfile
 import threading
 import time
 import urllib.request
+from collections.abc import Callable
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -53,14 +55,14 @@ class Watcher(threading.Thread):
                 time.sleep(0.05)  # the page is not up yet (or gone): try again
 
 
-def replay(bag: Path, dashboard: bool, watched: list[int]) -> float:
-    """One ``gnc-replay run``; the graph's replay time, s."""
+def replay(bag: Path, dashboard: bool, watched: list[int], extra: tuple[str, ...] = ()) -> float:
+    """One ``gnc-replay run`` (``extra``: more of its options); the graph's replay time, s."""
     with tempfile.TemporaryDirectory() as out:
         cmd = [sys.executable, "-m", "gnc_replay.cli", "run", str(bag), "-o", out, "--no-plots"]
         stop = threading.Event()
         watcher = Watcher(stop)
         if dashboard:
-            cmd.append("--dashboard")
+            cmd += ["--dashboard", *extra]
             watcher.start()
         proc = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, check=False)
         stop.set()
@@ -73,22 +75,45 @@ def replay(bag: Path, dashboard: bool, watched: list[int]) -> float:
     return float(found[-1][1])
 
 
+def _logged(name: str, case: Callable[[], float]) -> Callable[[], float]:
+    """``case``, printing each run's figure with the machine's load as it ends."""
+
+    def run() -> float:
+        t = case()
+        print(f"    {name:18s} {t:7.2f} s  (load {os.getloadavg()[0]:.2f})", flush=True)
+        return t
+
+    return run
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
     parser.add_argument("--bag", type=Path, default=REPO / "bags" / "rev273_group_b")
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument(
+        "--split",
+        action="store_true",
+        help="a third case: the dashboard without its raw pages (raw_pages false)",
+    )
     args = parser.parse_args()
     watched: list[int] = []
     cases = {
         "graph": lambda: replay(args.bag, False, watched),
         "graph + dashboard": lambda: replay(args.bag, True, watched),
     }
-    med = interleaved(cases, repeats=args.repeats)
+    if args.split:
+        no_raw = ("-p", "dashboard:raw_pages:=false")
+        cases["dashboard, no raw"] = lambda: replay(args.bag, True, [], no_raw)
+    med = interleaved({name: _logged(name, case) for name, case in cases.items()}, args.repeats)
     print(f"bag: {args.bag.name}, medians of {args.repeats} interleaved runs")
     for name, t in med.items():
         print(f"  {name:18s} {t:7.2f} s")
     print(f"  page events read by the connected client per run: {watched}")
     report_ratio("graph + dashboard / graph", med["graph + dashboard"], med["graph"], "<= 1.10")
+    if args.split:
+        report_ratio(
+            "dashboard without raw pages / graph", med["dashboard, no raw"], med["graph"], "-"
+        )
 
 
 if __name__ == "__main__":

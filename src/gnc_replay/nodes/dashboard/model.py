@@ -18,6 +18,7 @@ import numpy as np
 
 from gnc_replay.core import frames
 from gnc_replay.nodes.dashboard import alarms as al
+from gnc_replay.nodes.dashboard.bagfeed import RawRelease
 from gnc_replay.nodes.dashboard.dvlive import LiveDv
 from gnc_replay.nodes.dashboard.telemetry import STALE_AFTER_S
 from gnc_replay.nodes.dashboard.truth import TruthHistory
@@ -48,6 +49,8 @@ PLAYBACK_STATES = {0: "playing", 1: "paused", 2: "stopped", 3: "finished"}
 #: Raw samples kept per raw page; the onboard attitude is compared within this gap (s).
 RAW_POINTS = 5000
 ONBOARD_TOLERANCE_S = 5.0
+#: Wall s an estimate waits for truth while the node still reads it from the played bag.
+TRUTH_LOADING_WAIT_S = 20.0
 
 
 def level_of(value: float | None, limit: float, warn_fraction: float) -> str:
@@ -88,6 +91,9 @@ class DashboardModel:
         #: set by the node while truth is on its way (topic subscribed, bag being read):
         #: estimates then wait up to ``truth_wait_s`` for truth at their stamps
         self.truth_expected = False
+        #: set by the node while it reads the played bag's truth: estimates then wait for
+        #: it up to :data:`TRUTH_LOADING_WAIT_S` (reading a 5-h bag takes a few seconds)
+        self.truth_loading = False
         self.state: dict[str, Any] = {
             "sim_time_s": None,
             "playback": None,
@@ -106,6 +112,8 @@ class DashboardModel:
         self._onboard = TruthHistory(int(config["truth_history_limit"]))
         #: raw page → its latest samples ``[t_s, {name: value}]`` (:mod:`.telemetry`)
         self.raw: dict[str, collections.deque[list[Any]]] = {}
+        #: the played bag's raw samples, handed out as the sim time reaches them (.bagfeed)
+        self._raw_feed: RawRelease | None = None
         # pending input, guarded by self.lock
         self._p_est: list[Any] = []
         self._p_truth: list[Any] = []
@@ -244,6 +252,10 @@ class DashboardModel:
         if self._clock_ns is not None:
             self._sim_ns = self._clock_ns
         self.state["sim_time_s"] = None if self._sim_ns is None else self._sim_ns / NS
+        if self._raw_feed is not None and self._sim_ns is not None:
+            for page, rows in self._raw_feed.until(self._sim_ns / NS).items():
+                for sample in rows:
+                    self._misc("raw", (page, sample), batch)
         self.state["truth"] = self._truth.last_ns is not None
         self.state["dv_live"] = self.live_dv.rows(self.truth_dv)
         with self.lock:
@@ -334,6 +346,8 @@ class DashboardModel:
             batch["raw"].setdefault(page, []).append(sample)
         elif kind == "onboard":
             self._onboard.extend(item)
+        elif kind == "raw_feed":
+            self._raw_feed = RawRelease(item)
         elif kind == "lane":  # a timeline state known otherwise (a review: the products)
             self._lane(item[0], item[1], item[2], batch)
         elif kind == "inc":
@@ -351,7 +365,10 @@ class DashboardModel:
     def _wait_flushes(self) -> int:
         """Flushes an item may wait for truth at its stamp."""
         cfg = self.config
-        return max(1, round(float(cfg["truth_wait_s"]) / float(cfg["update_period_s"])))
+        wait = float(cfg["truth_wait_s"])
+        if self.truth_loading:
+            wait = max(wait, TRUTH_LOADING_WAIT_S)
+        return max(1, round(wait / float(cfg["update_period_s"])))
 
     def _dv_truth(self, ev: dict[str, Any]) -> bool:
         """Add the true ΔV and |ΔV − truth| (m/s, ICRF) to an event row when truth has it."""

@@ -34,7 +34,6 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -71,6 +70,7 @@ from gnc_replay.core.telemetry import Array
 from gnc_replay.errors import PortInUseError, SampleRejected
 from gnc_replay.nodes import cdr, common, msgs
 from gnc_replay.nodes.dashboard import conversions as conv
+from gnc_replay.nodes.dashboard.bagfeed import BagFeed, read_feed_in_child
 from gnc_replay.nodes.dashboard.model import NS, DashboardModel
 from gnc_replay.nodes.dashboard.server import start_server
 from gnc_replay.nodes.dashboard.telemetry import RawTelemetry, onboard_quaternion
@@ -237,9 +237,10 @@ class DashboardSettings(ServingSettings):
     service_timeout_s: float = setting(
         description="time to wait for a player service", unit="s", low=0.1, high=120.0
     )
-    raw_pages: bool = setting(
-        description="subscribe to the raw pages' topics (/iru/rates, /thrusters/pulses, "
-        "/accel/counts, /aacs/attitude); false saves their callbacks"
+    raw_source: str = setting(
+        description="auto | bag | topic | none: where the raw pages (and the onboard "
+        "attitude) come from; auto: the played bag when readable here, else the topics",
+        choices=("auto", "bag", "topic", "none"),
     )
 
 
@@ -274,11 +275,15 @@ class DashboardNode(Node):
         self._truth_bags: str | None = None
         self._want_truth_topic = cfg.truth_source == "topic"
         self._started = time.monotonic()
+        self._raw_subscribed = False
+        self._want_raw_topics = cfg.raw_source == "topic"
+        self._subscribe_topics(qos, stream)
+        self._subscribe_raw()
+        if cfg.raw_source == "topic":
+            self._subscribe_raw_topics()
         self._truth_timer = self.create_timer(
             0.5, self._check_truth_source, clock=RosClock(clock_type=ClockType.STEADY_TIME)
         )
-        self._subscribe_topics(qos, stream)
-        self._subscribe_raw(stream, cfg.raw_pages)
         player = cfg.player_node.rstrip("/")
         self._player_clients = {
             "pause": self.create_client(Pause, f"{player}/pause"),
@@ -413,7 +418,8 @@ class DashboardNode(Node):
 
         def callback(data: bytes) -> None:
             received["/sru/attitude"] += 1
-            self._raw_latest["/sru/attitude"] = data
+            if self._raw_subscribed:
+                self._raw_latest["/sru/attitude"] = data
             try:
                 t, state, valid = conv.dashboard_sru_state_raw(data)
             except SampleRejected as exc:
@@ -426,9 +432,11 @@ class DashboardNode(Node):
 
         self.create_subscription(SruFix, "/sru/attitude", callback, qos, raw=True)
 
-    def _subscribe_raw(self, qos: QoSProfile, subscribe: bool) -> None:
-        """Raw telemetry for the raw pages, decoded on the flush thread (:meth:`_take_raw`).
+    def _subscribe_raw(self) -> None:
+        """Raw telemetry for the raw pages from the topics (``raw_source`` topic, or auto
+        without a readable bag), decoded on the flush thread (:meth:`_take_raw`).
 
+        Subscribes on the executor's thread once :meth:`_check_truth_source` asks for it.
         The callbacks only keep bytes: the latest IRU packet (and SRU fix, in
         :meth:`_subscribe_sru_states`), every thruster and accelerometer message (their
         totals count each one), one onboard attitude per second of sim time.
@@ -473,12 +481,21 @@ class DashboardNode(Node):
             onboard_last[:] = [t or 0]
             self._raw_all["/aacs/attitude"].append(data)
 
-        if not subscribe:
-            return  # the SRU fix of the SRU page still comes (the timeline subscribes it)
-        self.create_subscription(IruPacket, "/iru/rates", iru, qos, raw=True)
-        for topic in ("/thrusters/pulses", "/accel/counts"):
-            self.create_subscription(self._raw_types[topic], topic, every(topic), qos, raw=True)
-        self.create_subscription(OnboardAttitude, "/aacs/attitude", onboard, qos, raw=True)
+        self._raw_callbacks = {
+            "/iru/rates": iru,
+            "/thrusters/pulses": every("/thrusters/pulses"),
+            "/accel/counts": every("/accel/counts"),
+            "/aacs/attitude": onboard,
+        }
+
+    def _subscribe_raw_topics(self) -> None:
+        """Subscribe the raw pages' topics (the executor's thread; once)."""
+        if self._raw_subscribed:
+            return
+        self._raw_subscribed = True
+        for topic, callback in self._raw_callbacks.items():
+            msg_type = self._raw_types[topic]
+            self.create_subscription(msg_type, topic, callback, self._stream_qos, raw=True)
 
     def _take_raw(self) -> None:
         """Flush thread: decode the raw bytes kept since the last flush, hand them over."""
@@ -506,51 +523,77 @@ class DashboardNode(Node):
             self.model.add("onboard", onboard)
 
     def _check_truth_source(self) -> None:
-        """Subscribe to /truth/attitude when asked to, or in ``auto`` when no player
-        named a readable bag within ``truth_wait_s`` + 2 s (runs on the executor)."""
-        source = self.config.truth_source
-        waited = time.monotonic() - self._started > self.config.truth_wait_s + 2.0
-        if self._want_truth_topic or (source == "auto" and self._truth_bags is None and waited):
+        """Subscribe to /truth/attitude (and the raw pages' topics) when asked to, or in
+        ``auto`` when no player named a bag within ``truth_wait_s`` + 2 s (runs on the
+        executor)."""
+        source, raw = self.config.truth_source, self.config.raw_source
+        waited = self._truth_bags is None and (
+            time.monotonic() - self._started > self.config.truth_wait_s + 2.0
+        )
+        if self._want_truth_topic or (source == "auto" and waited):
             self._subscribe_truth()
-        if self._truth_subscribed or source in ("bag", "none"):
+        if self._want_raw_topics or (raw == "auto" and waited):
+            self._subscribe_raw_topics()
+        truth_done = self._truth_subscribed or source in ("bag", "none")
+        raw_done = self._raw_subscribed or raw in ("bag", "none")
+        if truth_done and raw_done:
             self._truth_timer.cancel()
 
     def _on_playback(self, item: dict[str, Any]) -> None:
         self.model.add("playback", item)
-        source = self.config.truth_source
-        if source in ("auto", "bag") and item["bag"] and item["bag"] != self._truth_bags:
+        truth = self.config.truth_source in ("auto", "bag")
+        raw = self.config.raw_source in ("auto", "bag")
+        if (truth or raw) and item["bag"] and item["bag"] != self._truth_bags:
             self._truth_bags = item["bag"]
-            self.model.truth_expected = True
+            self.model.truth_expected = truth
             threading.Thread(
-                target=self._load_truth, args=(item["bag"],), name="dashboard-truth", daemon=True
-            ).start()
+                target=self._load_bag, args=(item["bag"], truth, raw), name="dashboard-bag",
+                daemon=True,
+            ).start()  # fmt: skip
 
-    def _load_truth(self, bags: str) -> None:
-        """Read the truth of the bag(s) being played (a thread); fall back to the topic."""
-        from gnc_replay.io.truth import read_truth
+    def _load_bag(self, bags: str, truth: bool, raw: bool) -> None:
+        """Read the truth and raw pages of the bag(s) being played, in a child process
+        (:mod:`.bagfeed`; this thread only waits for it); fall back to the topics."""
+        taken: list[bool] = []
 
-        stamps, quats, dv = [], [], {}
-        for path in bags.split(","):
-            try:
-                truth = read_truth(Path(path))
-            except Exception as exc:  # BagError, or whatever a bag without truth raises
-                with contextlib.suppress(Exception):  # the node may be shutting down
-                    self.get_logger().info(f"dashboard: no truth from {path} ({exc})")
-                continue
-            stamps.append(truth.stamp_ns)
-            quats.append(truth.attitude)
-            dv.update(truth.dv_icrf)
-        t = np.concatenate(stamps) if stamps else np.zeros(0, dtype=np.int64)
-        q = np.concatenate(quats) if quats else np.zeros((0, 4))
-        order = np.argsort(t, kind="stable")
-        self.model.add("truth_bag", (t[order], q[order], dv))
-        if t.shape[0] >= 2:
-            with contextlib.suppress(Exception):
-                self.get_logger().info(f"dashboard: {t.shape[0]} truth attitudes from the bag")
+        def take_truth(feed: BagFeed | None) -> None:
+            taken.append(True)
+            for note in feed.notes if feed else []:
+                self._say(f"dashboard: {note}")
+            if truth:
+                self._take_truth(feed)
+
+        self.model.truth_loading = truth
+        try:
+            feed: BagFeed | None = read_feed_in_child(bags.split(","), raw, take_truth)
+        except RuntimeError as exc:
+            feed = None
+            self._say(f"dashboard: nothing from the bag ({exc})")
+            if not taken:
+                take_truth(None)
+        if raw and feed is not None and not feed.notes:
+            self.model.add("raw_feed", feed.raw)
+            if feed.onboard:
+                self.model.add("onboard", feed.onboard)
+        elif raw and self.config.raw_source == "auto":
+            self._want_raw_topics = True  # the executor thread subscribes (timer)
+
+    def _take_truth(self, feed: BagFeed | None) -> None:
+        """The bag's truth to the model, or the topic (``auto``) when it has none."""
+        empty: tuple[Any, Any, dict[str, Any]] = (np.zeros(0, dtype=np.int64), np.zeros((0, 4)), {})
+        got = (feed.truth_t, feed.truth_q, feed.truth_dv) if feed else empty
+        self.model.add("truth_bag", got)
+        self.model.truth_loading = False
+        if got[0].shape[0] >= 2:
+            self._say(f"dashboard: {got[0].shape[0]} truth attitudes from the bag")
         elif self.config.truth_source == "auto":
             self._want_truth_topic = True  # the executor thread subscribes (timer)
         else:
             self.model.truth_expected = False
+
+    def _say(self, text: str) -> None:
+        with contextlib.suppress(Exception):  # the node may be shutting down
+            self.get_logger().info(text)
 
     def _subscribe_truth(self) -> None:
         """Raw /truth/attitude, thinned to one sample per ``truth_period_s`` of sim time.

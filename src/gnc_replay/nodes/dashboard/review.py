@@ -29,20 +29,12 @@ import numpy as np
 from gnc_replay import config
 from gnc_replay.core.reacq.config import Method
 from gnc_replay.errors import ConfigError
+from gnc_replay.nodes.dashboard.bagfeed import read_feed
 from gnc_replay.nodes.dashboard.dvlive import sigma_magnitude_m_s
 from gnc_replay.nodes.dashboard.model import NS, RAW_POINTS, DashboardModel
-from gnc_replay.nodes.dashboard.telemetry import RAW_TOPICS, RawTelemetry, onboard_quaternion
 
 #: ΔV kinds of the products → ``gnc_msgs/DeltaVEvent.kind``.
 DV_KIND_CODES = {"main_engine_maneuver": 0, "rcs_maneuver": 1, "wheel_bias": 2, "other_rcs": 3}
-_TYPES = {
-    "/iru/rates": "gnc_msgs/msg/IruPacket",
-    "/sru/attitude": "gnc_msgs/msg/SruFix",
-    "/thrusters/pulses": "gnc_msgs/msg/ThrusterPulses",
-    "/accel/counts": "gnc_msgs/msg/AccelCounts",
-    "/aacs/attitude": "gnc_msgs/msg/OnboardAttitude",
-    "/aacs/mode": "gnc_msgs/msg/AacsMode",
-}
 
 
 @dataclass
@@ -293,57 +285,18 @@ def _dv_events(path: Path) -> list[dict[str, Any]]:
 
 def _load_bag(bag: Path, model: DashboardModel, notes: list[str]) -> list[float]:
     """Truth, onboard attitude, timeline states and raw pages from the bag; its span (s)."""
-    from gnc_replay.errors import BagError
-    from gnc_replay.io.bag import Bag
-    from gnc_replay.io.bags import typestore
-    from gnc_replay.io.truth import read_truth
-
-    try:
-        opened = Bag.open(bag)
-        truth = read_truth(bag)
-    except BagError as exc:
-        notes.append(f"the bag {bag} could not be read ({exc})")
-        return []
-    if truth.has_attitude or truth.dv_icrf:
-        model.add("truth_bag", (truth.stamp_ns, truth.attitude, truth.dv_icrf))
-    counts = {t.name: t.count for t in opened.info.topics}
-    every = {t: max(1, -(-counts.get(t, 0) // RAW_POINTS)) for t in RAW_TOPICS}
-    seen = dict.fromkeys(RAW_TOPICS, 0)
-    store = typestore()
-    raw = RawTelemetry()
-    onboard: list[tuple[int, tuple[float, float, float, float]]] = []
-    last_sru: tuple[int, bool] | None = None
-    span: list[float] = []
-    for m in opened.messages(topics=_TYPES):
-        try:
-            msg: Any = store.deserialize_cdr(m.data, _TYPES[m.topic])
-        except Exception:  # a damaged record: one value fewer on the page
-            continue
-        span = [m.timestamp / NS] if not span else [span[0], m.timestamp / NS]
-        if m.topic == "/aacs/mode":
-            _mode(msg, model)
-            continue
-        if m.topic == "/aacs/attitude":
-            onboard.append(onboard_quaternion(msg))
-        if m.topic == "/sru/attitude":
-            state = (int(msg.sid_state), bool(msg.valid))
-            if state != last_sru:
-                last_sru = state
-                st = msg.header.stamp
-                model.add("sru", (int(st.sec) * NS + int(st.nanosec), *state))
-        sample = raw.sample(m.topic, msg)  # every message: the totals count each one
-        seen[m.topic] += 1
-        if sample is not None and (seen[m.topic] - 1) % every[m.topic] == 0:
-            model.add("raw", sample)
-    if onboard:
-        model.add("onboard", onboard)
-    return span
-
-
-def _mode(msg: Any, model: DashboardModel) -> None:
-    from gnc_replay.nodes.dashboard.conversions import dashboard_mode
-
-    model.add("mode", dashboard_mode(msg))  # the live node's view of the record, as it is
+    feed = read_feed([bag])
+    notes.extend(feed.notes)
+    if feed.has_truth:
+        model.add("truth_bag", (feed.truth_t, feed.truth_q, feed.truth_dv))
+    for kind, item in feed.states:
+        model.add(kind, item)
+    for page, rows in feed.raw.items():
+        for sample in rows[:: max(1, -(-len(rows) // RAW_POINTS))]:
+            model.add("raw", (page, sample))
+    if feed.onboard:
+        model.add("onboard", feed.onboard)
+    return feed.span
 
 
 def serve(review: Review, host: str, port: int, say: str = "") -> int:

@@ -15,11 +15,14 @@ class TruthHistory:
         self.chunks: list[tuple[np.ndarray, np.ndarray]] = []
         self.count = 0
         self.last_ns: int | None = None
+        #: (chunks, recent) → their concatenation, for the current chunks only
+        self._joined: dict[int | None, tuple[np.ndarray, np.ndarray]] = {}
 
     def extend(self, items: list[tuple[int, tuple[float, float, float, float]]]) -> None:
         if not items:
             return
         items.sort(key=lambda it: it[0])
+        self._joined.clear()
         if self.last_ns is not None and items[0][0] < self.last_ns:
             self.chunks.clear()  # a seek back: the old history would break the search
             self.count = 0
@@ -33,6 +36,7 @@ class TruthHistory:
 
     def load(self, t: np.ndarray, q: np.ndarray) -> None:
         """Replace the history with a whole bag's truth (sorted stamps), thinned to the limit."""
+        self._joined.clear()
         step = max(1, -(-t.shape[0] // self.limit))
         self.chunks = [(t[::step], q[::step])]
         self.count = self.chunks[0][0].shape[0]
@@ -50,8 +54,14 @@ class TruthHistory:
         chunks = self.chunks if recent_chunks is None else self.chunks[-recent_chunks:]
         if not chunks or n == 0:
             return np.zeros(n, dtype=bool), np.tile(frames.identity(), (n, 1))
-        tt = np.concatenate([c[0] for c in chunks])
-        tq = np.concatenate([c[1] for c in chunks])
+        joined = self._joined.get(recent_chunks)
+        if joined is None:
+            joined = (
+                np.concatenate([c[0] for c in chunks]),
+                np.concatenate([c[1] for c in chunks]),
+            )
+            self._joined[recent_chunks] = joined
+        tt, tq = joined
         hi = np.clip(np.searchsorted(tt, stamps_ns, side="left"), 0, tt.shape[0] - 1)
         lo = np.clip(hi - 1, 0, None)
         exact = tt[hi] == stamps_ns
