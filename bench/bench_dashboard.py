@@ -7,9 +7,13 @@ dashboard case a client is connected to the page's event stream for the whole re
 ops engineer watching), so the batching and JSON encoding are paid too.
 
 The figure is the graph's own replay time from the run's last progress line
-(``N messages in T s``), which excludes start-up, the summary and the products.
+(``N messages in T s``), which excludes start-up, the summary and the products; beside it
+the run's CPU time (the process and its children: start-up and summary included), which a
+loaded machine disturbs less. ``--split`` adds the dashboard with its raw pages taken from
+the topics (``raw_source: topic``) rather than from the bag.
 
-Run: ``.venv/bin/python bench/bench_dashboard.py [--bag bags/rev273_group_b] [--repeats 5]``.
+Run: ``.venv/bin/python bench/bench_dashboard.py [--bag bags/rev273_group_b] [--repeats 5]
+[--split]``.
 """
 
 from __future__ import annotations
@@ -17,6 +21,8 @@ from __future__ import annotations
 import argparse
 import os
 import re
+import resource
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -33,6 +39,7 @@ from timing import interleaved, report_ratio
 REPO = Path(__file__).resolve().parents[1]
 DONE = re.compile(r"(\d+) messages in ([0-9.]+) s")
 PAGE = "http://127.0.0.1:8780/"  # config/dashboard.yaml port
+TOPICS = "dashboard, raw via topics"
 
 
 class Watcher(threading.Thread):
@@ -55,8 +62,14 @@ class Watcher(threading.Thread):
                 time.sleep(0.05)  # the page is not up yet (or gone): try again
 
 
-def replay(bag: Path, dashboard: bool, watched: list[int], extra: tuple[str, ...] = ()) -> float:
-    """One ``gnc-replay run`` (``extra``: more of its options); the graph's replay time, s."""
+def replay(
+    bag: Path, dashboard: bool, watched: list[int], cpu: list[float], extra: tuple[str, ...] = ()
+) -> float:
+    """One ``gnc-replay run`` (``extra``: more of its options); the graph's replay time, s.
+
+    Appends the run's CPU time (user + system of the process and the children it waited
+    for, s: start-up and summary included) to ``cpu``.
+    """
     with tempfile.TemporaryDirectory() as out:
         cmd = [sys.executable, "-m", "gnc_replay.cli", "run", str(bag), "-o", out, "--no-plots"]
         stop = threading.Event()
@@ -64,7 +77,10 @@ def replay(bag: Path, dashboard: bool, watched: list[int], extra: tuple[str, ...
         if dashboard:
             cmd += ["--dashboard", *extra]
             watcher.start()
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
         proc = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, check=False)
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpu.append(after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime)
         stop.set()
         if dashboard:
             watcher.join(5.0)
@@ -75,12 +91,13 @@ def replay(bag: Path, dashboard: bool, watched: list[int], extra: tuple[str, ...
     return float(found[-1][1])
 
 
-def _logged(name: str, case: Callable[[], float]) -> Callable[[], float]:
-    """``case``, printing each run's figure with the machine's load as it ends."""
+def _logged(name: str, case: Callable[[], float], cpu: list[float]) -> Callable[[], float]:
+    """``case``, printing each run's figures with the machine's load as it ends."""
 
     def run() -> float:
         t = case()
-        print(f"    {name:18s} {t:7.2f} s  (load {os.getloadavg()[0]:.2f})", flush=True)
+        load = os.getloadavg()[0]
+        print(f"    {name:24s} {t:7.2f} s  cpu {cpu[-1]:6.2f} s  (load {load:.2f})", flush=True)
         return t
 
     return run
@@ -93,27 +110,32 @@ def main() -> None:
     parser.add_argument(
         "--split",
         action="store_true",
-        help="a third case: the dashboard without its raw pages (raw_pages false)",
+        help="a third case: the dashboard with its raw pages from the topics (raw_source "
+        "topic, the subscriptions of session 10) instead of the bag",
     )
     args = parser.parse_args()
     watched: list[int] = []
+    cpu: dict[str, list[float]] = {"graph": [], "graph + dashboard": []}
     cases = {
-        "graph": lambda: replay(args.bag, False, watched),
-        "graph + dashboard": lambda: replay(args.bag, True, watched),
+        "graph": lambda: replay(args.bag, False, watched, cpu["graph"]),
+        "graph + dashboard": lambda: replay(args.bag, True, watched, cpu["graph + dashboard"]),
     }
     if args.split:
-        no_raw = ("-p", "dashboard:raw_pages:=false")
-        cases["dashboard, no raw"] = lambda: replay(args.bag, True, [], no_raw)
-    med = interleaved({name: _logged(name, case) for name, case in cases.items()}, args.repeats)
-    print(f"bag: {args.bag.name}, medians of {args.repeats} interleaved runs")
+        topics = ("-p", "dashboard:raw_source:=topic")
+        cpu[TOPICS] = []
+        cases[TOPICS] = lambda: replay(args.bag, True, [], cpu[TOPICS], topics)
+    logged = {name: _logged(name, case, cpu[name]) for name, case in cases.items()}
+    med = interleaved(logged, args.repeats)
+    print(f"bag: {args.bag.name}, medians of {args.repeats} interleaved runs (replay; CPU)")
     for name, t in med.items():
-        print(f"  {name:18s} {t:7.2f} s")
+        print(f"  {name:24s} {t:7.2f} s  cpu {statistics.median(cpu[name]):6.2f} s")
     print(f"  page events read by the connected client per run: {watched}")
     report_ratio("graph + dashboard / graph", med["graph + dashboard"], med["graph"], "<= 1.10")
+    cpu_med = {name: statistics.median(v) for name, v in cpu.items()}
+    report_ratio("  CPU", cpu_med["graph + dashboard"], cpu_med["graph"], "-")
     if args.split:
-        report_ratio(
-            "dashboard without raw pages / graph", med["dashboard, no raw"], med["graph"], "-"
-        )
+        report_ratio(f"{TOPICS} / graph", med[TOPICS], med["graph"], "-")
+        report_ratio("  CPU", cpu_med[TOPICS], cpu_med["graph"], "-")
 
 
 if __name__ == "__main__":

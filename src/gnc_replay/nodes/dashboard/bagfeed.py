@@ -79,7 +79,7 @@ def read_feed(bags: Sequence[Path], pages: bool = True) -> BagFeed:
     """
     feed = read_truth_part(bags)
     if pages:
-        read_pages_part(bags, feed)
+        read_pages_part(bags, feed, states=True)
     return feed
 
 
@@ -107,8 +107,9 @@ def read_truth_part(bags: Sequence[Path]) -> BagFeed:
     return feed
 
 
-def read_pages_part(bags: Sequence[Path], feed: BagFeed) -> None:
-    """Fill the other fields of ``feed``: raw samples, onboard attitude, states, span."""
+def read_pages_part(bags: Sequence[Path], feed: BagFeed, states: bool) -> None:
+    """Fill the other fields of ``feed``: raw samples, onboard attitude, span and (``states``)
+    the mode and SRU states (the live node has those from their topics)."""
     from gnc_replay.errors import BagError
     from gnc_replay.io.bag import Bag
 
@@ -118,18 +119,18 @@ def read_pages_part(bags: Sequence[Path], feed: BagFeed) -> None:
             opened = Bag.open(Path(bag))
         except BagError:
             continue  # noted with the truth
-        _read_records(opened, feed, raw)
+        _read_records(opened, feed, raw, states)
     for rows in feed.raw.values():
         rows.sort(key=lambda r: r[0])
 
 
-def _read_records(opened: Any, feed: BagFeed, raw: RawTelemetry) -> None:
+def _read_records(opened: Any, feed: BagFeed, raw: RawTelemetry, states: bool) -> None:
     from gnc_replay.io.bags import typestore
-    from gnc_replay.nodes.dashboard.conversions import dashboard_mode
 
     store = typestore()
     last_sru: tuple[int, bool] | None = None
-    for m in opened.messages(topics=TYPES):
+    topics = TYPES if states else {k: v for k, v in TYPES.items() if k != "/aacs/mode"}
+    for m in opened.messages(topics=topics):
         try:
             msg: Any = store.deserialize_cdr(m.data, TYPES[m.topic])
         except Exception:  # a damaged record: one value fewer on the page
@@ -137,11 +138,13 @@ def _read_records(opened: Any, feed: BagFeed, raw: RawTelemetry) -> None:
         t = m.timestamp / NS
         feed.span = [t] if not feed.span else [feed.span[0], t]
         if m.topic == "/aacs/mode":
+            from gnc_replay.nodes.dashboard.conversions import dashboard_mode
+
             feed.states.append(("mode", dashboard_mode(msg)))  # the live node's view of it
             continue
         if m.topic == "/aacs/attitude":
             feed.onboard.append(onboard_quaternion(msg))
-        if m.topic == "/sru/attitude":
+        if m.topic == "/sru/attitude" and states:
             state = (int(msg.sid_state), bool(msg.valid))
             if state != last_sru:
                 last_sru = state
@@ -256,7 +259,7 @@ def main(argv: list[str] | None = None) -> int:
     pickle.dump({k: getattr(feed, k) for k in TRUTH_FIELDS}, out, pickle.HIGHEST_PROTOCOL)
     out.flush()
     if NO_PAGES not in args:
-        read_pages_part(bags, feed)
+        read_pages_part(bags, feed, states=False)
         pickle.dump({k: getattr(feed, k) for k in PAGE_FIELDS}, out, pickle.HIGHEST_PROTOCOL)
         out.flush()
     return 0
