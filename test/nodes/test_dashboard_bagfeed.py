@@ -33,6 +33,7 @@ from gnc_replay.nodes import msgs as conv
 from gnc_replay.nodes.dashboard import DashboardNode
 from gnc_replay.nodes.dashboard.bagfeed import (
     STREAM_ROWS_PER_UPDATE,
+    TYPES,
     BagFeed,
     RawRelease,
     read_feed,
@@ -69,15 +70,7 @@ def test_release_hands_out_what_the_replay_has_reached() -> None:
 def write_bag(path: Path, seconds: int = 40) -> None:
     """IRU and SRU each second, onboard every 2 s, thrusters and accelerometer in the first
     10 s, truth at 4 Hz, one AACS mode."""
-    types = {
-        "/iru/rates": "gnc_msgs/msg/IruPacket",
-        "/sru/attitude": "gnc_msgs/msg/SruFix",
-        "/aacs/attitude": "gnc_msgs/msg/OnboardAttitude",
-        "/thrusters/pulses": "gnc_msgs/msg/ThrusterPulses",
-        "/accel/counts": "gnc_msgs/msg/AccelCounts",
-        "/aacs/mode": "gnc_msgs/msg/AacsMode",
-        "/truth/attitude": "geometry_msgs/msg/QuaternionStamped",
-    }
+    types = {**TYPES, "/truth/attitude": "geometry_msgs/msg/QuaternionStamped"}
     with open_writer(path, "sqlite3") as bag:
         for topic, kind in types.items():
             bag.add_topic(topic, kind)
@@ -125,8 +118,8 @@ def test_child_reads_truth_first_then_the_pages(bag: Path, tmp_path: Path) -> No
     last = feed.raw["thrusters"][-1][1]
     assert last["pulses_total"] == {"1": 10, "3": 10} and feed.raw["accel"][-1][1]["dn_total"] == 20
     assert len(feed.onboard) == 20 and not feed.notes
-    assert not feed.states  # the live node has the states from their topics
-    assert [k for k, _ in read_feed([bag]).states] == ["mode", "sru", "sru"]  # a review's
+    assert [k for k, _ in feed.states] == ["mode", "sru", "sru"]  # with the truth
+    assert read_feed([bag]).states == feed.states  # a review's, in process
     missing = read_feed_in_child([str(tmp_path / "nothing")], pages=False)
     assert missing.notes and not missing.has_truth
 
@@ -144,7 +137,8 @@ def test_node_takes_raw_pages_from_the_bag_without_their_topics(ros: RosHarness,
         ros.executor.spin_once(timeout_sec=0.05)
     assert node.model._raw_feed is not None, "no raw feed from the bag"
     subscribed = {s.topic_name for s in node.subscriptions}
-    assert not subscribed & set(RAW_TOPICS), subscribed  # no callbacks for the raw pages
+    # no callbacks for the raw pages, and no bag topic without acks (the player would poll)
+    assert not subscribed & {*RAW_TOPICS, "/sru/attitude", "/aacs/mode"}, subscribed
     node.model.add("clock", T0 + 12 * NS)  # the replay has reached 12 s
     deadline = time.monotonic() + 10.0
     while len(node.model.raw.get("thrusters", ())) < 10 and time.monotonic() < deadline:

@@ -73,14 +73,44 @@ class BagFeed:
 
 
 def read_feed(bags: Sequence[Path], pages: bool = True) -> BagFeed:
-    """Read the bags' truth and (``pages``) their raw telemetry, onboard attitude and states.
+    """Read the bags' truth and (``pages``) their states, raw telemetry and onboard attitude.
 
     A bag that cannot be opened adds a note; damaged records are left out.
     """
     feed = read_truth_part(bags)
     if pages:
-        read_pages_part(bags, feed, states=True)
+        read_states(bags, feed)
+        read_pages_part(bags, feed)
     return feed
+
+
+def read_states(bags: Sequence[Path], feed: BagFeed) -> None:
+    """The ``states`` of ``feed``: each /aacs/mode, and each SRU star-ID change (read off
+    the CDR bytes without decoding the rest), in bag order."""
+    from gnc_replay.errors import BagError
+    from gnc_replay.io.bag import Bag
+    from gnc_replay.io.bags import typestore
+    from gnc_replay.nodes.dashboard.conversions import dashboard_mode, dashboard_sru_state_raw
+
+    store = typestore()
+    last: tuple[int, bool] | None = None
+    for bag in bags:
+        try:
+            opened = Bag.open(Path(bag))
+        except BagError:
+            continue  # noted with the truth
+        for m in opened.messages(topics=("/aacs/mode", "/sru/attitude")):
+            try:
+                if m.topic == "/aacs/mode":
+                    msg: Any = store.deserialize_cdr(m.data, TYPES[m.topic])
+                    feed.states.append(("mode", dashboard_mode(msg)))  # the live node's view
+                    continue
+                t_ns, *state = dashboard_sru_state_raw(m.data)
+            except Exception:  # SampleRejected, a damaged record: one state fewer
+                continue
+            if tuple(state) != last:
+                last = (state[0], bool(state[1]))
+                feed.states.append(("sru", (t_ns, *last)))
 
 
 def read_truth_part(bags: Sequence[Path]) -> BagFeed:
@@ -107,9 +137,8 @@ def read_truth_part(bags: Sequence[Path]) -> BagFeed:
     return feed
 
 
-def read_pages_part(bags: Sequence[Path], feed: BagFeed, states: bool) -> None:
-    """Fill the other fields of ``feed``: raw samples, onboard attitude, span and (``states``)
-    the mode and SRU states (the live node has those from their topics)."""
+def read_pages_part(bags: Sequence[Path], feed: BagFeed) -> None:
+    """Fill the raw samples, onboard attitude and span of ``feed``."""
     from gnc_replay.errors import BagError
     from gnc_replay.io.bag import Bag
 
@@ -119,45 +148,32 @@ def read_pages_part(bags: Sequence[Path], feed: BagFeed, states: bool) -> None:
             opened = Bag.open(Path(bag))
         except BagError:
             continue  # noted with the truth
-        _read_records(opened, feed, raw, states)
+        _read_records(opened, feed, raw)
     for rows in feed.raw.values():
         rows.sort(key=lambda r: r[0])
 
 
-def _read_records(opened: Any, feed: BagFeed, raw: RawTelemetry, states: bool) -> None:
+def _read_records(opened: Any, feed: BagFeed, raw: RawTelemetry) -> None:
     from gnc_replay.io.bags import typestore
 
     store = typestore()
-    last_sru: tuple[int, bool] | None = None
-    topics = TYPES if states else {k: v for k, v in TYPES.items() if k != "/aacs/mode"}
-    for m in opened.messages(topics=topics):
+    for m in opened.messages(topics={k: v for k, v in TYPES.items() if k != "/aacs/mode"}):
         try:
             msg: Any = store.deserialize_cdr(m.data, TYPES[m.topic])
         except Exception:  # a damaged record: one value fewer on the page
             continue
         t = m.timestamp / NS
         feed.span = [t] if not feed.span else [feed.span[0], t]
-        if m.topic == "/aacs/mode":
-            from gnc_replay.nodes.dashboard.conversions import dashboard_mode
-
-            feed.states.append(("mode", dashboard_mode(msg)))  # the live node's view of it
-            continue
         if m.topic == "/aacs/attitude":
             feed.onboard.append(onboard_quaternion(msg))
-        if m.topic == "/sru/attitude" and states:
-            state = (int(msg.sid_state), bool(msg.valid))
-            if state != last_sru:
-                last_sru = state
-                st = msg.header.stamp
-                feed.states.append(("sru", (int(st.sec) * NS + int(st.nanosec), *state)))
         sample = raw.sample(m.topic, msg)  # every message: the totals count each one
         if sample is not None:
             feed.raw.setdefault(sample[0], []).append(sample[1])
 
 
 #: The fields the child sends first (the truth), and then (the pages) when asked.
-TRUTH_FIELDS = ("truth_t", "truth_q", "truth_dv", "has_truth", "notes")
-PAGE_FIELDS = ("onboard", "raw", "states", "span")
+TRUTH_FIELDS = ("truth_t", "truth_q", "truth_dv", "has_truth", "notes", "states")
+PAGE_FIELDS = ("onboard", "raw", "span")
 
 
 def read_feed_in_child(
@@ -168,8 +184,8 @@ def read_feed_in_child(
 ) -> BagFeed:
     """:func:`read_feed` in a child process (this module run as a script).
 
-    The child sends the truth first, then the pages: ``on_truth`` gets the feed with its
-    truth as soon as that has come.
+    The child sends the truth and states first, then the pages: ``on_truth`` gets the feed
+    with its truth and states as soon as those have come.
 
     Raises:
         RuntimeError: the child failed, or took longer than ``timeout_s`` to finish.
@@ -210,6 +226,27 @@ def _fields(got: Any, names: tuple[str, ...]) -> dict[str, Any]:
     if not isinstance(got, dict) or set(got) != set(names):
         raise ValueError("not the fields of a bag feed")
     return got
+
+
+def state_time_ns(entry: tuple[str, Any]) -> int:
+    """Stamp (ns) of a ``states`` entry of :class:`BagFeed`."""
+    kind, item = entry
+    return int(item["t_ns"]) if kind == "mode" else int(item[0])
+
+
+class StateRelease:
+    """The bag's mode and SRU states, handed to the model as the replay reaches them
+    (in time order; a seek back does not hand them out again)."""
+
+    def __init__(self, states: list[tuple[str, Any]]) -> None:
+        self.states = sorted(states, key=state_time_ns)
+        self.t = np.array([state_time_ns(e) for e in self.states], dtype=np.int64)
+        self.next = 0
+
+    def until(self, now_ns: int) -> list[tuple[str, Any]]:
+        end = max(self.next, int(np.searchsorted(self.t, now_ns, side="right")))
+        out, self.next = self.states[self.next : end], end
+        return out
 
 
 class RawRelease:
@@ -256,10 +293,12 @@ def main(argv: list[str] | None = None) -> int:
     bags = [Path(p) for p in args if p != NO_PAGES]
     out = sys.stdout.buffer
     feed = read_truth_part(bags)
+    if NO_PAGES not in args:
+        read_states(bags, feed)
     pickle.dump({k: getattr(feed, k) for k in TRUTH_FIELDS}, out, pickle.HIGHEST_PROTOCOL)
     out.flush()
     if NO_PAGES not in args:
-        read_pages_part(bags, feed, states=False)
+        read_pages_part(bags, feed)
         pickle.dump({k: getattr(feed, k) for k in PAGE_FIELDS}, out, pickle.HIGHEST_PROTOCOL)
         out.flush()
     return 0

@@ -18,7 +18,7 @@ import numpy as np
 
 from gnc_replay.core import frames
 from gnc_replay.nodes.dashboard import alarms as al
-from gnc_replay.nodes.dashboard.bagfeed import RawRelease
+from gnc_replay.nodes.dashboard.bagfeed import RawRelease, StateRelease
 from gnc_replay.nodes.dashboard.dvlive import LiveDv
 from gnc_replay.nodes.dashboard.telemetry import STALE_AFTER_S
 from gnc_replay.nodes.dashboard.truth import TruthHistory
@@ -114,6 +114,8 @@ class DashboardModel:
         self.raw: dict[str, collections.deque[list[Any]]] = {}
         #: the played bag's raw samples, handed out as the sim time reaches them (.bagfeed)
         self._raw_feed: RawRelease | None = None
+        #: the played bag's SRU and AACS mode states, likewise (.bagfeed)
+        self._state_feed: StateRelease | None = None
         # pending input, guarded by self.lock
         self._p_est: list[Any] = []
         self._p_truth: list[Any] = []
@@ -220,6 +222,8 @@ class DashboardModel:
             corr, self._p_corr = self._p_corr, []
             misc, self._p_misc = self._p_misc, []
         self._flushes += 1
+        if self._state_feed is not None:
+            misc = self._state_feed.until(self._horizon(est, misc)) + misc
         if not (est or truth or corr or misc or self._held or self._held_corr):
             return False
         batch: dict[str, Any] = {
@@ -272,6 +276,13 @@ class DashboardModel:
         with self.changed:
             self.changed.notify_all()
         return True
+
+    def _horizon(self, est: list[Any], misc: list[tuple[str, Any]]) -> int:
+        """Sim time (ns) the replay has reached, with this flush's input: the states of the
+        bag up to it go in before the estimates (their suspend spans, phases)."""
+        base = self._sim_ns if self._clock_ns is None else self._clock_ns
+        times = [it[0] for it in est] + [it for kind, it in misc if kind == "clock"]
+        return int(max([*times, base if base is not None else -1]))
 
     def _see(self, t_ns: int) -> None:
         if self._sim_ns is None or t_ns > self._sim_ns:
@@ -348,6 +359,8 @@ class DashboardModel:
             self._onboard.extend(item)
         elif kind == "raw_feed":
             self._raw_feed = RawRelease(item)
+        elif kind == "state_feed":
+            self._state_feed = StateRelease(item)
         elif kind == "lane":  # a timeline state known otherwise (a review: the products)
             self._lane(item[0], item[1], item[2], batch)
         elif kind == "inc":

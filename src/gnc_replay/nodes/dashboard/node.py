@@ -279,6 +279,9 @@ class DashboardNode(Node):
         self._want_raw_topics = cfg.raw_source == "topic"
         self._subscribe_topics(qos, stream)
         self._subscribe_raw()
+        self._states_subscribed = False
+        if cfg.raw_source in ("topic", "none"):
+            self._subscribe_states()
         if cfg.raw_source == "topic":
             self._subscribe_raw_topics()
         self._truth_timer = self.create_timer(
@@ -315,10 +318,7 @@ class DashboardNode(Node):
         self._subscribe(
             CorrectedAttitude, "/attitude/corrected", qos, conv.dashboard_corrected, m.add_corrected
         )
-        self._subscribe_sru_states(stream)
-        self._subscribe(
-            AacsMode, "/aacs/mode", qos, conv.dashboard_mode, lambda v: m.add("mode", v)
-        )
+        self._reliable_qos = qos
         self._subscribe(
             ReacquisitionEvent, "/attitude/reacquisition", qos,
             conv.dashboard_reacquisition, lambda v: m.add("reacq", v),
@@ -432,6 +432,21 @@ class DashboardNode(Node):
 
         self.create_subscription(SruFix, "/sru/attitude", callback, qos, raw=True)
 
+    def _subscribe_states(self) -> None:
+        """The player's /sru/attitude (star-ID changes) and /aacs/mode, when they do not
+        come from the bag (the executor's thread; once). A subscription of a bag topic
+        that does not ack makes the player poll DDS under ``--max`` instead of publishing
+        from the acks' callbacks (``nodes/player/node.py``): in bag mode there is none."""
+        if self._states_subscribed:
+            return
+        self._states_subscribed = True
+        m = self.model
+        self._subscribe_sru_states(self._stream_qos)
+        self._subscribe(
+            AacsMode, "/aacs/mode", self._reliable_qos, conv.dashboard_mode,
+            lambda v: m.add("mode", v),
+        )  # fmt: skip
+
     def _subscribe_raw(self) -> None:
         """Raw telemetry for the raw pages from the topics (``raw_source`` topic, or auto
         without a readable bag), decoded on the flush thread (:meth:`_take_raw`).
@@ -533,6 +548,7 @@ class DashboardNode(Node):
         if self._want_truth_topic or (source == "auto" and waited):
             self._subscribe_truth()
         if self._want_raw_topics or (raw == "auto" and waited):
+            self._subscribe_states()
             self._subscribe_raw_topics()
         truth_done = self._truth_subscribed or source in ("bag", "none")
         raw_done = self._raw_subscribed or raw in ("bag", "none")
@@ -560,10 +576,13 @@ class DashboardNode(Node):
             taken.append(True)
             for note in feed.notes if feed else []:
                 self._say(f"dashboard: {note}")
+            if raw and feed is not None and not feed.notes:
+                self.model.add("state_feed", feed.states)  # before the estimates it covers
             if truth:
                 self._take_truth(feed)
+            self.model.truth_loading = False
 
-        self.model.truth_loading = truth
+        self.model.truth_loading = True
         try:
             feed: BagFeed | None = read_feed_in_child(bags.split(","), raw, take_truth)
         except RuntimeError as exc:
@@ -583,7 +602,6 @@ class DashboardNode(Node):
         empty: tuple[Any, Any, dict[str, Any]] = (np.zeros(0, dtype=np.int64), np.zeros((0, 4)), {})
         got = (feed.truth_t, feed.truth_q, feed.truth_dv) if feed else empty
         self.model.add("truth_bag", got)
-        self.model.truth_loading = False
         if got[0].shape[0] >= 2:
             self._say(f"dashboard: {got[0].shape[0]} truth attitudes from the bag")
         elif self.config.truth_source == "auto":
