@@ -37,7 +37,7 @@ dashboard:
     alarm_suspend_grace_s: 30.0            # bag s after a planned suspend's end still covered (the estimate of the reacquisition instant)
     alarm_history_limit: 2000              # alarm transitions kept for the page
     service_timeout_s: 5.0
-    raw_source: "auto"           # raw pages (IRU, SRU, thrusters, accelerometer, onboard attitude): auto: the played bag when readable here (read in a child process, shown as the sim time reaches each stamp), else the topics; bag | topic | none
+    raw_source: "auto"           # raw pages (IRU, SRU, thrusters, accelerometer, onboard attitude) and the SRU / AACS mode states: auto: the played bag when readable here (read in a child process, shown as the sim time reaches each stamp; no bag topic is subscribed, which keeps the player's --max flow fast), else the topics; bag | topic | none (none: no raw pages, states from the topics)
     queue_depth: 100
 
 foxglove_bridge:

@@ -280,6 +280,7 @@ class DashboardNode(Node):
         self._subscribe_topics(qos, stream)
         self._subscribe_raw()
         self._states_subscribed = False
+        self._want_states = False
         if cfg.raw_source in ("topic", "none"):
             self._subscribe_states()
         if cfg.raw_source == "topic":
@@ -547,11 +548,12 @@ class DashboardNode(Node):
         )
         if self._want_truth_topic or (source == "auto" and waited):
             self._subscribe_truth()
-        if self._want_raw_topics or (raw == "auto" and waited):
+        if self._want_states or self._want_raw_topics or (raw == "auto" and waited):
             self._subscribe_states()
+        if self._want_raw_topics or (raw == "auto" and waited):
             self._subscribe_raw_topics()
         truth_done = self._truth_subscribed or source in ("bag", "none")
-        raw_done = self._raw_subscribed or raw in ("bag", "none")
+        raw_done = self._raw_subscribed or raw == "none"
         if truth_done and raw_done:
             self._truth_timer.cancel()
 
@@ -594,8 +596,9 @@ class DashboardNode(Node):
             self.model.add("raw_feed", feed.raw)
             if feed.onboard:
                 self.model.add("onboard", feed.onboard)
-        elif raw and self.config.raw_source == "auto":
-            self._want_raw_topics = True  # the executor thread subscribes (timer)
+        elif raw:  # the executor thread subscribes (timer)
+            self._want_states = True
+            self._want_raw_topics = self.config.raw_source == "auto"
 
     def _take_truth(self, feed: BagFeed | None) -> None:
         """The bag's truth to the model, or the topic (``auto``) when it has none."""
