@@ -44,6 +44,7 @@ from gnc_replay.errors import ConfigError, GncReplayError
 from gnc_replay.io.outdir import unique_names
 
 if TYPE_CHECKING:  # the mission step is imported when it runs
+    from gnc_replay.core.iru import IruConfig
     from gnc_replay.mission import MissionResult
 
 #: exit codes of ``gnc-replay run`` that are the bag's own outcome (never retried)
@@ -206,6 +207,9 @@ class BatchPlan:
         retries: retries of a task whose worker failed (not of a bag that failed).
         iru_store: the IRU store the mission step updates ("": no mission step).
         lock_wait_s: how long the mission step waits for another writer of the store.
+        iru_config: the mission step's IRU knowledge settings (None: the configured ones).
+        iru_overrides: the ``-p iru_calibration:...`` given (kept from the runs, which do not
+            start that node; recorded in ``batch.json``).
     """
 
     bags: tuple[str, ...]
@@ -216,6 +220,8 @@ class BatchPlan:
     retries: int = 2
     iru_store: str = ""
     lock_wait_s: float = 600.0
+    iru_config: IruConfig | None = None
+    iru_overrides: tuple[str, ...] = ()
 
     def units(self) -> list[str]:
         """Each bag's directory name under OUT (unique)."""
@@ -362,7 +368,7 @@ def _mission(
     units = plan.unit_dirs(outcomes)
     if not units:
         return BatchResult(outcomes, None, "no bag gave products: no mission step")
-    mplan = mission.MissionPlan(units, Path(plan.iru_store), plan.lock_wait_s)
+    mplan = mission.MissionPlan(units, Path(plan.iru_store), plan.lock_wait_s, plan.iru_config)
     try:
         result = mission.run_mission(mplan, mission.dask_runner(client), stream)
     except GncReplayError as exc:
@@ -474,6 +480,7 @@ def write_summary(
         "exit_code": exit_code(outcomes, error),
         "outcomes": [asdict(o) for o in outcomes],
         "iru_store": plan.iru_store or None,
+        "iru_overrides": list(plan.iru_overrides),
         "mission": mission,
         "mission_error": error or None,
     }

@@ -42,6 +42,7 @@ from gnc_replay.core import iru
 from gnc_replay.core import reacq as rq
 from gnc_replay.core.reacq.priors import same_prior
 from gnc_replay.errors import InputError
+from gnc_replay.graph import node_params
 from gnc_replay.io import ck, history, refit_input, spice_set
 from gnc_replay.io.iru_store import IruStore
 from gnc_replay.io.products import write_json
@@ -77,6 +78,33 @@ class MissionPlan:
     store: Path
     lock_wait_s: float = LOCK_WAIT_S
     iru_config: iru.IruConfig | None = None
+
+
+#: the node whose parameters the mission step's knowledge takes
+IRU_NODE = "iru_calibration"
+
+
+def is_iru_override(text: str) -> bool:
+    """True for a ``-p`` of the ``iru_calibration`` node (``iru_calibration:NAME:=VALUE``)."""
+    return node_params.parse_override(text)[0] == IRU_NODE
+
+
+def iru_config_of(files: Sequence[Path], overrides: Sequence[str]) -> iru.IruConfig:
+    """The IRU knowledge's settings the mission step uses: ``config/iru_calibration.yaml``
+    with the user's ``iru_calibration`` parameters over it, as ``run --iru-store`` gives them
+    to the node (params files' ``iru_calibration`` and ``/**`` sections, then
+    ``-p iru_calibration:NAME:=VALUE`` and ``-p NAME:=VALUE``). The other nodes' parameters
+    are checked as for a run of every node, and left to the runs.
+
+    Raises:
+        ConfigError: an unknown node or parameter, a bad value, or ``store_path`` (the
+            step's store is its own option).
+    """
+    given = node_params.load(
+        files, overrides, list(node_params.SETTINGS), {IRU_NODE: ["store_path"]}
+    )
+    values = {**params.node_defaults(IRU_NODE), **given.of(IRU_NODE)}
+    return iru.IruConfig.from_mapping(values)
 
 
 @dataclass(frozen=True)

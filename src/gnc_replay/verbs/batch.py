@@ -86,26 +86,42 @@ def run_args(args: argparse.Namespace) -> tuple[str, ...]:
     for f in args.params_file:
         out += ["--params-file", str(Path(f).absolute())]
     for p in args.param:
-        out += ["-p", p]
+        if not _is_iru(p):  # the runs do not start iru_calibration: the mission step's
+            out += ["-p", p]
     return tuple(out)
+
+
+def _is_iru(text: str) -> bool:
+    from gnc_replay.mission import is_iru_override
+
+    return is_iru_override(text)
 
 
 def main(args: argparse.Namespace) -> int:
     """Replay every bag as a Dask task; print a summary table; ``run``'s exit codes."""
     from gnc_replay import batch
     from gnc_replay.errors import ConfigError
+    from gnc_replay.mission import iru_config_of
 
     output = Path(args.output).absolute()
     store = "" if args.no_mission else str(Path(args.iru_store or output / "iru_store.json"))
+    try:
+        iru_config = iru_config_of(args.params_file, args.param)
+        arguments = run_args(args)
+    except ConfigError as exc:
+        print(f"gnc-replay batch: {exc}", file=sys.stderr)
+        return 2
     plan = batch.BatchPlan(
         bags=tuple(str(Path(b).absolute()) for b in args.bags),
         output=output,
-        run_args=run_args(args),
+        run_args=arguments,
         workers=args.workers,
         scheduler=args.scheduler,
         retries=args.retries,
         iru_store=str(Path(store).absolute()) if store else "",
         lock_wait_s=args.lock_wait,
+        iru_config=iru_config,
+        iru_overrides=tuple(p for p in args.param if _is_iru(p)),
     )
     try:
         batch.check_plan(plan)

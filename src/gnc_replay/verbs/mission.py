@@ -7,6 +7,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from gnc_replay.verbs import run as run_verb
 from gnc_replay.verbs.batch import add_lock_wait
 
 
@@ -26,17 +27,26 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="the IRU store to update (default OUTDIR/iru_store.json)",
     )
     add_lock_wait(parser)
+    run_verb.add_node_parameters(
+        parser, " (the iru_calibration node's: the knowledge's prior and walk)"
+    )
 
 
 def main(args: argparse.Namespace) -> int:
     """Update the store from every run, refit each suspend whose prior changed, republish.
 
     Exit codes: 0 done; 1 the store or a run's products do not read or write (the lines
-    say which); 2 no such directory or no finished run in it.
+    say which); 2 no such directory, no finished run in it, or a bad iru_calibration
+    parameter.
     """
     from gnc_replay import mission
     from gnc_replay.errors import GncReplayError, InputError
 
+    try:
+        config = mission.iru_config_of(args.params_file, args.param)
+    except GncReplayError as exc:
+        print(f"gnc-replay mission: {exc}", file=sys.stderr)
+        return 2
     out = Path(args.output).absolute()
     if not out.is_dir():
         print(f"gnc-replay mission: no such directory: {out}", file=sys.stderr)
@@ -47,7 +57,7 @@ def main(args: argparse.Namespace) -> int:
         print(f"gnc-replay mission: {exc}", file=sys.stderr)
         return 2
     store = Path(args.iru_store or out / "iru_store.json").absolute()
-    plan = mission.MissionPlan(tuple(units), store, args.lock_wait)
+    plan = mission.MissionPlan(tuple(units), store, args.lock_wait, config)
     try:
         result = mission.run_mission(plan)
     except GncReplayError as exc:
