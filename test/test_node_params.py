@@ -56,8 +56,12 @@ def test_a_display_section_of_a_file_is_ignored_when_the_display_is_not_started(
     f = tmp_path / "p.yaml"
     f.write_text("dashboard:\n  ros__parameters:\n    port: 8080\n")
     assert _load([f], []).as_dict()["values"] == {}
-    with pytest.raises(ConfigError, match="dashboard is not started in this run"):
+    with pytest.raises(
+        ConfigError, match=r"dashboard is not started in this run \(add --dashboard\)"
+    ):
         _load([], ["dashboard:port:=8080"])
+    with pytest.raises(ConfigError, match=r"not started in this run \(add --iru-store PATH\)"):
+        _load([], ["iru_calibration:prior_misalignment_sigma:=2e-5"])
 
 
 @pytest.mark.parametrize(

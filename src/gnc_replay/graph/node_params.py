@@ -43,6 +43,8 @@ SETTINGS: dict[str, tuple[str, ...]] = {
 #: ``run``'s names of nodes whose ROS node name differs.
 ALIASES = {"foxglove": "foxglove_bridge"}
 WILDCARD = "/**"
+#: the option of ``run`` that starts an optional node (the others: ``--<node>``)
+STARTED_BY = {"foxglove_bridge": "--foxglove", "iru_calibration": "--iru-store PATH"}
 
 
 @dataclass(frozen=True)
@@ -243,7 +245,7 @@ def _targets(
     if node not in nodes:
         if where.startswith("--params-file"):
             return []  # a section for a display not started: ignored, as ROS does
-        flag = "--foxglove" if node == "foxglove_bridge" else f"--{node}"
+        flag = STARTED_BY.get(node, f"--{node}")
         raise ConfigError(f"{where}: {node} is not started in this run (add {flag})")
     if not has[node]:
         near = [k for k in known[node] if name in k or k in name][:3]
