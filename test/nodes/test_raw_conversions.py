@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -289,17 +290,25 @@ def test_estimate_from_cdr_is_estimate_from_msg(
             assert a == b and type(a) is type(b), field
 
 
-def test_estimate_from_cdr_rejects_what_the_message_path_rejects() -> None:
+@pytest.mark.parametrize("read", [cdr.estimate_from_cdr, cdr.estimate_history_from_cdr])
+def test_the_estimate_readers_reject_what_the_message_path_rejects(
+    read: Callable[[bytes], Any],
+) -> None:
+    """The full reader and the onboard mode's light one (stamp, attitude, mode, covariance)."""
     bad_cov = AttitudeEstimate(n_states=6, covariance=[0.0] * 35, seq=3)
     bad_cov.attitude.w = 1.0
     with pytest.raises(SampleRejected, match="35 values for 6 states"):
-        cdr.estimate_from_cdr(serialize_message(bad_cov))
+        read(serialize_message(bad_cov))
     bad_mode = AttitudeEstimate(n_states=0, mode=7, seq=4)
     bad_mode.attitude.w = 1.0
     with pytest.raises(SampleRejected, match="unknown estimator mode 7"):
-        cdr.estimate_from_cdr(serialize_message(bad_mode))
+        read(serialize_message(bad_mode))
     with pytest.raises(SampleRejected):
-        cdr.estimate_from_cdr(serialize_message(bad_mode)[:-9])
+        read(serialize_message(bad_mode)[:-9])
+    not_unit = AttitudeEstimate(n_states=0, seq=6)
+    not_unit.attitude.w = 2.0
+    with pytest.raises(SampleRejected, match="seq 6"):
+        read(serialize_message(not_unit))
 
 
 @settings(max_examples=30, deadline=None)
@@ -325,18 +334,3 @@ def test_estimate_history_from_cdr_is_estimate_from_cdr(
     assert stamp == full.stamp_ns and got_mode == int(full.mode)
     np.testing.assert_array_equal(got_q, full.quaternion)
     np.testing.assert_array_equal(cov, full.covariance)
-
-
-def test_estimate_history_from_cdr_rejects_what_estimate_from_cdr_rejects() -> None:
-    bad_cov = AttitudeEstimate(n_states=6, covariance=[0.0] * 35, seq=3)
-    bad_cov.attitude.w = 1.0
-    with pytest.raises(SampleRejected, match="35 values for 6 states"):
-        cdr.estimate_history_from_cdr(serialize_message(bad_cov))
-    bad_mode = AttitudeEstimate(n_states=0, mode=7, seq=4)
-    bad_mode.attitude.w = 1.0
-    with pytest.raises(SampleRejected, match="unknown estimator mode 7"):
-        cdr.estimate_history_from_cdr(serialize_message(bad_mode))
-    not_unit = AttitudeEstimate(n_states=0, seq=6)
-    not_unit.attitude.w = 2.0
-    with pytest.raises(SampleRejected, match="seq 6"):
-        cdr.estimate_history_from_cdr(serialize_message(not_unit))
