@@ -326,10 +326,13 @@ def main(argv: list[str]) -> int:
         report_ratio(f"player --max ({kind} executor)", med[f"player {kind}"], limit, ">= 0.70")
         s = LAST_STATS.get(kind)
         if s is not None:
-            print(
-                f"  read-ahead ({kind}): {s.messages} msgs in {s.batches} batches, "
-                f"playback waited for the reader {s.starved} time(s), {s.starved_s * 1e3:.1f} ms"
+            how = (
+                f"read inline (read_ahead_thread auto under max), {s.read_s * 1e3:.1f} ms reading"
+                if s.inline
+                else f"playback waited for the reader {s.starved} time(s), "
+                f"{s.starved_s * 1e3:.1f} ms"
             )
+            print(f"  read-ahead ({kind}): {s.messages} msgs in {s.batches} batches, {how}")
     ratios = [
         p / min(b, r)
         for p, b, r in zip(

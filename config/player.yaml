@@ -39,6 +39,11 @@ player:
     subscriber_wait_timeout: 10.0
     read_ahead_batches: 64      # read-ahead queue, batches
     read_ahead_batch: 256       # messages per read-ahead batch
+    # A reader thread beside playback ("on"), or reading in the playing thread ("off").
+    # "auto": off under max, where the publisher never waits and a reader thread trading the
+    # GIL with it per sqlite3 row cost it more than the reading (bench/bench_player.py,
+    # docs/performance.md); on at a rate, where storage latency must not delay a message.
+    read_ahead_thread: auto
     progress: true              # progress line on stderr
     progress_period: 1.0        # s between progress lines
     state_period: 1.0           # s between ~/state republications (also on every change)

@@ -246,3 +246,40 @@ def test_mcap_chunk_written_topic_by_topic(tmp_path: Path) -> None:
     assert texts(opened) == sorted(written, key=lambda w: w[0])
     assert texts(opened, topics=["/a"]) == [w for w in written if w[1] == "/a"]
     assert opened.problems == []
+
+
+def _flat(bag: Bag, size: int) -> list[tuple[int, int, int, str, bytes]]:
+    batches = list(bag.batches(size=size))
+    assert all(0 < len(b) <= size for b in batches)
+    return [tuple(m) for b in batches for m in b]
+
+
+@pytest.mark.parametrize("storage", STORAGES)
+def test_batches_are_the_stream_in_lists(tmp_path: Path, storage: str) -> None:
+    make_bag(tmp_path / "b", storage, n=40)
+    bag = Bag.open(tmp_path / "b", index=3)
+    every = [tuple(m) for m in bag.messages()]
+    assert len(every) == 40
+    assert [m[2] for m in every] == list(range(40))  # positions count on across batches
+    assert {m[1] for m in every} == {3}
+    for size in (1, 7, 40, 1000):
+        assert _flat(bag, size) == every
+
+
+@pytest.mark.parametrize("damage", ["truncated", "corrupt"])
+def test_batches_lose_nothing_where_a_fetch_fails(tmp_path: Path, damage: str) -> None:
+    """A fetch that fails inside a batch salvages from the last batch handed out: what a
+    batch of 7 and one of 5000 give is the same (none of the failed batch's rows lost, or
+    given twice)."""
+    make_bag(tmp_path / "b", "sqlite3", n=6000, tie_every=10**9)
+    db = storage_file(tmp_path / "b")
+    data = bytearray(db.read_bytes())
+    if damage == "truncated":
+        data = data[: len(data) * 6 // 10]
+    else:
+        mid = len(data) // 2 // 4096 * 4096
+        data[mid : mid + 4096] = os.urandom(4096)
+    db.write_bytes(bytes(data))
+    small, large = (_flat(Bag.open(tmp_path / "b"), size) for size in (7, 5000))
+    assert 0 < len(small) < 6000
+    assert small == large

@@ -153,7 +153,9 @@ class Acknowledger:
 
     def _send(self, topic: str, count: int) -> None:
         self._acked[topic] = count
-        self._pub.publish(ack_to_cdr(self._life, self._name, topic, count))
+        handle = self._pub.handle  # rclpy's publish() of bytes, without its type checks
+        with handle:
+            handle.publish_raw(ack_to_cdr(self._life, self._name, topic, count))
 
     def hello(self) -> None:
         """Announce every topic with count 0 (or the current count).

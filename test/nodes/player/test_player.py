@@ -263,14 +263,18 @@ def test_set_and_get_rate(ros: RosHarness, tmp_path: Path) -> None:
     assert not call(ros, SetRate, "set_rate", SetRate.Request(rate=-1.0)).success
 
 
-def test_max_is_lossless_into_a_shallow_queue(ros: RosHarness, tmp_path: Path) -> None:
-    """--max floods nothing: a depth-5 subscriber acking every 2 messages gets all 3000."""
+@pytest.mark.parametrize("thread", ["auto", "on"])
+def test_max_is_lossless_into_a_shallow_queue(ros: RosHarness, tmp_path: Path, thread: str) -> None:
+    """--max floods nothing: a depth-5 subscriber acking every 2 messages gets all 3000,
+    read inline (the default under --max) or by a read-ahead thread."""
     expected = make_bag(tmp_path / "bag", n=3000, topics=("/a",), tie_every=10**9)
     got, _acker = acking_listener(ros, "/a", depth=5, every=2)
-    node = player(ros, [tmp_path / "bag"], max=True, max_in_flight=4)
+    node = player(ros, [tmp_path / "bag"], max=True, max_in_flight=4, read_ahead_thread=thread)
     ros.spin_until(lambda: len(got) >= 3000 and finished(node), timeout=60, what="all 3000")
     assert got == [x for _, _, x in expected]
     assert node.ackers_known() == {"/probe"}
+    assert node.read_ahead_stats.inline is (thread == "auto")
+    assert node.read_ahead_stats.messages == 3000
 
 
 def test_a_stuck_acker_is_left_out_and_its_loss_reported(ros: RosHarness, tmp_path: Path) -> None:
@@ -435,16 +439,24 @@ def _damage(path: Path, kind: str) -> None:
 
 
 @pytest.mark.parametrize(
-    ("storage", "kind"),
-    [("sqlite3", "truncated"), ("mcap", "truncated"), ("sqlite3", "corrupt"), ("mcap", "missing")],
+    ("storage", "kind", "thread"),
+    [
+        ("sqlite3", "truncated", "auto"),
+        ("mcap", "truncated", "auto"),
+        ("sqlite3", "corrupt", "auto"),
+        ("sqlite3", "corrupt", "on"),
+        ("mcap", "missing", "auto"),
+    ],
 )
 def test_bad_bag_plays_the_readable_part(
-    ros: RosHarness, tmp_path: Path, storage: str, kind: str
+    ros: RosHarness, tmp_path: Path, storage: str, kind: str, thread: str
 ) -> None:
     expected = make_bag(tmp_path / "bag", storage, n=4000, topics=("/a",), tie_every=10**9)
     _damage(tmp_path / "bag", kind)
     got, _acker = acking_listener(ros, "/a")
-    node = player(ros, [tmp_path / "bag"], max=True, max_in_flight=8)  # ≤ the depth 10
+    node = player(  # max_in_flight ≤ the depth 10
+        ros, [tmp_path / "bag"], max=True, max_in_flight=8, read_ahead_thread=thread
+    )
     ros.spin_until(lambda: finished(node), timeout=30, what="playback")
     ros.spin_until(lambda: len(got) == node.messages_sent, what="delivery")
     assert 0 < len(got) <= len(expected)
@@ -510,9 +522,13 @@ def test_header_stamp_backwards_is_reported_under_max_from_the_ack_callback(
 
     ros.probe.create_subscription(PointStamped, "/h", on_msg, qos(10))
     node = player(ros, [tmp_path / "bag"], max=True, max_in_flight=1)
-    ros.spin_until(lambda: finished(node) and len(got) == 5)
+    me = ros.probe.get_fully_qualified_name()
+    # The last ack is taken by a callback after the last message went out: wait for it.
+    ros.spin_until(
+        lambda: finished(node) and len(got) == 5 and node.delivery()["/h"][1].get(me) == 5
+    )
     assert got == [10, 11, 9, 12, 8]
-    assert node.delivery()["/h"] == (5, {ros.probe.get_fully_qualified_name(): 5})
+    assert node.delivery()["/h"] == (5, {me: 5})
     problems = [str(p) for p in node.problems]
     assert any("runs backwards by 2.0" in p and "/h message #2" in p for p in problems)
     assert any("runs backwards 2 times on /h" in p for p in problems)

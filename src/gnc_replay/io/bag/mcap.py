@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from gnc_replay.errors import BagError
-from gnc_replay.io.bag.metadata import FileRecord, QosInfo, TopicInfo, qos_from_yaml
+from gnc_replay.io.bag.metadata import FileRecord, QosInfo, TopicInfo, chunked, qos_from_yaml
 from gnc_replay.io.bag.problems import Report
 
 #: MCAP magic bytes (start and end of a file).
@@ -352,6 +352,12 @@ class McapFile:
             for ts, _, seq, topic, data in merged:
                 if seq >= 0:
                     yield ts, seq, topic, data
+
+    def batches(
+        self, topics: set[str] | None, start: int | None, stop: int | None, size: int = 256
+    ) -> Iterator[list[FileRecord]]:
+        """:meth:`stream` in lists of up to ``size`` records."""
+        return chunked(self.stream(topics, start, stop), size)
 
     def _chunk_messages(
         self, bio: Any, k: int, chunk: _Chunk, cids: dict[int, str], lo: int, hi: int

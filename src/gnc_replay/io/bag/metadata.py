@@ -10,8 +10,9 @@ from __future__ import annotations
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, replace
 from enum import Enum
+from itertools import islice
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any, Protocol, TypeVar
 
 import yaml
 
@@ -19,6 +20,7 @@ from gnc_replay.io.bag.problems import EMPTY_TOPIC, METADATA_WINDOW, UNKNOWN_TYP
 
 #: (timestamp, sequence within the file, topic, data)
 FileRecord = tuple[int, int, str, bytes]
+T = TypeVar("T")
 
 
 class Storage(Enum):
@@ -121,6 +123,19 @@ class StorageFile(Protocol):
     ) -> Iterator[FileRecord]:
         """Its messages of ``topics`` (None = all), ``start <= t < stop``, in play order."""
         ...
+
+    def batches(
+        self, topics: set[str] | None, start: int | None, stop: int | None, size: int = 256
+    ) -> Iterator[list[FileRecord]]:
+        """:meth:`stream` in lists of up to ``size`` records."""
+        ...
+
+
+def chunked(items: Iterable[T], size: int) -> Iterator[list[T]]:
+    """``items`` in lists of ``size`` (the last one shorter)."""
+    it = iter(items)
+    while chunk := list(islice(it, size)):
+        yield chunk
 
 
 def qos_from_yaml(text: Any) -> tuple[QosInfo, ...]:

@@ -31,6 +31,7 @@ from gnc_replay.io.bag.metadata import (
     FileRecord,
     Storage,
     StorageFile,
+    chunked,
     compression,
     listed_files,
     merge_info,
@@ -152,8 +153,38 @@ class Bag:
             start: first timestamp, inclusive.
             stop: last timestamp, exclusive.
         """
+        for batch in self.batches(topics, start, stop):
+            yield from batch
+
+    def batches(
+        self,
+        topics: Iterable[str] | None = None,
+        start: int | None = None,
+        stop: int | None = None,
+        size: int = 256,
+    ) -> Iterator[list[BagMessage]]:
+        """:meth:`messages` in lists of up to ``size`` (what the player's read-ahead
+        queues: one bare file's rows go from its storage's fetch into the list without a
+        generator step per message)."""
         playable = {t.name for t in self.info.topics if t.serialization_format == "cdr"}
         wanted = playable & set(topics) if topics is not None else playable
+        index = self.index
+        if len(self._files) == 1 and not self._decompress:
+            position = 0
+            new = tuple.__new__
+            for records in self._files[0].batches(wanted, start, stop, size):
+                yield [
+                    new(BagMessage, (ts, index, position + k, topic, data))
+                    for k, (ts, _, topic, data) in enumerate(records)
+                ]
+                position += len(records)
+            return
+        yield from chunked(self._merged(wanted, start, stop), size)
+
+    def _merged(
+        self, wanted: set[str], start: int | None, stop: int | None
+    ) -> Iterator[BagMessage]:
+        """The files' streams merged in time order (then file order), decompressed."""
         streams = [f.stream(wanted, start, stop) for f in self._files]
         keyed = [_keyed(s, k) for k, s in enumerate(streams)]
         source: Iterator[Any] = keyed[0] if len(keyed) == 1 else heapq.merge(*keyed)

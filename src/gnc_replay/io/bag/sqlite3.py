@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 from urllib.parse import quote
 
-from gnc_replay.io.bag.metadata import FileRecord, TopicInfo, qos_from_yaml
+from gnc_replay.io.bag.metadata import FileRecord, TopicInfo, chunked, qos_from_yaml
 from gnc_replay.io.bag.problems import Report
 
 #: Rows per sqlite salvage block.
@@ -176,6 +176,13 @@ class Sqlite3File:
         self, topics: set[str] | None, start: int | None, stop: int | None
     ) -> Iterator[FileRecord]:
         """Messages in (timestamp, row id) order; on damage, salvage row by row."""
+        for batch in self.batches(topics, start, stop):
+            yield from batch
+
+    def batches(
+        self, topics: set[str] | None, start: int | None, stop: int | None, size: int = 256
+    ) -> Iterator[list[FileRecord]]:
+        """:meth:`stream` in lists of up to ``size`` records (one ``fetchmany`` each)."""
         if not self.readable:
             return
         ids = {
@@ -200,9 +207,10 @@ class Sqlite3File:
         last: tuple[int, int] | None = None
         try:
             try:
-                for ts, rid, tid, data in con.execute(query, args):
-                    last = (ts, rid)
-                    yield ts, rid, ids[tid], data
+                cursor = con.execute(query, args)
+                while rows := cursor.fetchmany(size):
+                    last = rows[-1][0], rows[-1][1]
+                    yield [(ts, rid, ids[tid], data) for ts, rid, tid, data in rows]
                 return
             except sqlite3.DatabaseError as exc:
                 where_msg = (
@@ -211,7 +219,7 @@ class Sqlite3File:
                     else f"{self.name}: before the first message"
                 )
                 self.report(f"database damaged ({exc}); salvaging the readable rows", where_msg)
-            yield from self._salvage(con, ids, last, start, stop)
+            yield from chunked(self._salvage(con, ids, last, start, stop), size)
         finally:
             con.close()
 

@@ -4,9 +4,11 @@ Design (see docs/player.md):
 
 * The bag's serialized CDR bytes are published as they are (``Publisher.publish(bytes)``);
   only a message's header stamp is peeked at, to report stamps running backwards.
-* A **read-ahead thread** fills a bounded queue with batches of messages
+* At a rate a **read-ahead thread** fills a bounded queue with batches of messages
   (:class:`~gnc_replay.nodes.player.read_ahead.ReadAhead`); it counts how often and how
-  long playback waited for it.
+  long playback waited for it. Under ``--max`` the thread that publishes reads each batch
+  itself (:class:`~gnc_replay.nodes.player.read_ahead.InlineRead`: a second busy Python
+  thread costs the publisher more than the reading, through the GIL).
 * A **playback thread** owns timing, pacing and flow control; a
   :class:`~gnc_replay.nodes.player.clock.PlaybackClock` says when each message is due.
   The thread sleeps on a condition until the next message is due, an ack arrives or a
@@ -78,11 +80,13 @@ from gnc_replay.nodes.player.controls import Controls, rate_refusal
 from gnc_replay.nodes.player.options import CLOCK_TOPIC, declare_options
 from gnc_replay.nodes.player.progress import Progress
 from gnc_replay.nodes.player.read_ahead import (
+    InlineRead,
     ReadAhead,
     ReadAheadStats,
+    Reader,
     Segment,
     estimate_total,
-    segment_messages,
+    segment_batches,
     timeline,
 )
 from gnc_replay.nodes.player.stamps import StampWatch
@@ -143,7 +147,7 @@ class _Run:
 
     seg_index: int
     seg: Segment
-    reader: ReadAhead
+    reader: Reader
     clock: PlaybackClock
     rate: float
     new_paused: bool
@@ -353,11 +357,16 @@ class PlayerNode(Node):
         with self._problem_lock:
             self.problems.append(BagError(message, where))
 
-    def _read_ahead(self, seg: Segment, start_ns: int) -> ReadAhead:
-        """A read-ahead of ``seg`` from bag time ``start_ns`` on."""
+    def _read_ahead(self, seg: Segment, start_ns: int) -> Reader:
+        """A reader of ``seg`` from bag time ``start_ns`` on (in a thread, or inline)."""
         opts = self.options
-        messages = segment_messages(self.bags, seg, start_ns, list(self.outputs))
-        return ReadAhead(messages, opts.read_ahead_batches, opts.read_ahead_batch)
+        batches = segment_batches(
+            self.bags, seg, start_ns, list(self.outputs), opts.read_ahead_batch
+        )
+        thread = opts.read_ahead_thread
+        if thread == "off" or (thread == "auto" and opts.max):
+            return InlineRead(batches)
+        return ReadAhead(batches, opts.read_ahead_batches)
 
     # --- flow control -------------------------------------------------------------------
 
@@ -658,6 +667,7 @@ class PlayerNode(Node):
         first = self.segments[0]
         reader = self._read_ahead(first, first.start_ns)
         try:
+            reader.peek_ready()  # an inline reader's first batch, read before the waits too
             self._wait_to_start()
         except BaseException:
             reader.close()
@@ -723,7 +733,7 @@ class PlayerNode(Node):
 
     # --- the playback loop: one turn per message sent or wait -------------------------
 
-    def _loop(self, reader: ReadAhead) -> None:
+    def _loop(self, reader: Reader) -> None:
         """Play the segments until the end (or a stop) from ``reader`` (the first
         segment's); one :meth:`_turn` at a time."""
         try:
@@ -750,7 +760,7 @@ class PlayerNode(Node):
                 run.reader.close()
             self.read_ahead_stats = run.stats
 
-    def _start_run(self, reader: ReadAhead) -> _Run:
+    def _start_run(self, reader: Reader) -> _Run:
         """The loop's state at the start of the first segment, read by ``reader`` (clock,
         schedule)."""
         opts = self.options
@@ -838,6 +848,8 @@ class PlayerNode(Node):
         headers, check, handles = run.headers, self._stamps.check, self._handles
         special, clock = self._clock_topics, self._clock_pub is not None
         executor = threading.current_thread() is not self._thread
+        if run.plain:  # a topic held by DDS acks: a turn decides (run.plain is the turn's)
+            return True
         free: dict[str, int] = {}
         while limit > 0:
             batch, k = reader.ready()
@@ -848,7 +860,7 @@ class PlayerNode(Node):
             try:
                 while k < end:
                     nxt = batch[k]
-                    if controls.dirty or run.plain:
+                    if controls.dirty:
                         return True
                     topic, data = nxt.topic, nxt.data
                     left = free.get(topic)

@@ -93,6 +93,12 @@ class PlayerOptions:
     )
     read_ahead_batches: int = setting(64, "read-ahead queue, batches", low=1, high=100_000)
     read_ahead_batch: int = setting(256, "messages per read-ahead batch", low=1, high=100_000)
+    read_ahead_thread: str = setting(
+        "auto",
+        "read the bag in a thread ahead of playback ('on'), or in the playing thread when "
+        "the batch in hand is used up ('off'); 'auto': off under max (see ReadAhead)",
+        choices=("auto", "on", "off"),
+    )
     progress: bool = setting(True, "print a progress line on stderr")
     progress_period: float = setting(1.0, "progress line period", unit="s", low=0.05, high=3600.0)
     state_period: float = setting(
