@@ -40,23 +40,37 @@ EKF = "EKF"
 ONBOARD = "ONBOARD AACS"
 
 
+_UNKNOWN = (np.nan, np.nan, np.nan)
+
+
 @dataclass
 class AttitudeLog:
-    """A growing record of one attitude stream: stamp, q, 1σ and star-aided flag."""
+    """A growing record of one attitude stream: stamp, q, 1σ and star-aided flag.
+
+    Samples are kept as given (one per message of a whole bag) and made arrays once, in
+    :meth:`arrays`; a sample recorded with its variances (:meth:`add_variances`) gets its
+    1σ there too.
+    """
 
     stamps: list[int] = field(default_factory=list)
-    quats: list[Array] = field(default_factory=list)
-    sigmas: list[Array] = field(default_factory=list)
+    quats: list[Any] = field(default_factory=list)
+    #: per sample: (3,) 1σ rad body, or the variances of :meth:`add_variances`
+    sigmas: list[Any] = field(default_factory=list)
     aided: list[bool] = field(default_factory=list)
+    #: indices of the samples whose :attr:`sigmas` entry holds variances
+    variance_rows: list[int] = field(default_factory=list)
 
     def add(self, stamp_ns: int, q: Any, sigma: Any = None, aided: bool = True) -> None:
-        """Record one sample (``sigma``: (3,) rad body, None when unknown)."""
+        """Record one sample (``q``: (4,); ``sigma``: (3,) rad body, None when unknown)."""
         self.stamps.append(int(stamp_ns))
-        self.quats.append(np.asarray(q, dtype=np.float64).reshape(4))
-        self.sigmas.append(
-            np.full(3, np.nan) if sigma is None else np.asarray(sigma, dtype=float).reshape(3)
-        )
+        self.quats.append(q)
+        self.sigmas.append(_UNKNOWN if sigma is None else sigma)
         self.aided.append(bool(aided))
+
+    def add_variances(self, stamp_ns: int, q: Any, variances: Any, aided: bool = True) -> None:
+        """Record one sample whose 1σ is √max(variance, 0) (``variances``: (3,) rad², body)."""
+        self.variance_rows.append(len(self.stamps))
+        self.add(stamp_ns, q, variances, aided)
 
     def __len__(self) -> int:
         return len(self.stamps)
@@ -66,10 +80,14 @@ class AttitudeLog:
         t = np.asarray(self.stamps, dtype=np.int64)
         order = np.argsort(t, kind="stable")
         keep = order[np.concatenate(([True], np.diff(t[order]) > 0))] if t.size else order
+        sigma = np.asarray(self.sigmas, dtype=np.float64).reshape(-1, 3)
+        if self.variance_rows:
+            rows = np.asarray(self.variance_rows, dtype=np.int64)
+            sigma[rows] = np.sqrt(np.clip(sigma[rows], 0.0, None))
         return (
             t[keep],
             np.asarray(self.quats, dtype=np.float64).reshape(-1, 4)[keep],
-            np.asarray(self.sigmas, dtype=np.float64).reshape(-1, 3)[keep],
+            sigma[keep],
             np.asarray(self.aided, dtype=bool)[keep],
         )
 

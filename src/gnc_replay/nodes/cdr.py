@@ -83,6 +83,8 @@ def stamp_raw(data: bytes) -> int | None:
     return sec * tm.NS_PER_S + nanosec
 
 
+_ESTIMATE = "/attitude/estimate"
+_SEQ_QUAT = struct.Struct("<Q4d")  # seq, then the estimate's attitude
 _IRU_HEAD = struct.Struct("<QB7xd")  # seq, unit_id, sample_interval
 _SRU_BODY = struct.Struct("<QBBB5x4d3dH")  # seq, unit, state, valid, q, sigma, stars
 _ONBOARD_BODY = struct.Struct("<Q4d3dB")  # seq, q, rate, mode
@@ -241,23 +243,37 @@ def estimate_layout(data: bytes) -> tuple[int, int, int, int, int, int]:
     Raises:
         SampleRejected: when the buffer is not little-endian CDR or is too short.
     """
-    topic = "/attitude/estimate"
-    stamp = stamp_raw(data)
-    q_at = align(header_end(data, topic), 8) + 8  # past uint64 seq
+    size = len(data)
+    if size < 16 or data[1] != 0x01:
+        raise SampleRejected("not little-endian CDR", _ESTIMATE)
+    sec, nanosec, name = _HEADER.unpack_from(data, 4)
+    q_at = 16 + name
+    q_at += -(q_at - 4) % 8 + 8  # aligned to 8, past uint64 seq
     n_at = q_at + 8 * (4 + 3 + 3 + 3 + 6)  # attitude, rate, bias, scale factor, misalignment
-    len_at = align(n_at + 1, 4)
-    if stamp is None or len(data) < len_at + 4:
-        raise SampleRejected("truncated AttitudeEstimate", topic)
-    count = int.from_bytes(data[len_at : len_at + 4], "little")
-    cov_at = align(len_at + 4, 8) if count else len_at + 4
+    len_at = n_at + 1 + (-(n_at - 3) % 4)  # aligned to 4
+    if size < len_at + 4:
+        raise SampleRejected("truncated AttitudeEstimate", _ESTIMATE)
+    (count,) = _U32.unpack_from(data, len_at)
+    cov_at = len_at + 4
+    if count:
+        cov_at += -(cov_at - 4) % 8
     mode_at = cov_at + 8 * count
-    if len(data) < align(mode_at + 1, 8) + 8:
-        raise SampleRejected("truncated AttitudeEstimate", topic)
-    return stamp, q_at, data[n_at], count, cov_at, data[mode_at]
+    if size < mode_at + 1 + (-(mode_at - 3) % 8) + 8:
+        raise SampleRejected("truncated AttitudeEstimate", _ESTIMATE)
+    return sec * tm.NS_PER_S + nanosec, q_at, data[n_at], count, cov_at, data[mode_at]
+
+
+def _estimate_attitude(
+    data: bytes, q_at: int, topic: str, norm: tm.UnitNorm | None
+) -> tuple[str, Array]:
+    """(where, q J2000→body checked by ``norm``) of a serialized AttitudeEstimate."""
+    seq, *q = _SEQ_QUAT.unpack_from(data, q_at - 8)
+    where = checks.locate(topic, seq)
+    return where, checks.unit_quaternion(np.array(q), where, norm)
 
 
 def estimate_attitude_raw(
-    data: bytes, topic: str = "/attitude/estimate", norm: tm.UnitNorm | None = None
+    data: bytes, topic: str = _ESTIMATE, norm: tm.UnitNorm | None = None
 ) -> tuple[int, Array]:
     """Serialized gnc_msgs/AttitudeEstimate (CDR) → (stamp_ns, q J2000→body), without
     decoding the covariance: all the ΔV node needs of the EKF's stream.
@@ -267,9 +283,7 @@ def estimate_attitude_raw(
             non-unit quaternion.
     """
     stamp, q_at, _, _, _, _ = estimate_layout(data)
-    seq = int.from_bytes(data[q_at - 8 : q_at], "little")
-    q = np.frombuffer(data, dtype="<f8", count=4, offset=q_at).astype(np.float64)
-    return stamp, checks.unit_quaternion(q, checks.locate(topic, seq), norm)
+    return stamp, _estimate_attitude(data, q_at, topic, norm)[1]
 
 
 #: gnc_msgs/AttitudeEstimate MODE_* values (core.mekf.FilterMode)
@@ -277,7 +291,7 @@ _FILTER_MODES = (0, 1)
 
 
 def estimate_history_from_cdr(
-    data: bytes, topic: str = "/attitude/estimate", norm: tm.UnitNorm | None = None
+    data: bytes, topic: str = _ESTIMATE, norm: tm.UnitNorm | None = None
 ) -> tuple[int, Array, int, Array]:
     """Serialized gnc_msgs/AttitudeEstimate → (stamp_ns, q J2000→body, mode, covariance
     n × n): what the reacquisition node keeps of every estimate, with the checks of
@@ -288,11 +302,7 @@ def estimate_history_from_cdr(
         SampleRejected: as :func:`estimate_from_cdr`.
     """
     stamp, q_at, n, count, cov_at, mode = estimate_layout(data)
-    seq = int.from_bytes(data[q_at - 8 : q_at], "little")
-    where = checks.locate(topic, seq)
-    q = checks.unit_quaternion(
-        np.frombuffer(data, dtype="<f8", count=4, offset=q_at).astype(np.float64), where, norm
-    )
+    where, q = _estimate_attitude(data, q_at, topic, norm)
     if count != n * n:
         raise SampleRejected(f"covariance has {count} values for {n} states", where)
     if mode not in _FILTER_MODES:

@@ -73,8 +73,11 @@ class CkWriter:
         """Record one EKF estimate: stamp (UTC POSIX ns), q J2000→body and its n × n
         covariance (the 1σ from its attitude block, rad)."""
         cov = np.asarray(covariance, dtype=np.float64)
-        sigma = np.sqrt(np.clip(np.diag(cov)[:3], 0.0, None)) if cov.size >= 9 else None
-        self.ekf.add(stamp_ns, q, sigma, aided=not gyro_only)
+        if cov.size < 9:
+            self.ekf.add(stamp_ns, q, None, aided=not gyro_only)
+            return
+        variances = (cov.diagonal() if cov.ndim == 2 else np.diag(cov))[:3].tolist()
+        self.ekf.add_variances(stamp_ns, q, variances, aided=not gyro_only)
 
     def write_suspend(
         self, name: str, cor: rq.CorrectedHistory, report: dict[str, Any], version: int = 1

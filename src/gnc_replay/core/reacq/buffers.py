@@ -24,6 +24,7 @@ class Series:
         self._t: IntArray = np.empty(0, dtype=np.int64)
         self._cols: list[NDArray[Any]] = [np.empty((0, w) if w else 0, dtype=d) for w, d in columns]
         self._lo = self._n = 0
+        self._last = 0  # the last stamp appended (held iff _n > _lo), a Python int
 
     def __len__(self) -> int:
         return self._n - self._lo
@@ -43,11 +44,15 @@ class Series:
 
     @property
     def last_ns(self) -> int | None:
-        return int(self._t[self._n - 1]) if self._n > self._lo else None
+        return self._last if self._n > self._lo else None
+
+    def last(self, k: int) -> Any:
+        """Column ``k`` of the last sample held (None when empty)."""
+        return self._cols[k][self._n - 1] if self._n > self._lo else None
 
     def search(self, stamp_ns: int, side: str = "left") -> int:
         """Index among the samples held where ``stamp_ns`` would go (as :mod:`bisect`)."""
-        return int(np.searchsorted(self.t, stamp_ns, side=side))  # type: ignore[call-overload]
+        return int(self._t[self._lo : self._n].searchsorted(stamp_ns, side=side))  # type: ignore[call-overload]
 
     def extend(self, t: IntArray, *values: ArrayLike) -> None:
         """Append rows (stamps after :attr:`last_ns`, in rising order)."""
@@ -59,15 +64,20 @@ class Series:
         for buf, v in zip(self._cols, values, strict=True):
             buf[self._n : end] = v
         self._n = end
+        if rows:
+            self._last = int(self._t[end - 1])
 
     def append(self, stamp_ns: int, *values: ArrayLike) -> None:
         """Append one row."""
-        if self._n == self._t.shape[0]:
+        n = self._n
+        if n == self._t.shape[0]:
             self._grow(1)
-        self._t[self._n] = stamp_ns
+            n = self._n
+        self._t[n] = stamp_ns
         for buf, v in zip(self._cols, values, strict=True):
-            buf[self._n] = v
-        self._n += 1
+            buf[n] = v
+        self._n = n + 1
+        self._last = int(stamp_ns)
 
     def drop_before(self, stamp_ns: int) -> None:
         """Forget the samples stamped before ``stamp_ns``."""
@@ -86,6 +96,7 @@ class Series:
             for buf, v, w in zip(self._cols, values, self._widths, strict=True)
         ]
         self._lo, self._n = 0, n
+        self._last = int(self._t[n - 1]) if n else 0
 
     def _grow(self, rows: int) -> None:
         held = self._n - self._lo

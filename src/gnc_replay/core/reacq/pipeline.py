@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import operator
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 
@@ -46,6 +47,17 @@ GyroPriorSource = Callable[[str, int], GyroPrior | None]
 #: A gyro-only run that ended less than this long ago (data time, ns) is kept: its
 #: reacquisition event may still come.
 _RETAIN_NS = int(3600 * NS_PER_S)
+
+
+def _rising(t: IntArray) -> bool:
+    """Whether the stamps ``t`` rise strictly (Python compares a packet's few faster than
+    numpy's two temporaries)."""
+    if t.shape[0] < 2:
+        return True
+    if t.shape[0] > 64:
+        return bool((t[1:] > t[:-1]).all())
+    v = t.tolist()
+    return all(map(operator.lt, v, v[1:]))
 
 
 @dataclass(frozen=True)
@@ -156,7 +168,7 @@ class ReacqPipeline(PipelineState):
             self._hist_cov.append(stamp_ns, np.asarray(covariance, dtype=np.float64).ravel())
         gyro = bool(gyro_only)
         if gyro:
-            if not (last is not None and self._hist.col(1)[-1]):
+            if not (last is not None and self._hist.last(1)):
                 self._run_first_ns = stamp_ns  # a new gyro-only run starts here
             self._run_last_ns = stamp_ns
         self._hist.append(stamp_ns, frames.normalize(attitude), gyro)
@@ -181,7 +193,7 @@ class ReacqPipeline(PipelineState):
             self._alt_cov.append(stamp_ns, np.asarray(covariance, dtype=np.float64).ravel())
         gyro = bool(gyro_only)
         if gyro:
-            if not (last is not None and self._alt.col(1)[-1]):
+            if not (last is not None and self._alt.last(1)):
                 self._alt_run[0] = stamp_ns
             self._alt_run[1] = stamp_ns
         self._alt.append(stamp_ns, frames.normalize(attitude), gyro)
@@ -196,7 +208,7 @@ class ReacqPipeline(PipelineState):
             return
         last = self._deltas.last_ns
         after = last is None or int(t[0]) > last
-        rising = t.size < 2 or bool((t[1:] > t[:-1]).all())
+        rising = _rising(t)
         if after and rising and bool(np.abs(d).max() <= 1.0):
             self._deltas.extend(t, d)  # the usual packet: in order and sound
             newest = int(t[-1])
@@ -223,16 +235,19 @@ class ReacqPipeline(PipelineState):
 
     def add_fix(self, stamp_ns: int, valid: bool, attitude: ArrayLike, sigma: ArrayLike) -> None:
         """An SRU output; only valid fixes are kept (sigma: (3,) 1σ body, rad)."""
-        self.latest_ns = max(self.latest_ns, int(stamp_ns))
-        self._stream_ns[2] = max(self._stream_ns[2], int(stamp_ns))
+        stamp_ns = int(stamp_ns)
+        self.latest_ns = max(self.latest_ns, stamp_ns)
+        self._stream_ns[2] = max(self._stream_ns[2], stamp_ns)
+        if not valid:
+            return  # a status message
         s = np.asarray(sigma, dtype=np.float64).reshape(-1)
-        if not valid or not (s.shape == (3,) and (s > 0.0).all() and (s <= 1.0).all()):
-            return  # a status message, or a fix whose sigma is damaged (0, NaN, huge)
+        if not (s.shape == (3,) and (s > 0.0).all() and (s <= 1.0).all()):
+            return  # a fix whose sigma is damaged (0, NaN, huge)
         last = self._fixes.last_ns
-        if last is not None and int(stamp_ns) <= last:
-            self._late(2, int(stamp_ns))  # as history and IRU: only after the held data
+        if last is not None and stamp_ns <= last:
+            self._late(2, stamp_ns)  # as history and IRU: only after the held data
             return
-        self._fixes.append(int(stamp_ns), frames.normalize(attitude), s)
+        self._fixes.append(stamp_ns, frames.normalize(attitude), s)
 
     def add_event(
         self, suspend_id: str, start_ns: int, end_ns: int, fix_attitude: ArrayLike
