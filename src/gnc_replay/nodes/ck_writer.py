@@ -76,7 +76,7 @@ class CkWriter:
         if cov.size < 9:
             self.ekf.add(stamp_ns, q, None, aided=not gyro_only)
             return
-        variances = (cov.diagonal() if cov.ndim == 2 else np.diag(cov))[:3].tolist()
+        variances = (cov.diagonal() if cov.ndim == 2 else np.diag(cov))[:3].copy()
         self.ekf.add_variances(stamp_ns, q, variances, aided=not gyro_only)
 
     def write_suspend(

@@ -307,7 +307,9 @@ class DeltaVNode(Node):
         self.input.feed(stamp_ns, topic, self._take_attitude, (stamp_ns, q))
 
     def _take_attitude(self, sample: tuple[int, Any]) -> None:
-        self._publish(self.pipeline.add_attitude(*sample))
+        out = self.pipeline.add_attitude(*sample)
+        if out.increments or out.events or out.notes or out.reflagged:
+            self._publish(out)
 
     # ------------------------------------------------------------------ output
     def _publish(self, out: dv.PipelineOutput) -> None:

@@ -460,6 +460,8 @@ class ReacquisitionNode(Node):
         except GncReplayError as exc:
             self._reject(exc)
             return
+        if not done and not self.pipeline.unwritten:
+            return  # the usual sample
         for product in done:
             self._emit(product)
         self._unwritten()

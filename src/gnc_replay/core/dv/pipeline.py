@@ -300,6 +300,8 @@ class DvPipeline:
         except GncReplayError as exc:
             self.reject("stream_failed", f"live increments: {exc}")
             return
+        if not inc.stamp_ns.shape[0]:
+            return  # the usual sample: nothing settled yet
         for k, dv_i in zip(inc.stamp_ns.tolist(), inc.dv_icrf, strict=True):
             out.increments.append((k, dv_i))
             self._streamed[k] = dv_i
@@ -315,7 +317,8 @@ class DvPipeline:
             self._pending.popleft()
             self._compute(out, start, end, event_id)
             self._computed_end = max(self._computed_end, end)
-        out.reflagged, self._reflagged = self._reflagged, []
+        if self._reflagged:
+            out.reflagged, self._reflagged = self._reflagged, []
         for e in out.reflagged:
             out.notes.append(Note(Level.WARNING, f"delta_v: {e.event_id} FLAGGED: {LATE_INPUT}"))
         self._prune()

@@ -246,7 +246,7 @@ class IncrementStream:
         ready_p = [p for p in self._pulses if p.stamp_ns <= horizon_ns] if self._pulses else []
         if ready_p:
             self._pulses = [p for p in self._pulses if p.stamp_ns > horizon_ns]
-        if ready_p or (len(self._carry) and h > self._carry_due):
+        if ready_p or (h > self._carry_due and len(self._carry)):
             self._rcs(PulseTable.from_messages(ready_p), h, attitude)
         if self.event_id and self._accel:
             ready_a = [a for a in self._accel if a.stamp_ns <= horizon_ns]
