@@ -9,6 +9,7 @@ kernels assigned by the real set too.
 from __future__ import annotations
 
 import json
+import math
 import os
 import re
 import subprocess
@@ -169,6 +170,26 @@ def test_history_pieces_are_labelled_and_leave_the_suspend_to_its_correction() -
         ("CORRECTED rev1", 4),
         ("EKF STAR-AIDED", 3),
     ]
+
+
+def test_history_sigma_of_the_variances_is_the_root_of_their_nonnegative_part() -> None:
+    """An estimate recorded with its variances gets √max(v, 0) (NaN kept), as one with its
+    1σ given keeps it, in recording order."""
+    log = history.AttitudeLog()
+    log.add_variances(T0_NS, [0, 0, 0, 1.0], np.array([4e-6, -1e-9, np.nan]))
+    log.add(T0_NS + 10**9, [0, 0, 0, 1.0], [1e-5] * 3)
+    log.add(T0_NS + 2 * 10**9, [0, 0, 0, 1.0])
+    log.add_variances(T0_NS + 3 * 10**9, [0, 0, 0, 1.0], np.array([1e-10, 0.0, 9.0]))
+    sigma = log.arrays()[2]
+    np.testing.assert_array_equal(
+        sigma,
+        [
+            [math.sqrt(4e-6), 0.0, np.nan],
+            [1e-5] * 3,
+            [np.nan] * 3,
+            [math.sqrt(1e-10), 0.0, 3.0],
+        ],
+    )
 
 
 # ------------------------------------------------------------------ beside the real kernels
