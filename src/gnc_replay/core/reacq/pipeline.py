@@ -49,15 +49,13 @@ GyroPriorSource = Callable[[str, int], GyroPrior | None]
 _RETAIN_NS = int(3600 * NS_PER_S)
 
 
-def _rising(t: IntArray) -> bool:
-    """Whether the stamps ``t`` rise strictly (Python compares a packet's few faster than
-    numpy's two temporaries)."""
-    if t.shape[0] < 2:
-        return True
+def _span(t: IntArray) -> tuple[int, int, bool]:
+    """The first and last of the stamps ``t`` (one or more) and whether they rise strictly
+    (a packet's few compared in Python: faster than numpy's temporaries)."""
     if t.shape[0] > 64:
-        return bool((t[1:] > t[:-1]).all())
+        return int(t[0]), int(t[-1]), bool((t[1:] > t[:-1]).all())
     v = t.tolist()
-    return all(map(operator.lt, v, v[1:]))
+    return v[0], v[-1], all(map(operator.lt, v, v[1:]))
 
 
 @dataclass(frozen=True)
@@ -207,11 +205,10 @@ class ReacqPipeline(PipelineState):
         if not t.size:
             return
         last = self._deltas.last_ns
-        after = last is None or int(t[0]) > last
-        rising = _rising(t)
+        first, newest, rising = _span(t)
+        after = last is None or first > last
         if after and rising and bool(np.abs(d).max() <= 1.0):
             self._deltas.extend(t, d)  # the usual packet: in order and sound
-            newest = int(t[-1])
             self.latest_ns = max(self.latest_ns, newest)
             self._stream_ns[1] = max(self._stream_ns[1], newest)
             return
