@@ -59,8 +59,9 @@ class TimeBuffer(Generic[_T]):
 
     def add(self, key: int, item: _T) -> None:
         """Insert ``item`` at ``key`` (after the items of equal key)."""
-        if len(self) == 0 or key >= self._keys[-1]:
-            self._keys.append(key)
+        keys = self._keys
+        if len(keys) == self._head or key >= keys[-1]:  # empty, or after the newest
+            keys.append(key)
             self._items.append(item)
         else:
             i = bisect.bisect_right(self._keys, key, lo=self._head)
