@@ -59,8 +59,9 @@ class TimeBuffer(Generic[_T]):
 
     def add(self, key: int, item: _T) -> None:
         """Insert ``item`` at ``key`` (after the items of equal key)."""
-        if len(self) == 0 or key >= self._keys[-1]:
-            self._keys.append(key)
+        keys = self._keys
+        if len(keys) == self._head or key >= keys[-1]:  # empty, or after the newest
+            keys.append(key)
             self._items.append(item)
         else:
             i = bisect.bisect_right(self._keys, key, lo=self._head)
@@ -246,7 +247,7 @@ class IncrementStream:
         ready_p = [p for p in self._pulses if p.stamp_ns <= horizon_ns] if self._pulses else []
         if ready_p:
             self._pulses = [p for p in self._pulses if p.stamp_ns > horizon_ns]
-        if ready_p or (len(self._carry) and h > self._carry_due):
+        if ready_p or (h > self._carry_due and len(self._carry)):
             self._rcs(PulseTable.from_messages(ready_p), h, attitude)
         if self.event_id and self._accel:
             ready_a = [a for a in self._accel if a.stamp_ns <= horizon_ns]
