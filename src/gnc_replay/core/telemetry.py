@@ -8,6 +8,7 @@ are body frame unless the name says J2000/ICRF. Quaternions follow
 from __future__ import annotations
 
 import math
+import operator
 from dataclasses import dataclass, field
 from enum import IntEnum
 
@@ -188,6 +189,9 @@ class IruBounds:
         :attr:`min_spacing_s` (equal or falling ones are the filters' to drop)."""
         if stamp_ns.shape[0] < 2:
             return
+        stamps = stamp_ns.tolist()
+        if min(map(operator.sub, stamps[1:], stamps[:-1])) >= self.min_spacing_s * NS_PER_S:
+            return  # the usual packet (exact steps: the int64 ones below accept it too)
         step = stamp_ns[1:] - stamp_ns[:-1]
         if step.min() >= self.min_spacing_s * NS_PER_S:
             return  # the usual packet: every step rising and wide enough

@@ -324,6 +324,8 @@ class EkfNode(Node):
         self.get_logger().warning(line, throttle_duration_sec=5.0)
 
     def _emit(self, result: mekf.StepResult) -> None:
+        if result is mekf.NOTHING:
+            return
         for segment in self.calibrations.feed(result):
             self.pub_calibration.publish(cv.ekf_calibration_to_msg(segment))
         for est in result.estimates:

@@ -56,6 +56,7 @@ from gnc_replay.core.mekf.config import (
 from gnc_replay.core.mekf.filter import Mekf
 from gnc_replay.core.mekf.inputs import slice_samples
 from gnc_replay.core.mekf.results import (
+    NOTHING,
     BadInput,
     Estimate,
     FixUpdate,
@@ -66,6 +67,7 @@ from gnc_replay.core.mekf.results import (
 
 __all__ = [
     "MISALIGNMENT_ORDER",
+    "NOTHING",
     "BadInput",
     "Estimate",
     "FilterMode",

@@ -306,19 +306,26 @@ class BatchPropagator:
             bvar[lo:hi] if bvar is not None else None,
         )
         p_all = segment_covariances(self.P, rot, stops, bias_sums, totals, q_yy, self.config.rrw)
+        lasts = stops - 1
+        prev_rates = rate[lasts]  # a copy (fancy index): the rate of each segment's end
+        if self._cal_applied:
+            rates = [(self._cinv @ (r - bias)).astype(np.float64) for r in prev_rates]
+        else:
+            rates = list(prev_rates - bias)
+        stamps = t[lasts].tolist()
+        since = tk[lasts].tolist() if tk is not None else None
         for j, (_, b) in enumerate(group):
             end = int(stops[j])
             if acc is not None:
                 self._accum = acc[end - 1]
-            if tk is not None:
-                self._since = float(tk[end - 1])
+            if since is not None:
+                self._since = since[j]
             self._swept = swept[end - 1]
             self.P = p_all[j]
             self.q = qs[end]
-            self._t_proc = int(t[end - 1])
-            self._prev_rate = rate[end - 1].copy()
-            last = rate[end - 1] - bias
-            self._rate = (self._cinv @ last if self._cal_applied else last).astype(np.float64)
+            self._t_proc = stamps[j]
+            self._prev_rate = prev_rates[j]
+            self._rate = rates[j]
             yield b
 
     def _propagate(
@@ -422,7 +429,6 @@ def _output_segments(
         grid = t // out_ns
         prev_grid = np.concatenate(([prev // out_ns], grid[:-1]))
         emit = grid != prev_grid
-    ends = sorted({int(i) + 1 for i in np.flatnonzero(emit)} | {n})
-    starts = sorted(set(lost_at))
-    bounds = sorted(set(ends) | set(starts) | {0})
+    # segment bounds: after each emitting sample, at each lost-attitude start, 0 and n
+    bounds = sorted({0, n, *(np.flatnonzero(emit) + 1).tolist(), *lost_at})
     return emit, list(itertools.pairwise(bounds))

@@ -141,6 +141,10 @@ class StepResult:
         )
 
 
+#: The result of a call that produced nothing (most calls: a packet buffered, a status).
+NOTHING = StepResult()
+
+
 @dataclass
 class Collector:
     """The outputs of one call as they are produced; :meth:`freeze` hands them out."""
@@ -153,6 +157,10 @@ class Collector:
 
     def freeze(self) -> StepResult:
         """The outputs so far, as one :class:`StepResult`."""
+        if not (
+            self.estimates or self.reacquisitions or self.updates or self.bad_inputs or self.resets
+        ):
+            return NOTHING
         return StepResult(
             tuple(self.estimates),
             tuple(self.reacquisitions),
