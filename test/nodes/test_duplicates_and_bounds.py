@@ -107,3 +107,20 @@ def test_the_spacing_rule_looks_at_rising_steps_only() -> None:
     close = np.array([T0, T0 - DT_NS, T0 - DT_NS + 10, T0 + DT_NS], dtype=np.int64)
     with pytest.raises(SampleRejected, match=r"10 ns apart"):
         bounds.check_spacing(close)
+
+
+def test_the_spacing_rule_is_the_same_on_short_and_long_packets() -> None:
+    """Packets of up to 64 stamps are first checked on exact Python integers, longer ones on
+    int64 steps only: either way a packet gets the same verdict, also where an int64 step
+    overflows (the jump from the least to the greatest stamp)."""
+    bounds = tm.IruBounds(max_samples=4096, min_spacing_s=1e-3)
+    big, small = int(np.iinfo(np.int64).max), int(np.iinfo(np.int64).min)
+    for n in (1, 40):  # 2 and 80 stamps
+        low = [small + k * DT_NS for k in range(n)]
+        high = [big - k * DT_NS for k in range(n)][::-1]
+        bounds.check_spacing(np.array(low + high, dtype=np.int64))
+        bounds.check_spacing(np.array([T0 + k * DT_NS for k in range(2 * n)], dtype=np.int64))
+        close = [T0 + k * DT_NS for k in range(2 * n)]
+        close[-1] = close[-2] + 999_999
+        with pytest.raises(SampleRejected, match=r"999999 ns apart"):
+            bounds.check_spacing(np.array(close, dtype=np.int64))

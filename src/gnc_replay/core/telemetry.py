@@ -189,9 +189,10 @@ class IruBounds:
         :attr:`min_spacing_s` (equal or falling ones are the filters' to drop)."""
         if stamp_ns.shape[0] < 2:
             return
-        stamps = stamp_ns.tolist()
-        if min(map(operator.sub, stamps[1:], stamps[:-1])) >= self.min_spacing_s * NS_PER_S:
-            return  # the usual packet (exact steps: the int64 ones below accept it too)
+        if stamp_ns.shape[0] <= 64:  # a usual packet: Python ints beat array calls
+            stamps = stamp_ns.tolist()
+            if min(map(operator.sub, stamps[1:], stamps[:-1])) >= self.min_spacing_s * NS_PER_S:
+                return  # wide enough (exact steps: the int64 ones below accept it too)
         step = stamp_ns[1:] - stamp_ns[:-1]
         if step.min() >= self.min_spacing_s * NS_PER_S:
             return  # the usual packet: every step rising and wide enough

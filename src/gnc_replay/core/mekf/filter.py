@@ -128,9 +128,9 @@ class Mekf(FixHandling):
                 f"fix {(stamp - self._last_iru) / NS:.3f} s ahead of the newest IRU sample",
             )
             return
-        q = np.asarray(fix.quaternion, dtype=np.float64)
-        sigma = np.asarray(fix.sigma, dtype=np.float64)
-        if fix.valid:
+        if fix.valid:  # a status message's attitude and sigma are never used
+            q = np.asarray(fix.quaternion, dtype=np.float64)
+            sigma = np.asarray(fix.sigma, dtype=np.float64)
             try:
                 with np.errstate(over="ignore", invalid="ignore"):
                     q = tm.check_unit_quaternion(q, f"fix at {stamp}")
@@ -141,7 +141,7 @@ class Mekf(FixHandling):
                 self._count(out, "fix_sigma", stamp, f"fix sigma {sigma.tolist()} rejected")
                 return
         self._last_sru = stamp
-        if fix.valid:  # a status message's attitude and sigma are never used
+        if fix.valid:
             fix = replace(fix, quaternion=q, sigma=sigma)
         self._push_event(stamp, _EV_FIX, fix)
 

@@ -60,7 +60,8 @@ def chain(q0: Array, phi: Array) -> Array:
     """Attitudes ``q_k = q(−φ_k) ⊗ … ⊗ q(−φ_1) ⊗ q0`` for k = 0..K, as frames.integrate.
 
     Short runs use a sequential product on floats (cheaper below ~64 samples), long runs
-    the doubling prefix product on column arrays.
+    the doubling prefix product on column arrays (up to ~256 samples, such as the 80 of a
+    10-s batch, all four components in one pass: :func:`_scan_step`).
     """
     k = phi.shape[0]
     if k <= 64:
@@ -74,6 +75,12 @@ def chain(q0: Array, phi: Array) -> Array:
     z = -phi[:, 2] * scale
     w = np.cos(0.5 * angle)
     shift = 1
+    if k <= 256:
+        a = np.array((x, y, z, w))
+        while shift < k:
+            a = _scan_step(a, shift)
+            shift *= 2
+        x, y, z, w = a
     while shift < k:
         ax, ay, az, aw = x[shift:], y[shift:], z[shift:], w[shift:]
         bx, by, bz, bw = x[:-shift], y[:-shift], z[:-shift], w[:-shift]
@@ -96,6 +103,31 @@ def chain(q0: Array, phi: Array) -> Array:
     norm = np.sqrt(np.einsum("ij,ij->i", out[1:], out[1:]))
     out[1:] /= np.where(out[1:, 3] < 0.0, -norm, norm)[:, None]
     return out
+
+
+#: The terms of ``a ⊗ b`` (rows x, y, z, w) in the order of :func:`chain`'s scalar form:
+#: term j of component c is ``a[_A_ROWS[j]] · _SIGNS[j, c] · b[_B_ROWS[j, c]]``.
+_A_ROWS = [3, 0, 1, 2]
+_B_ROWS = np.array([[0, 1, 2, 3], [3, 2, 1, 0], [2, 3, 0, 1], [1, 0, 3, 2]]).ravel()
+_SIGNS = np.array(
+    [[1.0, 1.0, 1.0, 1.0], [1.0, -1.0, 1.0, -1.0], [1.0, 1.0, -1.0, -1.0], [-1.0, 1.0, 1.0, -1.0]]
+).reshape(16, 1)
+
+
+def _scan_step(a: Array, shift: int) -> Array:
+    """One doubling step of :func:`chain` on (4, K) rows x, y, z, w:
+    ``a[:, j] ← a[:, j] ⊗ a[:, j − shift]`` for j ≥ ``shift``.
+
+    The sixteen products in one pass and the four terms summed in the scalar form's order,
+    so the floats are its own (``u − v`` is ``u + (−v)`` and ``u (−v)`` is ``−(u v)``
+    exactly); a few array operations instead of some forty on short runs.
+    """
+    k = a.shape[1]
+    signed = (a[_B_ROWS] * _SIGNS).reshape(4, 4, k)[:, :, : k - shift]
+    terms = a[_A_ROWS, shift:][:, None, :] * signed
+    new = a.copy()
+    np.add.reduce(terms, axis=0, out=new[:, shift:])
+    return new
 
 
 def chain_short(q0: Array, phi: Array) -> Array:
