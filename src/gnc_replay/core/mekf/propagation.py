@@ -60,8 +60,8 @@ def chain(q0: Array, phi: Array) -> Array:
     """Attitudes ``q_k = q(−φ_k) ⊗ … ⊗ q(−φ_1) ⊗ q0`` for k = 0..K, as frames.integrate.
 
     Short runs use a sequential product on floats (cheaper below ~64 samples), long runs
-    the doubling prefix product on column arrays (up to ~256 samples, such as the 80 of a
-    10-s batch, all four components in one pass: :func:`_scan_step`).
+    the doubling prefix product on arrays: up to 256 samples (the 80 of a 10-s batch) all
+    four components in one pass (:func:`_scan_step`), beyond on one array per component.
     """
     k = phi.shape[0]
     if k <= 64:
@@ -70,43 +70,40 @@ def chain(q0: Array, phi: Array) -> Array:
     small = angle < 1e-8
     safe = np.where(small, 1.0, angle)
     scale = np.where(small, 0.5 - angle * angle / 48.0, np.sin(0.5 * angle) / safe)
-    x = -phi[:, 0] * scale
-    y = -phi[:, 1] * scale
-    z = -phi[:, 2] * scale
-    w = np.cos(0.5 * angle)
+    a = np.empty((4, k))  # rows x, y, z, w of each q(−φ_k)
+    np.multiply(-phi.T, scale, out=a[:3])
+    np.cos(0.5 * angle, out=a[3])
     shift = 1
     if k <= 256:
-        a = np.array((x, y, z, w))
         while shift < k:
             a = _scan_step(a, shift)
             shift *= 2
+    else:
         x, y, z, w = a
-    while shift < k:
-        ax, ay, az, aw = x[shift:], y[shift:], z[shift:], w[shift:]
-        bx, by, bz, bw = x[:-shift], y[:-shift], z[:-shift], w[:-shift]
-        nx = aw * bx + ax * bw + ay * bz - az * by
-        ny = aw * by - ax * bz + ay * bw + az * bx
-        nz = aw * bz + ax * by - ay * bx + az * bw
-        nw = aw * bw - ax * bx - ay * by - az * bz
-        x = np.concatenate((x[:shift], nx))
-        y = np.concatenate((y[:shift], ny))
-        z = np.concatenate((z[:shift], nz))
-        w = np.concatenate((w[:shift], nw))
-        shift *= 2
-    bx, by, bz, bw = float(q0[0]), float(q0[1]), float(q0[2]), float(q0[3])
+        while shift < k:
+            ax, ay, az, aw = x[shift:], y[shift:], z[shift:], w[shift:]
+            bx, by, bz, bw = x[:-shift], y[:-shift], z[:-shift], w[:-shift]
+            nx = aw * bx + ax * bw + ay * bz - az * by
+            ny = aw * by - ax * bz + ay * bw + az * bx
+            nz = aw * bz + ax * by - ay * bx + az * bw
+            nw = aw * bw - ax * bx - ay * by - az * bz
+            x = np.concatenate((x[:shift], nx))
+            y = np.concatenate((y[:shift], ny))
+            z = np.concatenate((z[:shift], nz))
+            w = np.concatenate((w[:shift], nw))
+            shift *= 2
+        a = np.array((x, y, z, w))
     out = np.empty((k + 1, 4))
     out[0] = q0
-    out[1:, 0] = w * bx + x * bw + y * bz - z * by
-    out[1:, 1] = w * by - x * bz + y * bw + z * bx
-    out[1:, 2] = w * bz + x * by - y * bx + z * bw
-    out[1:, 3] = w * bw - x * bx - y * by - z * bz
+    out[1:] = _rows_product(a, np.asarray(q0, dtype=np.float64).reshape(4, 1)).T
     norm = np.sqrt(np.einsum("ij,ij->i", out[1:], out[1:]))
     out[1:] /= np.where(out[1:, 3] < 0.0, -norm, norm)[:, None]
     return out
 
 
-#: The terms of ``a ⊗ b`` (rows x, y, z, w) in the order of :func:`chain`'s scalar form:
-#: term j of component c is ``a[_A_ROWS[j]] · _SIGNS[j, c] · b[_B_ROWS[j, c]]``.
+#: The terms of ``a ⊗ b`` (rows x, y, z, w) in the order of the scalar form
+#: ``x = a_w b_x + a_x b_w + a_y b_z − a_z b_y``, ...: term j of component c is
+#: ``a[_A_ROWS[j]] · _SIGNS[j, c] · b[_B_ROWS[j, c]]``.
 _A_ROWS = [3, 0, 1, 2]
 _B_ROWS = np.array([[0, 1, 2, 3], [3, 2, 1, 0], [2, 3, 0, 1], [1, 0, 3, 2]]).ravel()
 _SIGNS = np.array(
@@ -114,19 +111,23 @@ _SIGNS = np.array(
 ).reshape(16, 1)
 
 
-def _scan_step(a: Array, shift: int) -> Array:
-    """One doubling step of :func:`chain` on (4, K) rows x, y, z, w:
-    ``a[:, j] ← a[:, j] ⊗ a[:, j − shift]`` for j ≥ ``shift``.
+def _rows_product(a: Array, b: Array, out: Array | None = None) -> Array:
+    """``a ⊗ b`` of quaternions stored as rows x, y, z, w: (4, N) by (4, N) or (4, 1).
 
     The sixteen products in one pass and the four terms summed in the scalar form's order,
     so the floats are its own (``u − v`` is ``u + (−v)`` and ``u (−v)`` is ``−(u v)``
-    exactly); a few array operations instead of some forty on short runs.
+    exactly), in a few array operations instead of some thirty.
     """
-    k = a.shape[1]
-    signed = (a[_B_ROWS] * _SIGNS).reshape(4, 4, k)[:, :, : k - shift]
-    terms = a[_A_ROWS, shift:][:, None, :] * signed
+    signed = (b[_B_ROWS] * _SIGNS).reshape(4, 4, -1)
+    result: Array = np.add.reduce(a[_A_ROWS][:, None, :] * signed, axis=0, out=out)
+    return result
+
+
+def _scan_step(a: Array, shift: int) -> Array:
+    """One doubling step of :func:`chain` on (4, K) rows x, y, z, w:
+    ``a[:, j] ← a[:, j] ⊗ a[:, j − shift]`` for j ≥ ``shift``."""
     new = a.copy()
-    np.add.reduce(terms, axis=0, out=new[:, shift:])
+    _rows_product(a[:, shift:], a[:, :-shift], out=new[:, shift:])
     return new
 
 
