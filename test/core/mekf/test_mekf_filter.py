@@ -16,6 +16,7 @@ from scipy.stats import chi2
 from gnc_replay.core import frames
 from gnc_replay.core import telemetry as tm
 from gnc_replay.core.mekf import (
+    NOTHING,
     FilterMode,
     Mekf,
     MekfConfig,
@@ -252,3 +253,15 @@ def test_grand_finale_suspend_reacquisition_against_simulator_truth(path: Path) 
         q_ind = frames.integrate(before.quaternion, phi)[-1]
         assert np.linalg.norm(frames.attitude_error(q_ind, r.gyro_only_quaternion)) < 1e-6
         assert_allclose(r.bias, before.bias, rtol=0, atol=0)
+
+
+def test_a_call_that_produces_nothing_hands_out_the_shared_empty_result() -> None:
+    """A packet buffered or a fix queued gives :data:`NOTHING` (the node skips it), equal to
+    an empty :class:`StepResult`; a call that produces anything gives its own result."""
+    syn = Synth(20.0, still, seed=2)
+    f = Mekf(matched())
+    packets = syn.packets()
+    assert f.add_iru(packets[0]) is NOTHING == StepResult()
+    assert f.add_fix(syn.fixes[1]) is NOTHING  # waits for the IRU samples up to its stamp
+    late = f.add_iru(packets[0])  # not after the samples already accepted
+    assert late is not NOTHING and late.bad_inputs
