@@ -124,6 +124,13 @@ def _children(pid: int) -> list[int]:
     return found
 
 
+def _cmdline(pid: int) -> str:
+    """A process's command line (its tail: the node and its parameters), '' once gone."""
+    with suppress(OSError):
+        return Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode()[-160:]
+    return ""
+
+
 def _gone_within(pids: list[int], timeout: float) -> list[int]:
     """Wait (on pidfds, with a deadline) until every process of ``pids`` has ended; returns
     those still running at the deadline."""
@@ -219,9 +226,11 @@ def test_processes_parent_killed_leaves_no_orphan_and_no_checkpoint_is_resumed(
         r.wait_for(r"^\[player\] \S+\s+(?:[5-9]|\d\d)\.\d%")  # past the first checkpoint
         kids = _children(r.proc.pid)
         assert len(kids) == 4, kids  # three nodes and the player
+        names = {k: _cmdline(k) for k in kids}
         os.kill(r.proc.pid, signal.SIGKILL)
         r.finish()
-        assert _gone_within(kids, 30.0) == [], "orphan node processes still running"
+        left = _gone_within(kids, 30.0)
+        assert left == [], f"orphan node processes still running: {[names[k] for k in left]}"
     killed = json.loads((out / "clean" / "checkpoints" / "ekf" / "state.json").read_text())
     with running(CLEAN, "-o", out, "--no-plots", "--processes") as again:
         assert again.finish(240) == 0, again.stderr[-3000:]
