@@ -183,6 +183,32 @@ class RosHarness:
         return future.result()
 
 
+def poll_until(
+    what: str,
+    cond: Callable[[], Any],
+    timeout: float,
+    proc: subprocess.Popen[Any] | None = None,
+    detail: Callable[[], str] = str,
+    interval: float = 0.05,
+) -> Any:
+    """``cond()``'s first truthy value, polled until a deadline: for what another process
+    writes (a file, a log line, a page), which has no event to spin on.
+
+    Raises:
+        AssertionError: at the deadline, or when ``proc`` ended first (``detail()`` is
+            appended to the message).
+    """
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        value = cond()
+        if value:
+            return value
+        if proc is not None and proc.poll() is not None:
+            raise AssertionError(f"the run ended ({proc.returncode}) before: {what}{detail()}")
+        time.sleep(interval)
+    raise AssertionError(f"timed out waiting for: {what}{detail()}")
+
+
 def message_types() -> list[type]:
     """Every gnc_msgs message class."""
     import gnc_msgs.msg
@@ -505,14 +531,9 @@ class CliRun:
             self.lines.append(line)
 
     def wait_for(self, what: str, cond: Callable[[], Any], timeout: float = 60.0) -> Any:
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            value = cond()
-            if value:
-                return value
-            assert self.proc.poll() is None, f"run ended ({self.proc.returncode}) before {what}"
-            time.sleep(0.05)  # polling the run's log / page with a deadline
-        raise AssertionError(f"timed out waiting for {what}; log tail: {self.log()[-1500:]}")
+        return poll_until(
+            what, cond, timeout, self.proc, lambda: f"; log tail: {self.log()[-1500:]}"
+        )
 
     def port(self, pattern: str) -> int:
         def found() -> int | None:

@@ -23,7 +23,6 @@ import signal
 import subprocess
 import sys
 import threading
-import time
 from collections.abc import Iterator
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -38,6 +37,7 @@ from gnc_replay.core import iru
 from gnc_replay.errors import StoreError
 from gnc_replay.io import ck, refit_input
 from gnc_replay.io.iru_store import IruStore
+from gnc_replay.testing import poll_until
 
 pytestmark = [pytest.mark.ros, pytest.mark.timeout(900)]
 
@@ -62,10 +62,12 @@ def _kill_worker_of(unit_dir: Path, deadline_s: float = 300.0) -> Any:
     def kill(client: Any) -> None:
         tally = unit_dir / batch.ATTEMPTS_NAME
         log = unit_dir / batch.LOG_NAME
-        end = time.monotonic() + deadline_s
-        while not (tally.exists() and log.exists() and log.stat().st_size > 0):
-            assert time.monotonic() < end, "the task never started its run"
-            time.sleep(0.1)
+        poll_until(
+            "the task starting its run",
+            lambda: tally.exists() and log.exists() and log.stat().st_size > 0,
+            deadline_s,
+            interval=0.1,
+        )
         address = tally.read_text().split()[1]
         pid = client.run(os.getpid, workers=[address])[address]
         os.kill(pid, signal.SIGKILL)

@@ -14,7 +14,6 @@ import resource
 import signal
 import subprocess
 import sys
-import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -26,6 +25,7 @@ from gnc_replay.core import mekf, reacq
 from gnc_replay.core import telemetry as tm
 from gnc_replay.errors import CheckpointError
 from gnc_replay.io import checkpoint as ckpt
+from gnc_replay.testing import poll_until
 
 REPO = Path(__file__).resolve().parents[2]
 BAG = REPO / "bags" / "rev283_group_d"
@@ -59,14 +59,7 @@ def _state(out: Path, node: str) -> dict[str, Any] | None:
 
 
 def _wait(what: str, cond: Callable[[], Any], proc: subprocess.Popen[str], timeout: float) -> Any:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        value = cond()
-        if value:
-            return value
-        assert proc.poll() is None, f"the run ended ({proc.returncode}) before: {what}"
-        time.sleep(0.05)  # polling a file the run writes, with a deadline
-    raise AssertionError(f"timed out waiting for: {what}")
+    return poll_until(what, cond, timeout, proc)
 
 
 def _finish(proc: subprocess.Popen[str], timeout: float = 150.0) -> tuple[int, str]:

@@ -34,7 +34,7 @@ seqs = []
 
 def on_msg(msg):
     seqs.append(int(msg.seq))
-    time.sleep(delay)
+    time.sleep(delay)  # the subscriber's own work (a slow consumer), not a wait
 
 node.create_subscription(IruPacket, "/iru/rates", on_msg, qos)
 print("ready", flush=True)
