@@ -84,6 +84,9 @@ class _Batches:
     Subclasses say where the next batch comes from (:meth:`_fetch`).
     """
 
+    #: reads in the playing thread (:attr:`ReadAheadStats.inline`)
+    inline = False
+
     def __init__(self) -> None:
         self._current: list[BagMessage] = []
         self._index = 0
@@ -154,7 +157,7 @@ class _Batches:
             int(s["starved"]),
             s["starved_s"],
             s["read_s"],
-            isinstance(self, InlineRead),
+            self.inline,
         )
 
 
@@ -232,6 +235,8 @@ class InlineRead(_Batches):
     Args:
         source: the batches, in play order (an empty batch is skipped).
     """
+
+    inline = True
 
     def __init__(self, source: Iterator[list[BagMessage]]) -> None:
         super().__init__()
