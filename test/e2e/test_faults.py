@@ -140,6 +140,7 @@ def test_ekf_then_reacquisition_killed_mid_suspend_resume_from_checkpoints(tmp_p
     # its own lost IRU interval is left out of the bias it removes (reacq.propagation_bias):
     # 0.31 mrad RMS, as without a kill (uncorrected 0.97 mrad; the per-suspend level of the
     # one-instrument truth, test_reacq_accuracy.py; docs/failures.md).
+    assert len(summary["suspends"]) == 1, summary["suspends"]  # (a flake once: say which)
     (suspend,) = summary["suspends"]
     assert suspend["suspend_ended"] is True
     assert suspend["rev"] == "rev283"
