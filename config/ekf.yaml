@@ -180,7 +180,10 @@ ekf:
     # Resume from the checkpoint found at checkpoint_path on start (false: a checkpoint
     # there is removed, this node's own replace it). `run --processes` sets it for a restart.
     checkpoint_resume: false
-    # Bag time between checkpoints, s. ASSUMPTION: 20 s, so that a restart's IRU gap (this
-    # period + up to 32 s of messages in flight under --max) stays below max_bridge_s = 60 s
-    # and is bridged: the gyro-only attitude through a suspend survives a kill.
-    checkpoint_period_s: 20.0
+    # Bag time between checkpoints, s. ASSUMPTION: 10 s, so that a restart's IRU gap stays
+    # below max_bridge_s = 60 s and is bridged (the gyro-only attitude through a suspend
+    # survives a kill). The gap is at most this period + reorder_window_s (input held for
+    # ordering is not in the state saved) + the messages in flight under --max (33 packets
+    # of 1 s: graph.settings.MAX_IN_FLIGHT + 1, [Sensors] timing) = 53 s; with 20 s it
+    # reached 63 s (measured 51-58 s in test_faults' kills; test_config checks the sum).
+    checkpoint_period_s: 10.0

@@ -92,7 +92,7 @@ reacquisition:
     # times the rotation with an axis change inside the hole): 5.5e-4 [Burk17 sec. III,
     # largest final calibration] * 3.9 mrad/s [Burk17 Table 1 Group B, highest slew rate]
     # * 60 s = 0.13 mrad, a quarter of the 0.5 mrad budget of [Burk17 sec. II]; and a node
-    # restart's hole (checkpoint_period_s 20 s + messages in flight) stays below it.
+    # restart's hole (55 s at most, see checkpoint_period_s) stays below it.
     max_bridge_gap_s: 60.0
 
     # --- methods -----------------------------------------------------------------------
@@ -186,6 +186,8 @@ reacquisition:
     # there is removed, this node's own replace it). `run --processes` sets it for a restart.
     checkpoint_resume: false
     # Bag time between checkpoints, s (incremental: each writes only the new samples).
-    # ASSUMPTION: 20 s, as the EKF's (config/ekf.yaml): a restart loses at most that much
-    # history plus the messages in flight.
-    checkpoint_period_s: 20.0
+    # ASSUMPTION: 10 s, as the EKF's (config/ekf.yaml): a restart's hole in the history is
+    # at most this + reorder_window_s + the messages in flight (33 s of 1 s packets) + one
+    # /aacs/attitude period (2 s, [Sensors]) = 55 s, below max_bridge_gap_s: bridged, not
+    # split (with 20 s: up to 65 s, and the suspend was split now and then).
+    checkpoint_period_s: 10.0

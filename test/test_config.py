@@ -62,3 +62,24 @@ def test_simulate_takes_a_path_or_a_packaged_scenarios_name(tmp_path: Path) -> N
     assert sim_cli.resolve_scenario(given) == given
     with pytest.raises(ConfigError, match=r"scenarios/nosuch\.yaml"):
         sim_cli.resolve_scenario(Path("nosuch"))
+
+
+def test_a_restarts_hole_is_shorter_than_what_both_nodes_bridge() -> None:
+    """A node restarted from its checkpoint misses: the bag time since the checkpoint (one
+    period), the input it held for ordering (not in the saved state) and what was in flight
+    to the dead process (at most MAX_IN_FLIGHT + 1 packets a topic). The EKF bridges such an
+    IRU gap below max_bridge_s, the reacquisition node a history hole below
+    max_bridge_gap_s (one /aacs/attitude period more): a kill must not split a suspend."""
+    from gnc_replay.graph import settings
+
+    timing = config.load_yaml("cassini_sensors.yaml")["timing"]
+    packet_s = timing["samples_per_packet"] / timing["iru_rate_hz"]
+    in_flight_s = (settings.MAX_IN_FLIGHT + 1) * packet_s
+    ekf = config.load_yaml("ekf.yaml")["ekf"]["ros__parameters"]
+    reacq = config.load_yaml("reacquisition.yaml")["reacquisition"]["ros__parameters"]
+    for node, bridged, extra in (
+        (ekf, ekf["max_bridge_s"], 0.0),
+        (reacq, reacq["max_bridge_gap_s"], timing["attitude_period_s"]),
+    ):
+        hole = node["checkpoint_period_s"] + node["reorder_window_s"] + in_flight_s + extra
+        assert hole < bridged, (node["checkpoint_period_s"], hole, bridged)

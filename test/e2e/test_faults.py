@@ -14,6 +14,7 @@ import resource
 import signal
 import subprocess
 import sys
+import threading
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -51,11 +52,8 @@ def _run(
 
 def _state(out: Path, node: str) -> dict[str, Any] | None:
     """The node's committed checkpoint record (None before the first one)."""
-    try:
-        data = json.loads((out / BAG.name / "checkpoints" / node / ckpt.STATE).read_text())
-    except (OSError, ValueError):
-        return None
-    return data if isinstance(data, dict) else None
+    found = ckpt.read_committed(out / BAG.name / "checkpoints" / node)
+    return None if found is None else found[1]
 
 
 def _wait(what: str, cond: Callable[[], Any], proc: subprocess.Popen[str], timeout: float) -> Any:
@@ -225,12 +223,13 @@ def test_checkpoint_store_atomic_versioned_incremental(tmp_path: Path) -> None:
     assert back.arrays["t"].tolist() == [0, 1, 2, 3, 4, 5, 6]
     assert len(list((tmp_path / "n").glob("seg-*.bin"))) == 5
     store.save(20, {"a": 9}, {"t": np.arange(2)})  # full: the chain is replaced
-    assert sorted(p.name for p in (tmp_path / "n").iterdir()) == ["seg-000006.bin", "state.json"]
+    names = sorted(p.name for p in (tmp_path / "n").iterdir())
+    assert names == ["seg-000006.bin", "state-000006.json"]  # no rename onto a file: a new name
     with pytest.raises(CheckpointError, match="checkpoint of node 'node'"):
         ckpt.CheckpointStore(tmp_path / "n", "other").load()
-    record = json.loads((tmp_path / "n" / "state.json").read_text())
+    record = json.loads((tmp_path / "n" / "state-000006.json").read_text())
     record["version"] = 99
-    (tmp_path / "n" / "state.json").write_text(json.dumps(record))
+    (tmp_path / "n" / "state-000006.json").write_text(json.dumps(record))
     with pytest.raises(CheckpointError, match="version 99"):
         store.load()
     with pytest.raises(CheckpointError, match="not numeric"):
@@ -269,10 +268,49 @@ def test_checkpoint_store_removes_segments_no_commit_names(tmp_path: Path) -> No
     again = ckpt.CheckpointStore(tmp_path / "n", "node")
     assert again.load().arrays["t"].tolist() == [0, 1]
     again.save(2, {}, {"t": np.arange(3)})
-    assert sorted(p.name for p in (tmp_path / "n").iterdir()) == ["seg-000008.bin", "state.json"]
+    names = sorted(p.name for p in (tmp_path / "n").iterdir())
+    assert names == ["seg-000008.bin", "state-000008.json"]
     (tmp_path / "n" / "seg-000008.bin").write_bytes(b"damaged")
     with pytest.raises(CheckpointError, match="damaged segment"):
         ckpt.CheckpointStore(tmp_path / "n", "node").load()
+
+
+def test_checkpoint_reader_takes_the_newest_commit_even_while_one_is_written(
+    tmp_path: Path,
+) -> None:
+    d = tmp_path / "n"
+    store = ckpt.CheckpointStore(d, "node")
+    store.save(1, {"a": 1}, {"t": np.arange(2)})
+    first = (d / "state-000001.json").read_bytes()
+    store.save(2, {"a": 2}, {"t": np.arange(3)})
+    assert not (d / "state-000001.json").exists(), "a commit removes the record before it"
+    (d / "state-000001.json").write_bytes(first)  # a writer killed before removing it
+    found = ckpt.read_committed(d)
+    assert found is not None and found[0].name == "state-000002.json"
+    again = ckpt.CheckpointStore(d, "node")
+    assert again.load().meta == {"a": 2}
+    again.save(3, {"a": 3}, {"t": np.arange(1)})
+    assert sorted(p.name for p in d.iterdir()) == ["seg-000003.bin", "state-000003.json"]
+
+    seen: list[int] = []
+    stop = threading.Event()
+
+    def read() -> None:
+        while not stop.is_set():
+            got = ckpt.read_committed(d)
+            seen.append(-1 if got is None else int(got[1]["stamp_ns"]))
+
+    reader = threading.Thread(target=read)
+    reader.start()
+    try:
+        for k in range(4, 400):
+            again.save(k, {"a": k}, {"t": np.arange(2)}, full=k % 5 == 0)
+    finally:
+        stop.set()
+        reader.join()
+    assert seen and -1 not in seen, "a reader found no commit while one was being replaced"
+    assert seen == sorted(seen)
+    assert ckpt.CheckpointStore(d, "node").load().meta == {"a": 399}
 
 
 def _synthetic(n_s: int) -> tuple[tm.IruSamples, list[tm.SruFix]]:

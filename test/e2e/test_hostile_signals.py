@@ -29,6 +29,8 @@ from typing import Any
 import pytest
 from test_hostile_input import CORPUS
 
+from gnc_replay.io import checkpoint as ckpt
+
 CLEAN = CORPUS / "clean"
 pytestmark = [pytest.mark.ros, pytest.mark.timeout(300)]
 
@@ -231,7 +233,9 @@ def test_processes_parent_killed_leaves_no_orphan_and_no_checkpoint_is_resumed(
         r.finish()
         left = _gone_within(kids, 30.0)
         assert left == [], f"orphan node processes still running: {[names[k] for k in left]}"
-    killed = json.loads((out / "clean" / "checkpoints" / "ekf" / "state.json").read_text())
+    found = ckpt.read_committed(out / "clean" / "checkpoints" / "ekf")
+    assert found is not None, "the killed run left no EKF checkpoint"
+    killed = found[1]
     with running(CLEAN, "-o", out, "--no-plots", "--processes") as again:
         assert again.finish(240) == 0, again.stderr[-3000:]
     assert "resumed" not in again.stderr, again.stderr[-3000:]

@@ -89,10 +89,10 @@ def test_only_the_files_a_run_listed_as_created_are_removed(tmp_path: Path) -> N
 def test_a_killed_runs_files_are_found_from_its_stand_in_manifest(tmp_path: Path) -> None:
     _tree(tmp_path, "attitude/mine.txt")
     outdir.begin(tmp_path, "r1", outdir.snapshot(tmp_path))
-    _tree(tmp_path, "attitude/unended-1.json", "checkpoints/ekf/state.json")
+    _tree(tmp_path, "attitude/unended-1.json", "checkpoints/ekf/state-000001.json")
     assert outdir.remove_created(tmp_path) == [
         "attitude/unended-1.json",
-        "checkpoints/ekf/state.json",
+        "checkpoints/ekf/state-000001.json",
         "manifest.json",
     ]
     assert sorted(outdir.snapshot(tmp_path)) == ["attitude/mine.txt"]
@@ -169,7 +169,7 @@ def _resume(path: Path, run_id: str, resume: bool) -> tuple[list[Any], list[str]
         lambda kind, _ns, detail: reports.append(f"{kind}: {detail}"),
     )
     nc.resume(lambda cp: restored.append(cp.meta) or "", lambda: None)
-    return restored, reports, (path / ckpt.STATE).exists()
+    return restored, reports, ckpt.CheckpointStore(path, "ekf").exists
 
 
 def test_a_node_resumes_only_when_asked_and_only_its_own_runs_checkpoint(tmp_path: Path) -> None:

@@ -3,9 +3,10 @@
 A checkpoint lives in a directory of its own (one per node, e.g.
 ``OUTDIR/<bag>/checkpoints/ekf/``):
 
-* ``state.json`` — the commit record: format name and version, node, the bag time the
-  state is at (``stamp_ns``, UTC POSIX ns), the writer's pid and run id, the node's JSON-able
-  scalars (``meta``) and the segment files holding its arrays, in order;
+* ``state-NNNNNN.json`` — the commit record: format name and version, node, the bag time
+  the state is at (``stamp_ns``, UTC POSIX ns), the writer's pid and run id, the node's
+  JSON-able scalars (``meta``) and the segment files holding its arrays, in order; its
+  number is that of the segment written with it, so the newest commit has the highest;
 * ``seg-NNNNNN.bin`` — numeric arrays only, raw: the magic ``GNCSEG2\n``, a uint64
   (little-endian) header length, a JSON header listing each array's name, dtype, shape,
   offset and size, then the arrays' bytes (read back with ``numpy.frombuffer``: nothing
@@ -16,13 +17,18 @@ A checkpoint lives in a directory of its own (one per node, e.g.
 * ``resumes.json`` — every resume from this checkpoint: the checkpoint's bag time, the
   first bag time processed after the restart, and the writer's pid.
 
-``state.json`` and ``resumes.json`` are written to a temporary name and moved into place
-with :func:`os.replace`; a segment goes straight to its new name, as nothing refers to it
-before the ``state.json`` naming it is in place. A reader — or a node killed mid-write —
-sees the old commit or the new one, never a mix. Files are not fsync'ed: a checkpoint
-survives the death of its process (the purpose), not a power cut. A node checkpoints
-every 20 s of bag time, hundreds of times per second of wall time under ``--max``, so a
-save is one small write per file (no zip container, no directory listing).
+A commit record is written to a temporary name and renamed to a name nothing has (then
+the previous record is removed); a segment goes straight to its new name, as nothing
+refers to it before the record naming it is in place. A reader — or a node killed
+mid-write — sees the old commit or the new one, never a mix: the reader takes the
+highest-numbered record. A rename *onto* an existing file would do the same in one step,
+but ext4 (``auto_da_alloc``) then writes the new file's data out before the rename
+returns: 0.6–3 ms a save on this project's machines against 0.08 ms for a new name, and
+the nodes save hundreds of times per second of wall time under ``--max``.
+``resumes.json`` (written once per restart) is replaced with :func:`os.replace`. Files
+are not fsync'ed: a checkpoint survives the death of its process (the purpose), not a
+power cut. A save is one small write per file (no zip container) and no directory
+listing.
 """
 
 from __future__ import annotations
@@ -43,10 +49,12 @@ from numpy.typing import NDArray
 from gnc_replay.errors import CheckpointError
 
 FORMAT = "gnc_replay.checkpoint"
-VERSION = 2
-STATE = "state.json"
+VERSION = 3
+#: the commit record of format version 2 (removed by :meth:`CheckpointStore.clear`)
+LEGACY_STATE = "state.json"
 RESUMES = "resumes.json"
 _SEGMENT = re.compile(r"^seg-(\d{6})\.bin$")
+_STATE = re.compile(r"^state-(\d{6})\.json$")
 _TEMP = re.compile(r"^\.(state|resumes)\.json\.\d+\.tmp$")
 _MAGIC = b"GNCSEG2\n"
 _LENGTH = struct.Struct("<Q")
@@ -105,7 +113,10 @@ def atomic_write(path: Path, data: bytes) -> None:
 
 
 def _json_bytes(obj: Any) -> bytes:
-    return (json.dumps(obj, indent=1, sort_keys=True, allow_nan=False) + "\n").encode()
+    """Compact JSON: an ``indent`` would take the json module's pure-Python encoder (5× the
+    time of a save's file work; ``python -m json.tool`` shows a record indented)."""
+    text = json.dumps(obj, separators=(",", ":"), sort_keys=True, allow_nan=False)
+    return (text + "\n").encode()
 
 
 def encode_segment(arrays: Mapping[str, NDArray[Any]]) -> bytes:
@@ -183,13 +194,14 @@ class CheckpointStore:
         self._segments: list[str] = []
         self._next = 1
         self._made = False  # the directory exists
-        self._stale: list[str] = []  # segment files no commit refers to
+        self._stale: list[str] = []  # segment and record files no commit refers to
+        self._record: str | None = None  # the commit record this store wrote last
         self.saves = 0
 
     @property
     def exists(self) -> bool:
         """A committed checkpoint is there."""
-        return (self.directory / STATE).is_file()
+        return bool(_records(self.directory))
 
     @property
     def wants_full(self) -> bool:
@@ -224,8 +236,9 @@ class CheckpointStore:
             if self._next == 1:
                 on_disk = self._on_disk()
                 self._stale += [n for n in on_disk if n not in self._segments]
-                self._next = 1 + max((_seg_number(n) for n in on_disk), default=0)
-            name = f"seg-{self._next:06d}.bin"
+                self._next = 1 + max((_number(n) for n in on_disk), default=0)
+            number = self._next
+            name = f"seg-{number:06d}.bin"
             self._next += 1
             self._stale.append(name)  # until the commit below names it
             with open(self.directory / name, "wb") as fh:  # a new name: nothing refers to it
@@ -241,10 +254,14 @@ class CheckpointStore:
                 "segments": chain,
                 "meta": dict(meta),
             }
-            atomic_write(self.directory / STATE, _json_bytes(record))
+            committed = f"state-{number:06d}.json"
+            _write_new(self.directory / committed, _json_bytes(record))
         except (OSError, ValueError, TypeError) as exc:
             raise CheckpointError(f"cannot write checkpoint in {self.directory}: {exc}") from exc
         dropped = [old for old in [*self._segments, *self._stale] if old not in chain]
+        if self._record is not None:
+            dropped.append(self._record)
+        self._record = committed
         self._segments = chain
         self._stale = []
         self.saves += 1
@@ -258,12 +275,11 @@ class CheckpointStore:
             CheckpointError: when there is none, or it is of another format, version or
                 node, or a segment is missing or damaged.
         """
-        path = self.directory / STATE
-        try:
-            record = json.loads(path.read_text())
-        except (OSError, ValueError) as exc:
-            raise CheckpointError(f"{path}: cannot read checkpoint: {exc}") from exc
-        if not isinstance(record, dict) or record.get("format") != FORMAT:
+        found = read_committed(self.directory)
+        if found is None:
+            raise CheckpointError(f"{self.directory}: no readable checkpoint commit record")
+        path, record = found
+        if record.get("format") != FORMAT:
             raise CheckpointError(f"{path}: not a {FORMAT} file")
         if record.get("version") != VERSION:
             raise CheckpointError(
@@ -285,7 +301,7 @@ class CheckpointStore:
         self._segments = chain
         on_disk = self._on_disk()
         self._stale = [n for n in on_disk if n not in chain]
-        self._next = 1 + max((_seg_number(n) for n in [*chain, *on_disk]), default=0)
+        self._next = 1 + max((_number(n) for n in [*chain, *on_disk]), default=0)
         meta = record.get("meta", {})
         return Checkpoint(
             node=self.node,
@@ -298,23 +314,22 @@ class CheckpointStore:
 
     def run_id_on_disk(self) -> str:
         """The run id of the committed checkpoint ("" when none or unreadable)."""
-        try:
-            record = json.loads((self.directory / STATE).read_text())
-            return str(record.get("run_id", "")) if isinstance(record, dict) else ""
-        except (OSError, ValueError):
-            return ""
+        found = read_committed(self.directory)
+        return "" if found is None else str(found[1].get("run_id", ""))
 
     def clear(self) -> None:
-        """Remove the checkpoint's own files (``state.json``, ``resumes.json``, segments and
-        their temporaries); anything else in the directory stays."""
+        """Remove the checkpoint's own files (commit records, ``resumes.json``, segments and
+        their temporaries, a version 2 ``state.json``); anything else in the directory
+        stays."""
         if not self.directory.is_dir():
             return
         for f in self.directory.iterdir():
-            own = f.name in (STATE, RESUMES) or _SEGMENT.match(f.name) or _TEMP.match(f.name)
+            own = f.name in (LEGACY_STATE, RESUMES) or _TEMP.match(f.name) or _number(f.name)
             if own and f.is_file():
                 f.unlink()
         self._segments = []
         self._stale = []
+        self._record = None
         self._next = 1
 
     def add_resume(self, resume: Resume) -> None:
@@ -341,11 +356,66 @@ class CheckpointStore:
             return []
 
     def _on_disk(self) -> list[str]:
+        """The segment files and commit records in the directory."""
         if not self.directory.is_dir():
             return []
-        return sorted(f.name for f in self.directory.iterdir() if _SEGMENT.match(f.name))
+        return sorted(f.name for f in self.directory.iterdir() if _number(f.name))
 
 
-def _seg_number(name: str) -> int:
-    m = _SEGMENT.match(name)
+def _number(name: str) -> int:
+    """The number of a segment file or commit record (0: neither)."""
+    m = _SEGMENT.match(name) or _STATE.match(name)
     return int(m.group(1)) if m else 0
+
+
+def _records(directory: Path) -> list[str]:
+    """The commit records in ``directory``, newest first."""
+    try:
+        names = [f.name for f in directory.iterdir() if _STATE.match(f.name)]
+    except OSError:
+        return []
+    return sorted(names, reverse=True)
+
+
+def read_committed(directory: Path) -> tuple[Path, dict[str, Any]] | None:
+    """The newest readable commit record in a checkpoint directory, and its path.
+
+    A writer may commit (and remove the record read) while this reads: the listing is
+    then taken again. A record that is not a JSON object is passed over for the one
+    before it.
+
+    Returns:
+        (path, record), or None when there is no readable record.
+    """
+    for _ in range(8):
+        vanished = False
+        for name in _records(Path(directory)):
+            path = Path(directory) / name
+            try:
+                record = json.loads(path.read_bytes())
+            except FileNotFoundError:
+                vanished = True
+                break
+            except (OSError, ValueError):
+                continue
+            if isinstance(record, dict):
+                return path, record
+        if not vanished:
+            return None
+    return None
+
+
+def _write_new(path: Path, data: bytes) -> None:
+    """Write ``data`` to a temporary file, then rename it to ``path``, a name no file has.
+
+    Raises:
+        OSError: when it cannot be written (nothing is left at ``path``).
+    """
+    tmp = path.with_name(f".state.json.{os.getpid()}.tmp")
+    try:
+        with tmp.open("wb") as fh:
+            fh.write(data)
+        os.rename(tmp, path)
+    except OSError:
+        tmp.unlink(missing_ok=True)
+        raise
