@@ -207,20 +207,23 @@ SKELETON = {
 
 def run_skeleton(bag: Path, domain_id: int) -> Figure:
     """The graph's message flow with no work in it: the same nodes' subscriptions and acks,
-    and an "EKF" that republishes one prebuilt estimate per IRU packet to a "ΔV" node.
+    and an "EKF" that publishes one prebuilt estimate per IRU packet, and a prebuilt chunk
+    of ``history_chunk`` of them every as many packets, to the "reacquisition" and "ΔV"
+    nodes.
 
     What rclpy and DDS alone cost in this topology: the most the graph could keep of
     the player-alone rate with callbacks that cost nothing.
     """
     import rclpy
-    from gnc_msgs.msg import AttitudeEstimate
+    from gnc_msgs.msg import AttitudeEstimate, AttitudeHistory
     from rclpy.context import Context
     from rclpy.node import Node
 
     from gnc_replay.graph import outcome, registry, settings, spin
-    from gnc_replay.nodes import flow
+    from gnc_replay.nodes import cdr, flow
     from gnc_replay.nodes.common import sensor_qos
     from gnc_replay.nodes.player.topics import import_type
+    from gnc_replay.params import node_defaults
 
     args = graph_args([])
     types = dict(played_topics(bag))
@@ -232,22 +235,36 @@ def run_skeleton(bag: Path, domain_id: int) -> Figure:
     player = None
     try:
         estimate = AttitudeEstimate(n_states=6, covariance=[0.0] * 36)
+        size = int(node_defaults("ekf")["history_chunk"])
+        import numpy as np
+
+        q, block = np.array([0.0, 0.0, 0.0, 1.0]), np.zeros((6, 6))
+        chunk = cdr.history_to_cdr(1, list(range(size)), [q] * size, [0] * size, [block] * size)
+        packets = [0]
+
+        def ekf_iru(pub: Any, history: Any) -> None:
+            pub.publish(estimate)
+            packets[0] += 1
+            if packets[0] % size == 0:
+                history.publish(chunk)
+
         for name, topics in SKELETON.items():
             node = Node(f"skeleton_{name}", context=context)
             nodes.append(node)
             present = [t for t in topics if t in types]
             ack = flow.acknowledger(node, present, settings.ACK_EVERY)
             pub = node.create_publisher(AttitudeEstimate, "/attitude/estimate", 100)
+            history = node.create_publisher(AttitudeHistory, cdr.HISTORY_TOPIC, 100)
             for topic in present:
                 cls = import_type(types[topic])
                 if name == "ekf" and topic == "/iru/rates":
-                    cb = flow.acking(ack, topic, lambda _m, p=pub: p.publish(estimate))
+                    cb = flow.acking(ack, topic, lambda _m, p=pub, h=history: ekf_iru(p, h))
                 else:
                     cb = flow.acking(ack, topic, lambda _m: None)
                 node.create_subscription(cls, topic, cb, qos)
-            if name == "delta_v":
+            if name in ("reacquisition", "delta_v"):
                 node.create_subscription(
-                    AttitudeEstimate, "/attitude/estimate", lambda _m: None, qos
+                    AttitudeHistory, cdr.HISTORY_TOPIC, lambda _m: None, qos, raw=True
                 )
             executor.add_node(node)
         player = registry.node_class("player")(

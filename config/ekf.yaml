@@ -164,6 +164,13 @@ ekf:
     # --- output ---------------------------------------------------------------------------
     # /attitude/estimate rate in bag time, Hz. ASSUMPTION: 1 Hz, the [Sensors] SRU rate.
     publish_rate_hz: 1.0
+    # Estimates per /attitude/history message, the copy of /attitude/estimate that the
+    # reacquisition and delta_v nodes take: one DDS sample per chunk instead of one per
+    # estimate (each sample costs rclpy and DDS ~30-60 us a subscriber; 18k estimates in
+    # Rev 273). A chunk goes out sooner before a reacquisition event, a checkpoint, the end
+    # of the replay, or 0.1 s of wall time without a new estimate. MEASURED, not sourced:
+    # 16 (16 s of bag time at most held back, far inside reacquisition's 300-s window).
+    history_chunk: 16
     # /diagnostics period, s (node clock). ASSUMPTION: 1 s (ROS diagnostics convention).
     diagnostics_period_s: 1.0
     # --max flow control: acknowledge every N messages of each player topic to the player

@@ -5,15 +5,24 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
-from gnc_msgs.msg import AacsMode, AttitudeEstimate, IruPacket, ReacquisitionEvent, SruFix
+from gnc_msgs.msg import (
+    AacsMode,
+    AttitudeEstimate,
+    AttitudeHistory,
+    IruPacket,
+    ReacquisitionEvent,
+    SruFix,
+)
 from rcl_interfaces.srv import DescribeParameters
 from rclpy.parameter import Parameter
+from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 from test_params import assert_declared_as_in_yaml
 
 from gnc_replay.core import frames
 from gnc_replay.core import telemetry as tm
 from gnc_replay.errors import ConfigError
+from gnc_replay.nodes import cdr
 from gnc_replay.nodes import msgs as cv
 from gnc_replay.nodes.ekf import EkfNode
 from gnc_replay.testing import PROBE_QOS, RosHarness
@@ -188,6 +197,38 @@ def test_estimates_track_truth_and_reacquisition_is_published(ros: RosHarness) -
     assert v["mode"] == "star_aided" and v["reacquisitions"] == "1"
     assert v["gate_rejections"] == "0"
     assert float(v["covariance_trace"]) > 0
+
+
+def test_the_history_chunks_hold_every_estimate_once_in_order(ros: RosHarness) -> None:
+    sc = Scenario(150, suspend=(60, 120))
+    rig = Rig(ros, use_sim_time=False, reorder_window_s=0.0, history_chunk=16)
+    chunks = ros.subscribe(cdr.HISTORY_TOPIC, AttitudeHistory)
+    ros.wait_for_publishers(cdr.HISTORY_TOPIC)
+    for k in range(150):
+        rig.step(sc, k)
+    ros.spin_until(lambda: len(rig.reacq) == 1, what="reacquisition event")
+    ros.spin_until(lambda: len(rig.estimates) >= 145, what="estimates")
+    # the last, partial chunk goes out once no estimate came for IDLE_FLUSH_S
+    ros.spin_until(
+        lambda: sum(len(c.stamp_ns) for c in chunks) == len(rig.estimates),
+        what="every estimate in a chunk",
+    )
+    decoded = [cdr.history_from_cdr(serialize_message(c)) for c in chunks]
+    assert all(0 < len(c) <= 16 for c in decoded)
+    assert [c.seq for c in decoded] == list(np.cumsum([1] + [len(c) for c in decoded[:-1]]))
+    assert [cv.time_to_ns(c.header.stamp) for c in chunks] == [int(c.stamp_ns[-1]) for c in decoded]
+    for i, m in enumerate(rig.estimates):
+        chunk = decoded[int(np.searchsorted([c.seq for c in decoded], m.seq, "right")) - 1]
+        stamp, q, gyro, block = chunk.sample(m.seq - chunk.seq)
+        est = cv.estimate_from_msg(m)
+        assert stamp == est.stamp_ns and m.seq == i + 1
+        np.testing.assert_array_equal(q, est.quaternion)
+        assert gyro == (m.mode == AttitudeEstimate.MODE_GYRO_ONLY)
+        np.testing.assert_array_equal(block, est.covariance[:6, :6])
+    # the history up to the reacquisition was sent before the event: a chunk ends there
+    end = cv.reacquisition_from_msg(rig.reacq[0]).suspend_end_ns
+    early = [int(c.stamp_ns[-1]) - end for c in decoded[:-1] if len(c) < 16]
+    assert len(early) == 1 and 0 <= early[0] < 10 * tm.NS_PER_S, early  # the confirmation
 
 
 def test_bad_input_counted_and_reported_with_what_and_when(ros: RosHarness) -> None:

@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 import pytest
-from gnc_msgs.msg import AttitudeEstimate, SruFix
+from gnc_msgs.msg import AttitudeEstimate, AttitudeHistory, SruFix
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from rclpy.serialization import deserialize_message, serialize_message
@@ -71,31 +70,6 @@ def test_truncated_buffers_are_rejected() -> None:
         dash_conv.dashboard_sru_state_raw(serialize_message(SruFix())[:20])
     with pytest.raises(SampleRejected):
         dash_conv.dashboard_estimate_mode_raw(b"\x00\x00\x00\x00" + data[4:])  # big-endian mark
-
-
-@settings(max_examples=40, deadline=None)
-@given(
-    frame=st.text(alphabet="abz_/", max_size=11),
-    q=st.tuples(*[st.floats(-1.0, 1.0)] * 4).filter(lambda v: sum(x * x for x in v) > 0.1),
-    n=st.sampled_from([6, 15]),
-)
-def test_estimate_attitude_raw_matches_rclpy(frame: str, q: tuple[float, ...], n: int) -> None:
-    unit = np.asarray(q) / np.linalg.norm(q)
-    msg = AttitudeEstimate(n_states=n, covariance=[1e-9] * (n * n), seq=77)
-    msg.header.stamp.sec = 1_500_000_000
-    msg.header.frame_id = frame
-    msg.attitude.x, msg.attitude.y, msg.attitude.z, msg.attitude.w = unit.tolist()
-    stamp, got = cdr.estimate_attitude_raw(serialize_message(msg))
-    ref = conv.estimate_from_msg(msg)
-    assert stamp == ref.stamp_ns
-    np.testing.assert_array_equal(got, ref.quaternion)
-
-
-def test_estimate_attitude_raw_rejects_a_non_unit_quaternion_by_seq() -> None:
-    msg = AttitudeEstimate(n_states=6, covariance=[0.0] * 36, seq=41)
-    msg.attitude.w = 0.5
-    with pytest.raises(SampleRejected, match="seq 41"):
-        cdr.estimate_attitude_raw(serialize_message(msg))
 
 
 @settings(max_examples=60, deadline=None)
@@ -255,82 +229,64 @@ def test_a_consumers_norm_rule_counts_quantised_quaternions_on_either_path() -> 
     assert norm.renormalised == 4 and norm.largest_offset == pytest.approx(2e-5, rel=1e-6)
 
 
-@settings(max_examples=60, deadline=None)
-@given(
-    frame=st.text(alphabet="abz_/", max_size=11),
-    q=st.tuples(*[st.floats(-1.0, 1.0)] * 4).filter(lambda v: sum(x * x for x in v) > 0.1),
-    n=st.sampled_from([0, 6, 15]),
-    mode=st.sampled_from([0, 1]),
-    since=st.one_of(st.floats(0.0, 1e7), st.just(-1.0)),
-    seed=st.integers(0, 2**16),
-)
-def test_estimate_from_cdr_is_estimate_from_msg(
-    frame: str, q: tuple[float, ...], n: int, mode: int, since: float, seed: int
-) -> None:
-    """Every field of the reacquisition node's raw reader equals the message path's."""
+@settings(max_examples=40, deadline=None)
+@given(n=st.integers(0, 20), frame=st.text(alphabet="abz_/", max_size=11), seed=st.integers(0, 99))
+def test_history_chunk_writer_and_reader_agree_with_rclpy(n: int, frame: str, seed: int) -> None:
     rng = np.random.default_rng(seed)
-    unit = np.asarray(q) / np.linalg.norm(q)
-    msg = AttitudeEstimate(n_states=n, covariance=rng.normal(size=n * n).tolist(), seq=9)
-    msg.header.stamp.sec, msg.header.stamp.nanosec = 1_500_000_000, 123
-    msg.header.frame_id = frame
-    msg.attitude.x, msg.attitude.y, msg.attitude.z, msg.attitude.w = unit.tolist()
-    msg.rate.x, msg.rate.y, msg.rate.z = rng.normal(size=3).tolist()
-    msg.gyro_bias.x, msg.gyro_bias.y, msg.gyro_bias.z = rng.normal(size=3).tolist()
-    msg.scale_factor = rng.normal(size=3).tolist()
-    msg.misalignment = rng.normal(size=6).tolist()
-    msg.mode, msg.time_since_fix = mode, since
-    got = cdr.estimate_from_cdr(serialize_message(msg))
-    ref = conv.estimate_from_msg(msg)
-    for field in ref.__dataclass_fields__:
-        a, b = getattr(got, field), getattr(ref, field)
-        if isinstance(b, np.ndarray):
-            assert a.dtype == b.dtype and a.shape == b.shape, field
-            np.testing.assert_array_equal(a, b, err_msg=field)
-        else:
-            assert a == b and type(a) is type(b), field
+    stamps = [1_490_000_000 * tm.NS_PER_S + k * tm.NS_PER_S + seed for k in range(n)]
+    q = [rng.normal(size=4) for _ in range(n)]
+    modes = [int(m) for m in rng.integers(0, 2, n)]
+    blocks = [rng.normal(size=(6, 6)) for _ in range(n)]
+    data = cdr.history_to_cdr(7 + seed, stamps, q, modes, blocks, frame_id=frame)
+    msg = deserialize_message(data, AttitudeHistory)
+    assert (msg.seq, list(msg.stamp_ns), list(msg.mode)) == (7 + seed, stamps, modes)
+    assert msg.header.frame_id == frame
+    assert conv.time_to_ns(msg.header.stamp) == (stamps[-1] if n else 0)
+    np.testing.assert_array_equal(np.asarray(msg.attitude), np.ravel(q))
+    np.testing.assert_array_equal(np.asarray(msg.covariance), np.ravel(blocks))
+    chunk = cdr.history_from_cdr(serialize_message(msg))  # rclpy's bytes, padding and all
+    assert (chunk.seq, len(chunk), chunk.stamp_ns.tolist()) == (7 + seed, n, stamps)
+    np.testing.assert_array_equal(chunk.attitude, np.reshape(q, (n, 4)))
+    np.testing.assert_array_equal(chunk.covariance, np.reshape(blocks, (n, 6, 6)))
 
 
-@pytest.mark.parametrize("read", [cdr.estimate_from_cdr, cdr.estimate_history_from_cdr])
-def test_the_estimate_readers_reject_what_the_message_path_rejects(
-    read: Callable[[bytes], Any],
-) -> None:
-    """The full reader and the onboard mode's light one (stamp, attitude, mode, covariance)."""
-    bad_cov = AttitudeEstimate(n_states=6, covariance=[0.0] * 35, seq=3)
-    bad_cov.attitude.w = 1.0
-    with pytest.raises(SampleRejected, match="35 values for 6 states"):
-        read(serialize_message(bad_cov))
-    bad_mode = AttitudeEstimate(n_states=0, mode=7, seq=4)
-    bad_mode.attitude.w = 1.0
+def test_a_damaged_history_chunk_is_rejected_and_a_bad_estimate_only_itself() -> None:
+    q = [np.array([0.0, 0.0, 0.0, 1.0]), np.array([0.0, 0.0, 0.5, 1.0]), np.array([0, 0, 1.0, 0])]
+    data = cdr.history_to_cdr(40, [1, 2, 3], q, [0, 1, 0], [np.eye(6)] * 3)
+    chunk = cdr.history_from_cdr(data)
+    assert chunk.sample(0)[2] is False and chunk.sample(2)[1].tolist() == [0, 0, 1.0, 0]
+    with pytest.raises(SampleRejected, match="/attitude/estimate seq 41"):
+        chunk.sample(1)  # |q| = 1.118: that estimate only
+    with pytest.raises(SampleRejected, match="/attitude/estimate seq 41"):
+        chunk.attitude_at(1)
+    bad_mode = cdr.history_to_cdr(40, [1], q[:1], [7], [np.eye(6)])
     with pytest.raises(SampleRejected, match="unknown estimator mode 7"):
-        read(serialize_message(bad_mode))
-    with pytest.raises(SampleRejected):
-        read(serialize_message(bad_mode)[:-9])
-    not_unit = AttitudeEstimate(n_states=0, seq=6)
-    not_unit.attitude.w = 2.0
-    with pytest.raises(SampleRejected, match="seq 6"):
-        read(serialize_message(not_unit))
+        cdr.history_from_cdr(bad_mode).sample(0)
+    msg = deserialize_message(data, AttitudeHistory)
+    msg.mode = [0, 1]  # 3 stamps, 2 modes
+    with pytest.raises(SampleRejected, match="mode has 2 values, 3 expected"):
+        cdr.history_from_cdr(serialize_message(msg))
+    for cut in (3, 20, 40, len(data) - 8):
+        with pytest.raises(SampleRejected):
+            cdr.history_from_cdr(data[:cut])
 
 
-@settings(max_examples=30, deadline=None)
-@given(
-    q=st.tuples(*[st.floats(-1.0, 1.0)] * 4).filter(lambda v: sum(x * x for x in v) > 0.1),
-    n=st.sampled_from([0, 6, 15]),
-    mode=st.sampled_from([0, 1]),
-    seed=st.integers(0, 2**16),
-)
-def test_estimate_history_from_cdr_is_estimate_from_cdr(
-    q: tuple[float, ...], n: int, mode: int, seed: int
-) -> None:
-    """The onboard-mode reader's stamp, attitude, mode and covariance are the full reader's."""
-    rng = np.random.default_rng(seed)
-    unit = np.asarray(q) / np.linalg.norm(q) * (1.0 + 1e-6)
-    msg = AttitudeEstimate(n_states=n, covariance=rng.normal(size=n * n).tolist(), seq=5)
-    msg.header.stamp.sec, msg.header.stamp.nanosec = 1_500_000_000, 77
-    msg.attitude.x, msg.attitude.y, msg.attitude.z, msg.attitude.w = unit.tolist()
-    msg.mode = mode
-    data = serialize_message(msg)
-    full = cdr.estimate_from_cdr(data, norm=tm.UnitNorm(1e-4))
-    stamp, got_q, got_mode, cov = cdr.estimate_history_from_cdr(data, norm=tm.UnitNorm(1e-4))
-    assert stamp == full.stamp_ns and got_mode == int(full.mode)
-    np.testing.assert_array_equal(got_q, full.quaternion)
-    np.testing.assert_array_equal(cov, full.covariance)
+def test_the_history_buffer_sends_full_chunks_and_says_when_it_stalled() -> None:
+    buf = cdr.HistoryBuffer(3)
+    assert buf.take() is None and not buf.stalled()
+
+    class Est:
+        def __init__(self, k: int) -> None:
+            self.stamp_ns, self.mode = k * tm.NS_PER_S, k % 2
+            self.quaternion = np.array([0.0, 0.0, 0.0, 1.0])
+            self.covariance = np.diag(np.arange(1.0, 16.0)) * k  # 15 states: the 6 x 6 block
+
+    assert [buf.add(10 + k, Est(k)) for k in (1, 2, 3)] == [False, False, True]
+    data = buf.take()
+    assert data is not None and len(buf) == 0
+    chunk = cdr.history_from_cdr(data)
+    assert chunk.seq == 11 and chunk.mode.tolist() == [1, 0, 1]
+    np.testing.assert_array_equal(chunk.covariance[2], np.diag(np.arange(1.0, 7.0)) * 3)
+    buf.add(14, Est(4))
+    assert not buf.stalled()  # it grew since the last look
+    assert buf.stalled()  # and not since

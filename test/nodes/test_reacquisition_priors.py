@@ -20,7 +20,7 @@ pytestmark = pytest.mark.ros
 T0 = 1_500_000_000 * 1_000_000_000
 
 
-def _estimate(k: int, n: int) -> bytes:
+def _estimate(k: int, n: int) -> mekf.Estimate:
     cov = np.diag(np.arange(1.0, n + 1.0)) * 1e-12 * (k + 1)
     est = mekf.Estimate(
         stamp_ns=T0 + k * 10**9,
@@ -34,7 +34,7 @@ def _estimate(k: int, n: int) -> bytes:
         mode=mekf.FilterMode.GYRO_ONLY if k else mekf.FilterMode.STAR_AIDED,
         time_since_fix=float(k),
     )
-    return cdr.estimate_to_cdr(est, seq=k + 1)  # the node takes the stream as bytes
+    return est
 
 
 @pytest.mark.parametrize(("source", "n"), [("ekf", 6), ("onboard", 15)])
@@ -50,9 +50,13 @@ def test_the_estimates_covariance_reaches_the_pipeline(
         ],
     )
     ros.add(node)
-    callback = node._on_estimate if source == "ekf" else node._on_fallback
+    callback = node._on_history if source == "ekf" else node._on_fallback
+    chunk = cdr.HistoryBuffer(16)  # the node takes the EKF's chunks as bytes
     for k in range(3):
-        callback(_estimate(k, n))
+        chunk.add(k + 1, _estimate(k, n))
+    data = chunk.take()
+    assert data is not None
+    callback(data)
     node.input.drain()
     held = node.pipeline._hist_cov if source == "ekf" else node.pipeline._alt_cov
     assert held.t.tolist() == [T0 + k * 10**9 for k in range(3)]

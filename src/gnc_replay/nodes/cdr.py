@@ -84,7 +84,6 @@ def stamp_raw(data: bytes) -> int | None:
 
 
 _ESTIMATE = "/attitude/estimate"
-_SEQ_QUAT = struct.Struct("<Q4d")  # seq, then the estimate's attitude
 _IRU_HEAD = struct.Struct("<QB7xd")  # seq, unit_id, sample_interval
 _SRU_BODY = struct.Struct("<QBBB5x4d3dH")  # seq, unit, state, valid, q, sigma, stars
 _ONBOARD_BODY = struct.Struct("<Q4d3dB")  # seq, q, rate, mode
@@ -263,90 +262,194 @@ def estimate_layout(data: bytes) -> tuple[int, int, int, int, int, int]:
     return sec * tm.NS_PER_S + nanosec, q_at, data[n_at], count, cov_at, data[mode_at]
 
 
-def _estimate_attitude(
-    data: bytes, q_at: int, topic: str, norm: tm.UnitNorm | None
-) -> tuple[str, Array]:
-    """(where, q J2000→body checked by ``norm``) of a serialized AttitudeEstimate."""
-    seq, *q = _SEQ_QUAT.unpack_from(data, q_at - 8)
-    where = checks.locate(topic, seq)
-    return where, checks.unit_quaternion(np.array(q), where, norm)
-
-
-def estimate_attitude_raw(
-    data: bytes, topic: str = _ESTIMATE, norm: tm.UnitNorm | None = None
-) -> tuple[int, Array]:
-    """Serialized gnc_msgs/AttitudeEstimate (CDR) → (stamp_ns, q J2000→body), without
-    decoding the covariance: all the ΔV node needs of the EKF's stream.
-
-    Raises:
-        SampleRejected: on a buffer that is not little-endian CDR of the type, or a
-            non-unit quaternion.
-    """
-    stamp, q_at, _, _, _, _ = estimate_layout(data)
-    return stamp, _estimate_attitude(data, q_at, topic, norm)[1]
-
-
 #: gnc_msgs/AttitudeEstimate MODE_* values (core.mekf.FilterMode)
 _FILTER_MODES = (0, 1)
 
 
-def estimate_history_from_cdr(
-    data: bytes, topic: str = _ESTIMATE, norm: tm.UnitNorm | None = None
-) -> tuple[int, Array, int, Array]:
-    """Serialized gnc_msgs/AttitudeEstimate → (stamp_ns, q J2000→body, mode, covariance
-    n × n): what the reacquisition node keeps of every estimate, with the checks of
-    :func:`estimate_from_cdr` (the same rejections) but no other field decoded. The
-    covariance is a read-only view of ``data``.
+# --- gnc_msgs/AttitudeHistory: chunks of the EKF's estimates -------------------------------
+
+HISTORY_TOPIC = "/attitude/history"
+#: the [dtheta, b] block of each estimate's covariance a chunk carries (rad, rad/s)
+HISTORY_BLOCK = 6
+
+
+def history_to_cdr(
+    seq: int,
+    stamps_ns: list[int],
+    attitudes: list[Array],
+    modes: list[int],
+    blocks: list[Array],
+    frame_id: str = "body",
+) -> bytes:
+    """A chunk of estimates → serialized gnc_msgs/AttitudeHistory (what rclpy's
+    serialization of the message would give, tested).
+
+    Args:
+        seq: the seq of the chunk's first estimate.
+        stamps_ns: the estimates' times, UTC POSIX ns, in order.
+        attitudes: q J2000→body (x, y, z, w) of each.
+        modes: AttitudeEstimate.MODE_* of each.
+        blocks: the 6 × 6 [δθ, b] covariance block of each.
+        frame_id: the header's frame.
+    """
+    n = len(stamps_ns)
+    last = int(stamps_ns[-1]) if n else 0
+    name = frame_id.encode() + b"\x00"
+    out = bytearray(struct.pack("<4siII", b"\x00\x01\x00\x00", *_sec_nsec(last), len(name)))
+    out += name
+    out += bytes(-(len(out) - 4) % 8)
+    out += struct.pack("<QI", int(seq), n)  # the uint64 is aligned, so is the count after it
+    if n:
+        out += bytes(-(len(out) - 4) % 8) + np.asarray(stamps_ns, dtype="<i8").tobytes()
+    out += struct.pack("<I", 4 * n)
+    if n:
+        out += bytes(-(len(out) - 4) % 8) + np.asarray(attitudes, dtype="<f8").tobytes()
+    out += struct.pack("<I", n) + bytes(np.asarray(modes, dtype=np.uint8))
+    out += bytes(-(len(out) - 4) % 4)
+    square = HISTORY_BLOCK * HISTORY_BLOCK
+    out += struct.pack("<I", square * n)
+    if n:
+        out += bytes(-(len(out) - 4) % 8) + np.asarray(blocks, dtype="<f8").tobytes()
+    return bytes(out)
+
+
+def _array_at(
+    data: bytes, pos: int, dtype: str, expected: int | None, what: str
+) -> tuple[Any, int]:
+    """The CDR sequence (count, values) of ``dtype`` at ``pos`` → (values, next offset)."""
+    pos = align(pos, 4)
+    if pos + 4 > len(data):
+        raise SampleRejected(f"truncated AttitudeHistory ({what})", HISTORY_TOPIC)
+    (count,) = _U32.unpack_from(data, pos)
+    if expected is not None and count != expected:
+        raise SampleRejected(
+            f"AttitudeHistory {what} has {count} values, {expected} expected", HISTORY_TOPIC
+        )
+    size = np.dtype(dtype).itemsize
+    pos += 4
+    if count and size > 1:
+        pos = align(pos, size)
+    if pos + count * size > len(data):
+        raise SampleRejected(f"truncated AttitudeHistory ({what})", HISTORY_TOPIC)
+    return np.frombuffer(data, dtype=dtype, count=count, offset=pos), pos + count * size
+
+
+class HistoryChunk:
+    """A decoded gnc_msgs/AttitudeHistory (read-only views of the message's bytes).
+
+    Attributes:
+        seq: the seq of the first estimate.
+        stamp_ns: (N,) estimate times, UTC POSIX ns.
+        attitude: (N, 4) q J2000→body, x, y, z, w (not yet checked for unit norm).
+        mode: (N,) AttitudeEstimate.MODE_*.
+        covariance: (N, 6, 6) [δθ (rad), b (rad/s)] covariance blocks.
+    """
+
+    __slots__ = ("attitude", "covariance", "mode", "seq", "stamp_ns")
+
+    def __init__(self, seq: int, stamp_ns: Any, attitude: Any, mode: Any, covariance: Any) -> None:
+        self.seq = seq
+        self.stamp_ns = stamp_ns
+        self.attitude = attitude
+        self.mode = mode
+        self.covariance = covariance
+
+    def __len__(self) -> int:
+        return int(self.stamp_ns.shape[0])
+
+    def where(self, i: int) -> str:
+        """Where estimate ``i`` is, for a rejection: the estimate stream's topic and seq."""
+        return checks.locate(_ESTIMATE, self.seq + i)
+
+    def attitude_at(self, i: int, norm: tm.UnitNorm | None = None) -> tuple[int, Array]:
+        """Estimate ``i`` as (stamp_ns, q J2000→body checked by ``norm``): all the ΔV node
+        takes of it.
+
+        Raises:
+            SampleRejected: a non-unit quaternion.
+        """
+        q = checks.unit_quaternion(self.attitude[i].astype(np.float64), self.where(i), norm)
+        return int(self.stamp_ns[i]), q
+
+    def sample(self, i: int, norm: tm.UnitNorm | None = None) -> tuple[int, Array, bool, Array]:
+        """Estimate ``i`` as (stamp_ns, q J2000→body checked by ``norm``, gyro-only, 6 × 6
+        block), with the checks of :func:`estimate_history_from_cdr`.
+
+        Raises:
+            SampleRejected: a non-unit quaternion or an unknown mode.
+        """
+        where = self.where(i)
+        q = checks.unit_quaternion(self.attitude[i].astype(np.float64), where, norm)
+        mode = int(self.mode[i])
+        if mode not in _FILTER_MODES:
+            raise SampleRejected(f"unknown estimator mode {mode}", where)
+        return int(self.stamp_ns[i]), q, mode == _FILTER_MODES[1], self.covariance[i]
+
+
+def history_from_cdr(data: bytes) -> HistoryChunk:
+    """Serialized gnc_msgs/AttitudeHistory → :class:`HistoryChunk`.
 
     Raises:
-        SampleRejected: as :func:`estimate_from_cdr`.
+        SampleRejected: on a buffer that is not little-endian CDR of the type, or whose
+            arrays do not agree in length (N stamps, 4N attitudes, N modes, 36N
+            covariances).
     """
-    stamp, q_at, n, count, cov_at, mode = estimate_layout(data)
-    where, q = _estimate_attitude(data, q_at, topic, norm)
-    if count != n * n:
-        raise SampleRejected(f"covariance has {count} values for {n} states", where)
-    if mode not in _FILTER_MODES:
-        raise SampleRejected(f"unknown estimator mode {mode}", where)
-    cov = np.frombuffer(data, dtype="<f8", count=count, offset=cov_at).reshape(n, n)
-    return stamp, q, mode, cov
+    pos = header_end(data, HISTORY_TOPIC)
+    pos = align(pos, 8)
+    if pos + 8 > len(data):
+        raise SampleRejected("truncated AttitudeHistory", HISTORY_TOPIC)
+    (seq,) = struct.unpack_from("<Q", data, pos)
+    stamps, pos = _array_at(data, pos + 8, "<i8", None, "stamp_ns")
+    n = int(stamps.shape[0])
+    attitude, pos = _array_at(data, pos, "<f8", 4 * n, "attitude")
+    mode, pos = _array_at(data, pos, "u1", n, "mode")
+    square = HISTORY_BLOCK * HISTORY_BLOCK
+    cov, pos = _array_at(data, pos, "<f8", square * n, "covariance")
+    block = (n, HISTORY_BLOCK, HISTORY_BLOCK)
+    return HistoryChunk(int(seq), stamps, attitude.reshape(n, 4), mode, cov.reshape(block))
 
 
-def estimate_from_cdr(
-    data: bytes, topic: str = "/attitude/estimate", norm: tm.UnitNorm | None = None
-) -> Any:
-    """Serialized gnc_msgs/AttitudeEstimate (CDR) → :class:`gnc_replay.core.mekf.Estimate`,
-    field for field what :func:`~gnc_replay.nodes.msgs.estimate_from_msg` gives of the
-    message rclpy would deserialize (tested), without building the message object: the
-    reacquisition node takes every estimate of the EKF's stream.
+class HistoryBuffer:
+    """The EKF's estimates held for the next ``/attitude/history`` chunk.
 
-    Raises:
-        SampleRejected: on a buffer that is not little-endian CDR of the type, a non-unit
-            quaternion, a covariance not n × n or an unknown mode.
+    Args:
+        size: estimates per chunk (a full buffer asks to be sent).
     """
-    from gnc_replay.core import mekf
 
-    stamp, q_at, n, count, cov_at, mode = estimate_layout(data)
-    seq = int.from_bytes(data[q_at - 8 : q_at], "little")
-    where = checks.locate(topic, seq)
-    fixed = np.frombuffer(data, dtype="<f8", count=19, offset=q_at).astype(np.float64)
-    q = checks.unit_quaternion(fixed[:4].copy(), where, norm)
-    cov = np.frombuffer(data, dtype="<f8", count=count, offset=cov_at).astype(np.float64)
-    if count != n * n:
-        raise SampleRejected(f"covariance has {count} values for {n} states", where)
-    try:
-        filter_mode = mekf.FilterMode(mode)
-    except ValueError as exc:
-        raise SampleRejected(f"unknown estimator mode {mode}", where) from exc
-    since = struct.unpack_from("<d", data, align(cov_at + 8 * count + 1, 8))[0]
-    return mekf.Estimate(
-        stamp_ns=stamp,
-        quaternion=q,
-        rate=fixed[4:7].copy(),
-        bias=fixed[7:10].copy(),
-        scale_factor=fixed[10:13].copy(),
-        misalignment=fixed[13:19].copy(),
-        n_states=n,
-        covariance=cov.reshape(n, n),
-        mode=filter_mode,
-        time_since_fix=since if since >= 0.0 else float("inf"),
-    )
+    def __init__(self, size: int) -> None:
+        self.size = max(1, int(size))
+        self._seq = 0
+        self._stamps: list[int] = []
+        self._attitudes: list[Array] = []
+        self._modes: list[int] = []
+        self._blocks: list[Array] = []
+        self._grew = False
+
+    def __len__(self) -> int:
+        return len(self._stamps)
+
+    def add(self, seq: int, est: Any) -> bool:
+        """Hold one :class:`~gnc_replay.core.mekf.Estimate` (its /attitude/estimate ``seq``);
+        True when the chunk is full."""
+        if not self._stamps:
+            self._seq = int(seq)
+        self._stamps.append(int(est.stamp_ns))
+        self._attitudes.append(est.quaternion)
+        self._modes.append(int(est.mode))
+        self._blocks.append(est.covariance[:HISTORY_BLOCK, :HISTORY_BLOCK])
+        self._grew = True
+        return len(self._stamps) >= self.size
+
+    def stalled(self) -> bool:
+        """Estimates are held and none came since the previous call."""
+        grew, self._grew = self._grew, False
+        return bool(self._stamps) and not grew
+
+    def take(self) -> bytes | None:
+        """The held estimates as a serialized gnc_msgs/AttitudeHistory, emptied (None when
+        there are none)."""
+        if not self._stamps:
+            return None
+        data = history_to_cdr(self._seq, self._stamps, self._attitudes, self._modes, self._blocks)
+        self._stamps, self._attitudes, self._modes, self._blocks = [], [], [], []
+        return data

@@ -2,7 +2,8 @@
 
 Subscribes ``/thrusters/pulses`` (gnc_msgs/ThrusterPulses), ``/accel/counts``
 (gnc_msgs/AccelCounts), ``/aacs/mode`` (gnc_msgs/AacsMode) and an attitude topic
-(``attitude_topic``: ``/attitude/estimate``, ``/aacs/attitude`` or ``/truth/attitude``).
+(``attitude_topic``: ``/attitude/estimate``, the EKF's, taken in chunks from
+``/attitude/history``; ``/aacs/attitude`` or ``/truth/attitude``).
 An event window ends when ``/aacs/mode`` moves to another event id; unnamed activity is one
 "other RCS" window per arc between named events, cut every ``other_rcs_max_span_s``.
 
@@ -35,7 +36,7 @@ from geometry_msgs.msg import QuaternionStamped, Vector3Stamped
 from gnc_msgs.msg import (
     AacsMode,
     AccelCounts,
-    AttitudeEstimate,
+    AttitudeHistory,
     DeltaVEvent,
     OnboardAttitude,
     ThrusterPulses,
@@ -165,24 +166,23 @@ class DeltaVNode(Node):
         player_topics = ["/thrusters/pulses", "/accel/counts", "/aacs/mode"]
         if topic != "/attitude/estimate":  # the others come from the player too
             player_topics.append(topic)
-        upstream = [topic] if topic == "/attitude/estimate" else []
+        ekf = topic == "/attitude/estimate"  # in chunks: /attitude/history
+        upstream = [cdr.HISTORY_TOPIC] if ekf else []
         self._ack = flow.acknowledger(self, player_topics, v.ack_every, upstream)
         for msg_type, name, on_msg in (
             (ThrusterPulses, "/thrusters/pulses", self._on_pulses),
             (AccelCounts, "/accel/counts", self._on_accel),
             (AacsMode, "/aacs/mode", self._on_mode),
             (
-                {"/attitude/estimate": AttitudeEstimate, "/aacs/attitude": OnboardAttitude}.get(
-                    topic, QuaternionStamped
-                ),
+                {"/aacs/attitude": OnboardAttitude}.get(topic, QuaternionStamped),
                 topic,
-                {"/attitude/estimate": self._on_estimate, "/aacs/attitude": self._on_onboard}.get(
-                    topic, self._on_truth
-                ),
-            ),
+                {"/aacs/attitude": self._on_onboard}.get(topic, self._on_truth),
+            )
+            if not ekf
+            else (AttitudeHistory, cdr.HISTORY_TOPIC, self._on_history),
         ):
             callback = flow.acking(self._ack, name, on_msg) if name in player_topics else on_msg
-            raw = name == "/attitude/estimate"  # only stamp and attitude are read of it
+            raw = name == cdr.HISTORY_TOPIC  # only stamps and attitudes are read of it
             self.create_subscription(msg_type, name, callback, SENSOR_QOS, raw=raw)
         self.create_timer(v.diagnostics_period_s, self.publish_diagnostics)
         for kind, xs in dv.configured_crossovers(self.config).items():
@@ -276,13 +276,19 @@ class DeltaVNode(Node):
     def _take_mode(self, m: tm.AacsModeState) -> None:
         self._publish(self.pipeline.add_mode(m))
 
-    def _on_estimate(self, data: bytes) -> None:
+    def _on_history(self, data: bytes) -> None:
         try:
-            stamp_ns, q = cdr.estimate_attitude_raw(data, norm=self.norm)
+            chunk = cdr.history_from_cdr(data)
         except SampleRejected as exc:
             self._malformed(exc)
             return
-        self._attitude(stamp_ns, q)
+        for i in range(len(chunk)):
+            try:
+                stamp_ns, q = chunk.attitude_at(i, self.norm)
+            except SampleRejected as exc:
+                self._malformed(exc)
+                continue
+            self._attitude(stamp_ns, q)
 
     def _on_onboard(self, msg: OnboardAttitude) -> None:
         try:

@@ -3,7 +3,9 @@
 Subscribes ``/iru/rates`` (gnc_msgs/IruPacket, a whole packet per callback),
 ``/sru/attitude`` (gnc_msgs/SruFix) and ``/aacs/mode`` (gnc_msgs/AacsMode, for the
 calibration command). Publishes ``/attitude/estimate`` (gnc_msgs/AttitudeEstimate,
-decimated to ``publish_rate_hz`` of bag time), ``/attitude/reacquisition``
+decimated to ``publish_rate_hz`` of bag time), the same estimates in chunks of
+``history_chunk`` on ``/attitude/history`` (gnc_msgs/AttitudeHistory: what the
+reacquisition and ΔV nodes take), ``/attitude/reacquisition``
 (gnc_msgs/ReacquisitionEvent, transient local), ``/attitude/calibration``
 (gnc_msgs/EkfCalibration, transient local: each gyro-calibration segment as it ends,
 :class:`gnc_replay.core.iru.CalibrationSegments`) and ``/diagnostics``
@@ -27,12 +29,15 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from gnc_msgs.msg import (
     AacsMode,
     AttitudeEstimate,
+    AttitudeHistory,
     EkfCalibration,
     IruPacket,
     ReacquisitionEvent,
     SruFix,
 )
+from rclpy.clock import Clock as RosClock
 from rclpy.clock import JumpThreshold, TimeJump
+from rclpy.clock_type import ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
 
@@ -45,11 +50,14 @@ from gnc_replay.errors import SampleRejected
 from gnc_replay.io import checkpoint as ckpt
 from gnc_replay.nodes import cdr, checkpointing, checks, common, flow, ordered, protocol
 from gnc_replay.nodes import msgs as cv
+from gnc_replay.nodes.cdr import HistoryBuffer
 
 #: Sensor streams: reliable and deep enough for a burst of packets between spins.
 SENSOR_QOS = common.sensor_qos(200)
 #: Reacquisition events are rare and matter: late joiners get the last few.
 EVENT_QOS = common.event_qos(50)
+#: A /attitude/history chunk that stopped growing for this long (wall s) is sent.
+IDLE_FLUSH_S = 0.1
 #: Bad-input kinds of valid SRU fixes the filter did not use (star misidentification).
 FIX_REJECTIONS = ("fix_gated", "fix_unconfirmed")
 #: So many rejected fixes are logged one by one; the rest are counted (throttled log).
@@ -82,6 +90,12 @@ class EkfNodeSettings(params.ResumableSettings):
     iru_max_samples_per_packet: int = checks.iru_max_samples_setting()
     iru_min_sample_spacing_s: float = checks.iru_min_spacing_setting()
     reorder_window_s: float = ordering.window_setting()
+    history_chunk: int = setting(
+        description="estimates per /attitude/history message (sent sooner before a "
+        "reacquisition, a checkpoint, the end, or when the input pauses)",
+        low=1,
+        high=4096,
+    )
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "calibration", str(self.calibration).lower())
@@ -133,6 +147,10 @@ class EkfNode(Node):
         self._resets: dict[str, tuple[int, mekf.Reset]] = {}
 
         self.pub_estimate = self.create_publisher(AttitudeEstimate, "/attitude/estimate", 100)
+        self.pub_history = self.create_publisher(AttitudeHistory, cdr.HISTORY_TOPIC, 100)
+        self._chunk = HistoryBuffer(self.settings.history_chunk)
+        steady = RosClock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(IDLE_FLUSH_S, self._history_idle, clock=steady)
         self.pub_reacq = self.create_publisher(
             ReacquisitionEvent, "/attitude/reacquisition", EVENT_QOS
         )
@@ -150,7 +168,7 @@ class EkfNode(Node):
             self,
             [t for _, t, _ in topics],
             self.settings.ack_every,
-            outputs=(self.pub_estimate, self.pub_reacq),
+            outputs=(self.pub_estimate, self.pub_history, self.pub_reacq),
         )
         for msg_type, topic, callback in topics:
             self.create_subscription(  # the two 1 Hz streams come as bytes (conversions)
@@ -213,6 +231,7 @@ class EkfNode(Node):
         now = f.newest_iru_ns
         if now is None or not self._ckpt.due(now, force):
             return
+        self._send_history()  # what the state has produced is out before it is saved
         state, arrays = f.export_state()
         meta = {
             "filter": state,
@@ -328,9 +347,14 @@ class EkfNode(Node):
             return
         for segment in self.calibrations.feed(result):
             self.pub_calibration.publish(cv.ekf_calibration_to_msg(segment))
+        chunk = self._chunk
         for est in result.estimates:
             self._est_seq += 1
             self.pub_estimate.publish(cdr.estimate_to_cdr(est, self._est_seq))
+            if chunk.add(self._est_seq, est):
+                self._send_history()
+        if result.reacquisitions:
+            self._send_history()  # the history up to a reacquisition goes out before it
         for r in map(self._named, result.reacquisitions):
             self._reacq_seq += 1
             self._ckpt.save_next()  # the state after a reacquisition is saved at once
@@ -358,6 +382,17 @@ class EkfNode(Node):
                 )
         if result.bad_inputs or result.resets:
             self.publish_diagnostics()
+
+    def _send_history(self) -> None:
+        """Publish the estimates held for ``/attitude/history`` (none: nothing)."""
+        data = self._chunk.take()
+        if data is not None:
+            self.pub_history.publish(data)
+
+    def _history_idle(self) -> None:
+        """Send a chunk that stopped growing (the input paused, or the replay ended)."""
+        if self._chunk.stalled():
+            self._send_history()
 
     def _named(self, r: mekf.Reacquisition) -> mekf.Reacquisition:
         """Name a suspend after the AACS event (SID_SUSPEND phase) that announced it."""
@@ -447,6 +482,7 @@ class EkfNode(Node):
         """Process everything buffered (end of a replay); say once what was reset."""
         self.input.drain()
         self._emit(self.filter.flush())
+        self._send_history()
         for segment in self.calibrations.close():
             self.pub_calibration.publish(cv.ekf_calibration_to_msg(segment))
         for line in self.duplicates.summary():

@@ -1,7 +1,8 @@
 """The ``reacquisition`` node: back-correct every SID suspend and publish it as a C-kernel.
 
-Subscribes ``/aacs/attitude`` (gnc_msgs/OnboardAttitude) or ``/attitude/estimate``
-(gnc_msgs/AttitudeEstimate) — the history being corrected, parameter ``source`` — plus
+Subscribes ``/aacs/attitude`` (gnc_msgs/OnboardAttitude) or the EKF's estimates
+(``/attitude/history``, gnc_msgs/AttitudeHistory chunks of ``/attitude/estimate``; the
+fallback history in onboard mode) — the history being corrected, parameter ``source`` — plus
 ``/iru/rates`` (gnc_msgs/IruPacket), ``/sru/attitude`` (gnc_msgs/SruFix) and
 ``/attitude/reacquisition`` (gnc_msgs/ReacquisitionEvent, from the EKF). Publishes
 ``/attitude/corrected`` (gnc_msgs/CorrectedAttitude chunks with their 1σ) and
@@ -37,13 +38,13 @@ suspends are finished with the fixes so far and a suspend still in progress is f
 from __future__ import annotations
 
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from gnc_msgs.msg import (
-    AttitudeEstimate,
+    AttitudeHistory,
     CorrectedAttitude,
     EkfCalibration,
     GyroInformation,
@@ -78,7 +79,6 @@ from gnc_replay.nodes.reacq_calibration import (
 )
 
 SENSOR_QOS = common.sensor_qos(500)
-_GYRO_ONLY = int(AttitudeEstimate.MODE_GYRO_ONLY)
 #: Events and fits are rare and matter: late joiners get them.
 EVENT_QOS = common.event_qos(50)
 CORRECTED_QOS = common.event_qos(1000)
@@ -209,7 +209,7 @@ class ReacquisitionNode(Node):
         )
         # Player topics only (the estimate comes from the EKF, not the player).
         acked = ["/iru/rates", "/sru/attitude"] + (["/aacs/attitude"] * (self.source == "onboard"))
-        upstream = ["/attitude/estimate", "/attitude/reacquisition"]  # from the EKF
+        upstream = [cdr.HISTORY_TOPIC, "/attitude/reacquisition"]  # from the EKF
         self._ack = flow.acknowledger(self, acked, self.settings.ack_every, upstream)
         if self.source == "onboard":
             self.create_subscription(
@@ -219,11 +219,11 @@ class ReacquisitionNode(Node):
                 SENSOR_QOS,
                 raw=True,  # decoded in conversions (onboard_from_cdr)
             )
-        # the EKF's stream comes as bytes (cdr.estimate_from_cdr): in onboard mode it is the
-        # fallback history, and one message object per estimate cost more than the rest
-        on_estimate = self._on_fallback if self.source == "onboard" else self._on_estimate
+        # the EKF's estimates come in chunks (/attitude/history, as bytes): in onboard mode
+        # they are the fallback history
+        on_history = self._on_fallback if self.source == "onboard" else self._on_history
         self.create_subscription(
-            AttitudeEstimate, "/attitude/estimate", on_estimate, SENSOR_QOS, raw=True
+            AttitudeHistory, cdr.HISTORY_TOPIC, on_history, SENSOR_QOS, raw=True
         )
         for msg_type, topic, callback in (
             (IruPacket, "/iru/rates", self._on_iru),
@@ -349,27 +349,32 @@ class ReacquisitionNode(Node):
     def _take_history(self, sample: tuple[Any, ...]) -> None:
         self.pipeline.add_history(*sample)
 
-    def _on_estimate(self, data: bytes) -> None:
+    def _estimates(self, data: bytes) -> Iterator[tuple[int, Any, bool, Any]]:
+        """The sound estimates of one /attitude/history chunk (stamp, q, gyro-only, 6 × 6
+        [δθ, δb] covariance); a damaged chunk, or estimate, is rejected and said."""
         try:
-            est = cdr.estimate_from_cdr(data, norm=self.norm)
+            chunk = cdr.history_from_cdr(data)
         except SampleRejected as exc:
             self._reject(exc)
             return
-        gyro = int(est.mode) == AttitudeEstimate.MODE_GYRO_ONLY
-        self.spice.add_estimate(est.stamp_ns, est.quaternion, est.covariance, gyro)
-        # with its [dtheta, db] covariance: the start priors of a suspend of this history
-        history = (est.stamp_ns, est.quaternion, gyro, est.covariance[:6, :6])
-        self.input.feed(est.stamp_ns, "/attitude/estimate", self._take_history, history)
+        for i in range(len(chunk)):
+            try:
+                yield chunk.sample(i, self.norm)
+            except SampleRejected as exc:
+                self._reject(exc)
+
+    def _on_history(self, data: bytes) -> None:
+        feed, take = self.input.feed, self._take_history
+        for sample in self._estimates(data):
+            stamp, q, gyro, cov = sample
+            self.spice.add_estimate(stamp, q, cov, gyro)
+            # with its [dtheta, db] covariance: the start priors of a suspend of this history
+            feed(stamp, "/attitude/estimate", take, sample)
 
     def _on_fallback(self, data: bytes) -> None:
-        try:
-            stamp, q, mode, cov = cdr.estimate_history_from_cdr(data, norm=self.norm)
-        except SampleRejected as exc:
-            self._reject(exc)
-            return
-        gyro = mode == _GYRO_ONLY
-        self.spice.add_estimate(stamp, q, cov, gyro)  # the continuous history's star-aided parts
-        self.pipeline.add_fallback(stamp, q, gyro, cov[:6, :6])
+        for stamp, q, gyro, cov in self._estimates(data):
+            self.spice.add_estimate(stamp, q, cov, gyro)  # the history's star-aided parts
+            self.pipeline.add_fallback(stamp, q, gyro, cov)
 
     def _on_iru(self, data: bytes) -> None:
         try:
