@@ -121,7 +121,9 @@ def test_multi_process_gives_the_same_bytes(default_run: tuple[int, Path], tmp_p
     for _ in range(2):  # again into the same OUTDIR: the first run's checkpoints are not resumed
         code = cli.main(["run", str(bag), "-o", str(tmp_path), "--processes", "--no-plots"])
         assert code == 0
-        for name in ("rev283.csv", "rev283.json"):
+        # history.csv: the EKF's last estimates (its flush) are in it too: the EKF process
+        # is stopped before the reacquisition node, which takes them before its own flush
+        for name in ("rev283.csv", "rev283.json", "history.csv"):
             ours = (tmp_path / bag.name / "attitude" / name).read_bytes()
             theirs = (out / bag.name / "attitude" / name).read_bytes()
             assert ours == theirs, name

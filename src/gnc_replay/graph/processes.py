@@ -36,6 +36,9 @@ from gnc_replay.io import checkpoint
 from gnc_replay.nodes.common import without_type_description
 from gnc_replay.nodes.player import STATE_QOS
 
+#: The pipeline node the others take estimates and events from: stopped before them.
+UPSTREAM = PIPELINE[0]
+
 
 def exit_text(code: int) -> str:
     """How a process ended: ``exit code N`` or ``killed by SIGNAME``."""
@@ -191,21 +194,25 @@ class Supervisor:
             self.children[name] = self._popen(self.restart_commands[name])
 
     def stop(self) -> None:
-        """SIGINT to every process still running (each node flushes its products), wait."""
-        everyone = [
-            *([("player", self.player)] if self.player is not None else []),
-            *self.children.items(),
-            *self.displays.items(),
-        ]
-        for _, child in everyone:
-            if child.poll() is None:
-                child.send_signal(signal.SIGINT)
-        for name, child in everyone:
-            try:
-                child.wait(timeout=120)
-            except subprocess.TimeoutExpired:
-                child.kill()
-                self.ledger.note(f"node process {name} did not stop; killed", loud=False)
+        """SIGINT to every process still running (each node flushes its products), upstream
+        first as in one process: the player and the EKF, whose flush sends its last
+        estimates (those it held for ordering, a pending /attitude/history chunk) and
+        reacquisitions, have exited before the nodes taking them flush; then the other
+        nodes and the displays together. Each stage is waited for (up to 120 s a process,
+        then killed)."""
+        upstream = [*([("player", self.player)] if self.player is not None else [])]
+        upstream += [(n, c) for n, c in self.children.items() if n == UPSTREAM]
+        rest = [(n, c) for n, c in self.children.items() if n != UPSTREAM]
+        for stage in (upstream, [*rest, *self.displays.items()]):
+            for _, child in stage:
+                if child.poll() is None:
+                    child.send_signal(signal.SIGINT)
+            for name, child in stage:
+                try:
+                    child.wait(timeout=120)
+                except subprocess.TimeoutExpired:
+                    child.kill()
+                    self.ledger.note(f"node process {name} did not stop; killed", loud=False)
 
     def _popen(self, cmd: list[str]) -> subprocess.Popen[bytes]:
         return subprocess.Popen(

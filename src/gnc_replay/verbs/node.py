@@ -13,6 +13,10 @@ from gnc_replay import rosenv
 from gnc_replay.errors import ConfigError, PortInUseError
 from gnc_replay.graph.registry import NODES, node_class
 
+#: Wall time a stopping node still spins before its flush, s: takes what its upstream
+#: nodes sent as they stopped (``run --processes`` stops them first), a few ms' worth.
+DRAIN_S = 0.2
+
 
 def _write_outcome(path: str, rejected: dict[str, int], last: str) -> None:
     """The node's rejections as JSON at ``path`` (written whole: a temporary file renamed)."""
@@ -141,6 +145,8 @@ def main(args: argparse.Namespace) -> int:
     finally:
         if node is not None:
             view = as_graph_node(node)
+            if rclpy.utilities.ok():  # what upstream nodes sent before they stopped first
+                spin.spin_for(executor, DRAIN_S)
             view.flush()
             if args.outcome:
                 _write_outcome(args.outcome, view.rejections(), view.last_rejection())
