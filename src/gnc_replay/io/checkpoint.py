@@ -55,7 +55,7 @@ LEGACY_STATE = "state.json"
 RESUMES = "resumes.json"
 _SEGMENT = re.compile(r"^seg-(\d{6})\.bin$")
 _STATE = re.compile(r"^state-(\d{6})\.json$")
-_TEMP = re.compile(r"^\.(state|resumes)\.json\.\d+\.tmp$")
+_TEMP = re.compile(r"^\.(state-\d{6}|state|resumes)\.json\.\d+\.tmp$")
 _MAGIC = b"GNCSEG2\n"
 _LENGTH = struct.Struct("<Q")
 
@@ -255,7 +255,8 @@ class CheckpointStore:
                 "meta": dict(meta),
             }
             committed = f"state-{number:06d}.json"
-            _write_new(self.directory / committed, _json_bytes(record))
+            # a name no file has: no rename onto a file (see the module docstring)
+            atomic_write(self.directory / committed, _json_bytes(record))
         except (OSError, ValueError, TypeError) as exc:
             raise CheckpointError(f"cannot write checkpoint in {self.directory}: {exc}") from exc
         dropped = [old for old in [*self._segments, *self._stale] if old not in chain]
@@ -403,19 +404,3 @@ def read_committed(directory: Path) -> tuple[Path, dict[str, Any]] | None:
         if not vanished:
             return None
     return None
-
-
-def _write_new(path: Path, data: bytes) -> None:
-    """Write ``data`` to a temporary file, then rename it to ``path``, a name no file has.
-
-    Raises:
-        OSError: when it cannot be written (nothing is left at ``path``).
-    """
-    tmp = path.with_name(f".state.json.{os.getpid()}.tmp")
-    try:
-        with tmp.open("wb") as fh:
-            fh.write(data)
-        os.rename(tmp, path)
-    except OSError:
-        tmp.unlink(missing_ok=True)
-        raise
